@@ -1,0 +1,1 @@
+//! Learning curves. (filled in by the foundation issue)

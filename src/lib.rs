@@ -1,0 +1,26 @@
+//! modpol — a scriptable runtime for learning modular robot policies.
+//!
+//! Movement primitives (DMPs, ProMPs), upper-level policies, information-theoretic
+//! policy search (REPS and its hierarchical, sequential and model-based variants)
+//! and physics-simulated tasks are plain Rust values in the layers below; the
+//! [`script`] layer exposes them to Rhai scripts, and [`Runtime`] is the embeddable
+//! entry point. See `ARCHITECTURE.md` for the layering rules.
+
+pub mod error;
+pub mod experiment;
+pub mod io;
+pub mod learn;
+pub mod math;
+pub mod model;
+pub mod plot;
+pub mod policy;
+pub mod primitives;
+pub mod progress;
+pub mod repl;
+pub mod rng;
+pub mod script;
+pub mod sim;
+pub mod task;
+
+pub use error::{Error, Result};
+pub use script::{Limits, Runtime, ScriptError};

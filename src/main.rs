@@ -1,0 +1,2 @@
+//! The `modpol` command line.
+fn main() {}

@@ -1,0 +1,123 @@
+//! Linear algebra with numerical safeguards: symmetric positive-definite
+//! factorisations that add jitter instead of failing on round-off, solves in
+//! place of explicit inverses, eigenvalue floors, and sampling from N(μ, Σ).
+
+use super::{Matrix, Vector};
+use crate::error::{Error, Result};
+use crate::rng::Rng;
+use nalgebra::Cholesky;
+use rand_distr::{Distribution, StandardNormal};
+
+/// Make `m` exactly symmetric: (M + Mᵀ)/2. Round-off in products such as
+/// Ψᵀ Σ Ψ breaks symmetry and then Cholesky fails spuriously.
+pub fn symmetrize(m: &Matrix) -> Matrix {
+    (m + m.transpose()) * 0.5
+}
+
+/// Cholesky factor of a symmetric positive (semi-)definite matrix.
+///
+/// Tries the matrix as it is, then adds growing jitter `δ·mean(diag)·I`
+/// (δ = 1e-12 … 1e-4) so that matrices that are positive definite up to
+/// round-off still factor. Fails with a clear error otherwise.
+pub fn cholesky_jitter(m: &Matrix, what: &str) -> Result<Cholesky<f64, nalgebra::Dyn>> {
+    if m.nrows() != m.ncols() {
+        return Err(Error::invalid(format!(
+            "{what} must be square, got {}x{}",
+            m.nrows(),
+            m.ncols()
+        )));
+    }
+    if m.iter().any(|x| !x.is_finite()) {
+        return Err(Error::numerical(format!("{what} contains NaN or infinity")));
+    }
+    let s = symmetrize(m);
+    if let Some(c) = Cholesky::new(s.clone()) {
+        return Ok(c);
+    }
+    let n = s.nrows().max(1);
+    let scale = (s.trace() / n as f64).abs().max(1e-300);
+    let mut delta = 1e-12;
+    while delta <= 1e-4 {
+        let j = &s + Matrix::identity(s.nrows(), s.ncols()) * (delta * scale);
+        if let Some(c) = Cholesky::new(j) {
+            return Ok(c);
+        }
+        delta *= 10.0;
+    }
+    Err(Error::numerical(format!(
+        "{what} is not positive definite"
+    )))
+}
+
+/// True when `m` is symmetric (to a relative 1e-9) and its Cholesky factor exists.
+pub fn is_positive_definite(m: &Matrix) -> bool {
+    if m.nrows() != m.ncols() || m.iter().any(|x| !x.is_finite()) {
+        return false;
+    }
+    let scale = m.amax().max(1e-300);
+    if (m - m.transpose()).amax() > 1e-9 * scale {
+        return false;
+    }
+    Cholesky::new(symmetrize(m)).is_some()
+}
+
+/// Solve A X = B for symmetric positive-definite A (with jitter if needed).
+pub fn spd_solve(a: &Matrix, b: &Matrix, what: &str) -> Result<Matrix> {
+    Ok(cholesky_jitter(a, what)?.solve(b))
+}
+
+/// Clamp the eigenvalues of a symmetric matrix from below at `floor`, which keeps
+/// a covariance estimate positive definite after a weighted ML update.
+pub fn floor_eigenvalues(m: &Matrix, floor: f64) -> Matrix {
+    let eig = nalgebra::SymmetricEigen::new(symmetrize(m));
+    let vals = eig.eigenvalues.map(|l| if l.is_finite() { l.max(floor) } else { floor });
+    let v = &eig.eigenvectors;
+    symmetrize(&(v * Matrix::from_diagonal(&vals) * v.transpose()))
+}
+
+/// log det of an SPD matrix from its Cholesky factor: 2 Σ log L_ii.
+pub fn log_det_chol(c: &Cholesky<f64, nalgebra::Dyn>) -> f64 {
+    2.0 * c.l_dirty().diagonal().iter().map(|x| x.ln()).sum::<f64>()
+}
+
+/// A vector of independent standard normal draws.
+pub fn randn_vector(n: usize, rng: &mut Rng) -> Vector {
+    Vector::from_fn(n, |_, _| StandardNormal.sample(rng))
+}
+
+/// One draw from N(mean, L Lᵀ) given the lower Cholesky factor `l`.
+pub fn sample_mvn(mean: &Vector, l: &Matrix, rng: &mut Rng) -> Vector {
+    mean + l * randn_vector(mean.len(), rng)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jitter_rescues_semidefinite() {
+        // Rank-1 matrix: positive semi-definite, not definite.
+        let v = Vector::from_vec(vec![1.0, 2.0, 3.0]);
+        let m = &v * v.transpose();
+        assert!(Cholesky::new(m.clone()).is_none());
+        assert!(cholesky_jitter(&m, "m").is_ok());
+        let neg = Matrix::from_diagonal(&Vector::from_vec(vec![1.0, -1.0]));
+        assert!(cholesky_jitter(&neg, "m").is_err());
+    }
+
+    #[test]
+    fn eigen_floor_makes_pd() {
+        let m = Matrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]); // eigenvalues 3, -1
+        let f = floor_eigenvalues(&m, 1e-3);
+        assert!(is_positive_definite(&f));
+        let e = nalgebra::SymmetricEigen::new(f).eigenvalues;
+        assert!((e.min() - 1e-3).abs() < 1e-9 && (e.max() - 3.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn log_det_matches() {
+        let m = Matrix::from_row_slice(2, 2, &[4.0, 1.0, 1.0, 3.0]);
+        let c = cholesky_jitter(&m, "m").unwrap();
+        assert!((log_det_chol(&c) - 11f64.ln()).abs() < 1e-12);
+    }
+}

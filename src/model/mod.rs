@@ -1,0 +1,1 @@
+//! Learned forward models (Gaussian processes) for model-based policy search.

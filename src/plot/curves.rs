@@ -1,0 +1,1 @@
+//! Learning-curve plots. (filled in by the foundation issue)

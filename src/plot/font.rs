@@ -1,0 +1,1 @@
+//! The shipped font. (filled in by the foundation issue)

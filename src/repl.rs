@@ -1,0 +1,1 @@
+//! The REPL (rustyline). (filled in by the foundation issue)

@@ -1,0 +1,76 @@
+//! Seeds and random numbers (`seed`, `rand`, `randn`) and `save` / `load` for
+//! every saveable modpol object.
+
+use super::core::{err, guard, int, RResult, Registrar, Saveables};
+use rand::Rng as _;
+use rand_distr::StandardNormal;
+use rhai::{Dynamic, ImmutableString};
+use std::sync::Arc;
+
+/// Register `seed`, `rand`, `randn`.
+pub fn register(r: &mut Registrar) {
+    r.domain("randomness");
+    let env = r.env();
+    r.func(
+        "seed",
+        "seed(n)",
+        "re-seed the runtime's ChaCha generator (overrides --seed)",
+        move |n: Dynamic| -> RResult<()> {
+            guard(|| {
+                env.reseed(int(&n, "seed")? as u64);
+                Ok(())
+            })
+        },
+    );
+    let env = r.env();
+    r.func(
+        "rand",
+        "rand() -> float",
+        "a uniform draw in [0, 1) from the runtime generator",
+        move || -> f64 { env.with_rng(|g| g.random::<f64>()) },
+    );
+    let env = r.env();
+    r.func(
+        "randn",
+        "randn() -> float",
+        "a standard normal draw from the runtime generator",
+        move || -> f64 { env.with_rng(|g| g.sample(StandardNormal)) },
+    );
+}
+
+/// Register `save` and `load` over the finished registry of saveable types.
+pub fn register_save_load(r: &mut Registrar, kinds: Arc<Saveables>) {
+    r.domain("files");
+    let k = kinds.clone();
+    r.func(
+        "save",
+        "save(value, path)",
+        "write a modpol object as JSON with a type tag and format version (atomic)",
+        move |v: Dynamic, path: ImmutableString| -> RResult<()> {
+            guard(|| {
+                let (tag, data) = k.to_json(&v).ok_or_else(|| {
+                    err(format!(
+                        "save: cannot save a value of type {}; saveable types are: {}",
+                        super::core::type_name(&v),
+                        k.tags().join(", ")
+                    ))
+                })?;
+                crate::io::save_envelope(path.as_str(), &tag, data)?;
+                Ok(())
+            })
+        },
+    );
+    r.func(
+        "load",
+        "load(path) -> object",
+        "read an object written by save()",
+        move |path: ImmutableString| -> RResult<Dynamic> {
+            guard(|| {
+                let env = crate::io::load_envelope(path.as_str())?;
+                kinds
+                    .from_json(&env.tag, env.data)
+                    .map_err(|e| err(format!("load: {path}: {e}")))
+            })
+        },
+    );
+}

@@ -1,0 +1,385 @@
+//! The Rhai layer: thin adapters from script values to the Rust layers below,
+//! argument checks and error text. [`Runtime`] builds the configured engine
+//! (every domain registered, the stdlib modules, imports resolved relative to the
+//! script's folder), runs files and strings, and enforces a host's limits.
+//!
+//! One file per API area: `linalg.rs` (Vector, Matrix), `io.rs` (save, load,
+//! seeds), `plot.rs` (curves), `dmp.rs`, `promp.rs`, `robot.rs`, `learn.rs`,
+//! `tasks.rs`; `core.rs` holds the conventions they share.
+
+pub mod core;
+pub mod dmp;
+pub mod io;
+pub mod learn;
+pub mod linalg;
+pub mod plot;
+pub mod promp;
+pub mod robot;
+pub mod tasks;
+
+use self::core::{Docs, Registrar, Saveables, ScriptEnv};
+use rhai::module_resolvers::{FileModuleResolver, ModuleResolversCollection, StaticModuleResolver};
+use rhai::{Dynamic, Engine, EvalAltResult, Module, ParseError, Position, Scope, AST};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// The Rhai modules of `stdlib/`, compiled into the binary: (import name, source).
+pub const STDLIB: &[(&str, &str)] = &[("stats", include_str!("../../stdlib/stats.rhai"))];
+
+/// Limits a host puts on the scripts it runs (sandboxing untrusted code).
+#[derive(Clone, Debug, Default)]
+pub struct Limits {
+    /// Abort after this many Rhai operations.
+    pub max_operations: Option<u64>,
+    /// Maximum depth of nested function calls.
+    pub max_call_depth: Option<usize>,
+    /// Abort a run that takes longer than this (wall clock).
+    pub deadline: Option<Duration>,
+}
+
+/// Where an error arose: compiling the script or running it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ErrorKind {
+    /// A syntax error, found before anything ran.
+    Compile,
+    /// An error while the script ran.
+    Runtime,
+}
+
+/// A script error rendered for people: `FILE:LINE:COL: message`, followed by
+/// the call chain when it arose inside a function or an imported module.
+#[derive(Clone, Debug)]
+pub struct ScriptError {
+    /// Compile or run time.
+    pub kind: ErrorKind,
+    /// The rendered message (possibly several lines).
+    pub message: String,
+    /// The 1-based line of the innermost position, if known.
+    pub line: Option<usize>,
+}
+
+impl std::fmt::Display for ScriptError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for ScriptError {}
+
+/// The embeddable modpol runtime: a configured engine, a persistent scope and
+/// the shared seeded generator.
+pub struct Runtime {
+    engine: Engine,
+    scope: Scope<'static>,
+    docs: Arc<Docs>,
+    env: ScriptEnv,
+    stdlib: Arc<StaticModuleResolver>,
+    deadline: Arc<Mutex<Option<Instant>>>,
+    limits: Limits,
+    /// Functions defined by earlier `eval` calls (the REPL keeps them).
+    defined: AST,
+}
+
+impl Runtime {
+    /// A runtime with every domain registered, seeded with 0, without limits.
+    pub fn new() -> Self {
+        Self::with_limits(Limits::default())
+    }
+
+    /// A runtime with the given limits.
+    pub fn with_limits(limits: Limits) -> Self {
+        self::core::install_panic_hook();
+        let env = ScriptEnv::new(0);
+        let mut engine = Engine::new();
+        let mut docs = Docs::default();
+        let mut saveables = Saveables::default();
+        {
+            let mut r = Registrar::new(&mut engine, &mut docs, &mut saveables, env.clone());
+            register_all(&mut r);
+        }
+        let saveables = Arc::new(saveables);
+        {
+            let mut none = Saveables::default();
+            let mut r = Registrar::new(&mut engine, &mut docs, &mut none, env.clone());
+            io::register_save_load(&mut r, saveables.clone());
+        }
+        engine.set_max_expr_depths(256, 256);
+        if let Some(n) = limits.max_operations {
+            engine.set_max_operations(n);
+        }
+        if let Some(n) = limits.max_call_depth {
+            engine.set_max_call_levels(n);
+        }
+        let deadline: Arc<Mutex<Option<Instant>>> = Arc::new(Mutex::new(None));
+        if limits.deadline.is_some() {
+            let d = deadline.clone();
+            engine.on_progress(move |_ops| {
+                let due = *d.lock().unwrap_or_else(|p| p.into_inner());
+                match due {
+                    Some(t) if Instant::now() > t => Some(Dynamic::from(
+                        "the script ran past its wall-clock deadline".to_string(),
+                    )),
+                    _ => None,
+                }
+            });
+        }
+        // The stdlib modules are compiled once with the configured engine.
+        let mut stdlib = StaticModuleResolver::new();
+        for (name, src) in STDLIB {
+            let mut ast = engine
+                .compile(*src)
+                .unwrap_or_else(|e| panic!("stdlib module {name} does not compile: {e}"));
+            ast.set_source(format!("stdlib/{name}.rhai"));
+            let module = Module::eval_ast_as_new(Scope::new(), &ast, &engine)
+                .unwrap_or_else(|e| panic!("stdlib module {name} fails to load: {e}"));
+            stdlib.insert(*name, module);
+        }
+        let mut rt = Runtime {
+            engine,
+            scope: Scope::new(),
+            docs: Arc::new(docs),
+            env,
+            stdlib: Arc::new(stdlib),
+            deadline,
+            limits,
+            defined: AST::empty(),
+        };
+        rt.set_import_base(Path::new("."));
+        rt.scope.push("ARGS", rhai::Array::new());
+        rt
+    }
+
+    /// Resolve `import "name"` first against the stdlib, then as a file relative to `dir`.
+    fn set_import_base(&mut self, dir: &Path) {
+        let mut resolvers = ModuleResolversCollection::new();
+        resolvers.push((*self.stdlib).clone());
+        resolvers.push(FileModuleResolver::new_with_path(dir.to_path_buf()));
+        self.engine.set_module_resolver(resolvers);
+    }
+
+    /// The configured engine.
+    pub fn engine(&self) -> &Engine {
+        &self.engine
+    }
+
+    /// The configured engine, to register more functions.
+    pub fn engine_mut(&mut self) -> &mut Engine {
+        &mut self.engine
+    }
+
+    /// The persistent scope: variables survive between `eval` calls.
+    pub fn scope(&self) -> &Scope<'static> {
+        &self.scope
+    }
+
+    /// The persistent scope, to push values in or read results back.
+    pub fn scope_mut(&mut self) -> &mut Scope<'static> {
+        &mut self.scope
+    }
+
+    /// The documentation of every registered function.
+    pub fn docs(&self) -> &Docs {
+        &self.docs
+    }
+
+    /// The limits this runtime enforces.
+    pub fn limits(&self) -> &Limits {
+        &self.limits
+    }
+
+    /// Seed the runtime generator (what `--seed N` does; `seed(n)` in a script overrides it).
+    pub fn set_seed(&mut self, seed: u64) {
+        self.env.reseed(seed);
+    }
+
+    /// Set the `ARGS` array the script sees.
+    pub fn set_args(&mut self, args: &[String]) {
+        let arr: rhai::Array = args.iter().map(|a| Dynamic::from(a.clone())).collect();
+        self.scope.set_value("ARGS", arr);
+    }
+
+    /// Compile a script without running it and return every syntax error found.
+    ///
+    /// Rhai stops at the first syntax error, so after each one the offending line
+    /// is blanked and the file compiled again, as long as that moves forward.
+    pub fn check(&self, source: &str, name: &str) -> Vec<ScriptError> {
+        let mut errors = Vec::new();
+        let mut lines: Vec<String> = source.lines().map(|l| l.to_string()).collect();
+        let mut last_line = 0usize;
+        for _ in 0..50 {
+            match self.engine.compile(lines.join("\n")) {
+                Ok(_) => break,
+                Err(e) => {
+                    let line = e.position().line().unwrap_or(0);
+                    if line == 0 || (line <= last_line && !errors.is_empty()) {
+                        if errors.is_empty() {
+                            errors.push(parse_error(&e, name));
+                        }
+                        break;
+                    }
+                    errors.push(parse_error(&e, name));
+                    last_line = line;
+                    if line > lines.len() {
+                        break;
+                    }
+                    lines[line - 1] = String::new();
+                }
+            }
+        }
+        errors
+    }
+
+    /// Compile `source` (named `name` in messages).
+    pub fn compile(&self, source: &str, name: &str) -> Result<AST, ScriptError> {
+        let mut ast = self
+            .engine
+            .compile_with_scope(&self.scope, source)
+            .map_err(|e| parse_error(&e, name))?;
+        ast.set_source(name.to_string());
+        Ok(ast)
+    }
+
+    /// Run a script file; imports resolve relative to its folder.
+    pub fn run_file(&mut self, path: &Path) -> Result<Dynamic, ScriptError> {
+        let name = path.display().to_string();
+        let source = std::fs::read_to_string(path).map_err(|e| ScriptError {
+            kind: ErrorKind::Runtime,
+            message: format!("{name}: cannot read the script: {e}"),
+            line: None,
+        })?;
+        let dir = path
+            .parent()
+            .map(|p| if p.as_os_str().is_empty() { PathBuf::from(".") } else { p.to_path_buf() })
+            .unwrap_or_else(|| PathBuf::from("."));
+        self.set_import_base(&dir);
+        self.run_source(&source, &name)
+    }
+
+    /// Run a string as a script named `name`. Variables and functions persist
+    /// into later calls (this is what the REPL uses).
+    pub fn run_source(&mut self, source: &str, name: &str) -> Result<Dynamic, ScriptError> {
+        let ast = self.compile(source, name)?;
+        let merged = self.defined.merge(&ast);
+        self.env.set_current_ast(Arc::new(merged.clone()));
+        if let Some(d) = self.limits.deadline {
+            *self.deadline.lock().unwrap_or_else(|p| p.into_inner()) = Some(Instant::now() + d);
+        }
+        let out = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            self.engine.eval_ast_with_scope::<Dynamic>(&mut self.scope, &merged)
+        }));
+        // Keep only the function definitions for later entries.
+        self.defined = merged.clone_functions_only();
+        match out {
+            Ok(Ok(v)) => Ok(v),
+            Ok(Err(e)) => Err(runtime_error(&e, name)),
+            Err(_) => Err(ScriptError {
+                kind: ErrorKind::Runtime,
+                message: format!(
+                    "{name}: internal error in modpol (this is a bug, please report it)"
+                ),
+                line: None,
+            }),
+        }
+    }
+
+    /// Evaluate an expression or statements, as `run_source` with the name `<eval>`.
+    pub fn eval(&mut self, source: &str) -> Result<Dynamic, ScriptError> {
+        self.run_source(source, "<eval>")
+    }
+
+    /// The script-facing name of a value's type ("Vector", "ProMP", "int").
+    pub fn type_name(&self, v: &Dynamic) -> String {
+        self.engine.map_type_name(v.type_name()).to_string()
+    }
+}
+
+impl Default for Runtime {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Register every domain, in the order `modpol doc` lists them.
+fn register_all(r: &mut Registrar) {
+    linalg::register(r);
+    io::register(r);
+    plot::register(r);
+    dmp::register(r);
+    promp::register(r);
+    robot::register(r);
+    learn::register(r);
+    tasks::register(r);
+}
+
+fn pos_text(file: &str, pos: Position) -> String {
+    match (pos.line(), pos.position()) {
+        (Some(l), Some(c)) => format!("{file}:{l}:{c}"),
+        (Some(l), None) => format!("{file}:{l}:1"),
+        _ => file.to_string(),
+    }
+}
+
+fn parse_error(e: &ParseError, name: &str) -> ScriptError {
+    ScriptError {
+        kind: ErrorKind::Compile,
+        message: format!("{}: syntax error: {}", pos_text(name, e.position()), e.err_type()),
+        line: e.position().line(),
+    }
+}
+
+/// The message of one error without Rhai's position suffix.
+fn bare_message(e: &EvalAltResult) -> String {
+    match e {
+        EvalAltResult::ErrorRuntime(d, _) => d.to_string(),
+        EvalAltResult::ErrorTooManyOperations(_) => {
+            "the script exceeded its limit on the number of operations".into()
+        }
+        EvalAltResult::ErrorTerminated(d, _) => d.to_string(),
+        other => {
+            // Rhai appends " (line L, position C)"; the position is printed in front.
+            let text = other.to_string();
+            match text.rfind(" (line ") {
+                Some(i) if text.ends_with(')') => text[..i].to_string(),
+                _ => text,
+            }
+        }
+    }
+}
+
+/// Render a run-time error: the innermost place first, then the call chain.
+fn runtime_error(e: &EvalAltResult, name: &str) -> ScriptError {
+    let mut frames: Vec<String> = Vec::new();
+    let mut file = name.to_string();
+    let mut cur = e;
+    loop {
+        match cur {
+            EvalAltResult::ErrorInFunctionCall(func, src, inner, pos) => {
+                frames.push(format!("  in {func}(), called at {}", pos_text(&file, *pos)));
+                if !src.is_empty() {
+                    file = src.clone();
+                }
+                cur = inner;
+            }
+            EvalAltResult::ErrorInModule(module, inner, pos) => {
+                frames.push(format!(
+                    "  in module \"{module}\", imported at {}",
+                    pos_text(&file, *pos)
+                ));
+                file = module.clone();
+                cur = inner;
+            }
+            _ => break,
+        }
+    }
+    let mut message = format!("{}: {}", pos_text(&file, cur.position()), bare_message(cur));
+    for f in frames.iter().rev() {
+        message.push('\n');
+        message.push_str(f);
+    }
+    ScriptError {
+        kind: ErrorKind::Runtime,
+        message,
+        line: cur.position().line(),
+    }
+}
