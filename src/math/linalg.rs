@@ -44,9 +44,7 @@ pub fn cholesky_jitter(m: &Matrix, what: &str) -> Result<Cholesky<f64, nalgebra:
         }
         delta *= 10.0;
     }
-    Err(Error::numerical(format!(
-        "{what} is not positive definite"
-    )))
+    Err(Error::numerical(format!("{what} is not positive definite")))
 }
 
 /// True when `m` is symmetric (to a relative 1e-9) and its Cholesky factor exists.
@@ -70,7 +68,9 @@ pub fn spd_solve(a: &Matrix, b: &Matrix, what: &str) -> Result<Matrix> {
 /// a covariance estimate positive definite after a weighted ML update.
 pub fn floor_eigenvalues(m: &Matrix, floor: f64) -> Matrix {
     let eig = nalgebra::SymmetricEigen::new(symmetrize(m));
-    let vals = eig.eigenvalues.map(|l| if l.is_finite() { l.max(floor) } else { floor });
+    let vals = eig
+        .eigenvalues
+        .map(|l| if l.is_finite() { l.max(floor) } else { floor });
     let v = &eig.eigenvectors;
     symmetrize(&(v * Matrix::from_diagonal(&vals) * v.transpose()))
 }

@@ -37,7 +37,9 @@ impl Trajectory {
             )));
         }
         if positions.ncols() == 0 {
-            return Err(Error::invalid("a trajectory needs at least one degree of freedom"));
+            return Err(Error::invalid(
+                "a trajectory needs at least one degree of freedom",
+            ));
         }
         if let Some(v) = &velocities {
             if v.shape() != positions.shape() {

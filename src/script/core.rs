@@ -95,7 +95,10 @@ pub fn num(d: &Dynamic, what: &str) -> RResult<f64> {
     } else if let Some(i) = d.clone().try_cast::<i64>() {
         Ok(i as f64)
     } else {
-        Err(err(format!("{what} must be a number, got {}", type_name(d))))
+        Err(err(format!(
+            "{what} must be a number, got {}",
+            type_name(d)
+        )))
     }
 }
 
@@ -190,10 +193,12 @@ pub fn matrix_or_scalar(d: &Dynamic, n: usize, what: &str) -> RResult<Matrix> {
 
 /// Every element of an array cast to `T` (e.g. an array of trajectories).
 pub fn array_of<T: Variant + Clone>(d: &Dynamic, what: &str, elem: &str) -> RResult<Vec<T>> {
-    let a = d
-        .clone()
-        .try_cast::<Array>()
-        .ok_or_else(|| err(format!("{what} must be an array of {elem}, got {}", type_name(d))))?;
+    let a = d.clone().try_cast::<Array>().ok_or_else(|| {
+        err(format!(
+            "{what} must be an array of {elem}, got {}",
+            type_name(d)
+        ))
+    })?;
     a.into_iter()
         .enumerate()
         .map(|(i, x)| {
@@ -293,7 +298,10 @@ impl Opts {
         if x.is_finite() && x > 0.0 {
             Ok(x)
         } else {
-            Err(err(format!("{} must be a positive number, got {x}", self.what(key))))
+            Err(err(format!(
+                "{} must be a positive number, got {x}",
+                self.what(key)
+            )))
         }
     }
 
@@ -328,9 +336,9 @@ impl Opts {
     pub fn string_opt(&self, key: &str) -> RResult<Option<String>> {
         self.get(key)
             .map(|d| {
-                d.clone().into_string().map_err(|t| {
-                    err(format!("{} must be a string, got {t}", self.what(key)))
-                })
+                d.clone()
+                    .into_string()
+                    .map_err(|t| err(format!("{} must be a string, got {t}", self.what(key))))
             })
             .transpose()
     }
@@ -344,19 +352,27 @@ impl Opts {
             Err(err(format!(
                 "{} must be one of {}, got \"{s}\"",
                 self.what(key),
-                choices.iter().map(|c| format!("\"{c}\"")).collect::<Vec<_>>().join(", ")
+                choices
+                    .iter()
+                    .map(|c| format!("\"{c}\""))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             )))
         }
     }
 
     /// A vector, if given.
     pub fn vector_opt(&self, key: &str) -> RResult<Option<Vector>> {
-        self.get(key).map(|d| vector(d, &self.what(key))).transpose()
+        self.get(key)
+            .map(|d| vector(d, &self.what(key)))
+            .transpose()
     }
 
     /// A matrix, if given.
     pub fn matrix_opt(&self, key: &str) -> RResult<Option<Matrix>> {
-        self.get(key).map(|d| matrix(d, &self.what(key))).transpose()
+        self.get(key)
+            .map(|d| matrix(d, &self.what(key)))
+            .transpose()
     }
 
     /// An array of numbers (as `Vec<f64>`), if given.
@@ -496,10 +512,18 @@ impl Docs {
         let mut out = String::new();
         for (domain, es) in groups {
             out.push_str(&format!("## {domain}\n"));
-            let width = es.iter().map(|e| e.signature.len()).max().unwrap_or(0).min(60);
+            let width = es
+                .iter()
+                .map(|e| e.signature.len())
+                .max()
+                .unwrap_or(0)
+                .min(60);
             for e in es {
                 if e.signature.len() > width {
-                    out.push_str(&format!("  {}\n  {:width$}    {}\n", e.signature, "", e.help));
+                    out.push_str(&format!(
+                        "  {}\n  {:width$}    {}\n",
+                        e.signature, "", e.help
+                    ));
                 } else {
                     out.push_str(&format!("  {:width$}    {}\n", e.signature, e.help));
                 }

@@ -16,6 +16,7 @@ pub mod plot;
 pub mod promp;
 pub mod robot;
 pub mod tasks;
+pub mod trajectory;
 
 use self::core::{Docs, Registrar, Saveables, ScriptEnv};
 use rhai::module_resolvers::{FileModuleResolver, ModuleResolversCollection, StaticModuleResolver};
@@ -250,7 +251,13 @@ impl Runtime {
         })?;
         let dir = path
             .parent()
-            .map(|p| if p.as_os_str().is_empty() { PathBuf::from(".") } else { p.to_path_buf() })
+            .map(|p| {
+                if p.as_os_str().is_empty() {
+                    PathBuf::from(".")
+                } else {
+                    p.to_path_buf()
+                }
+            })
             .unwrap_or_else(|| PathBuf::from("."));
         self.set_import_base(&dir);
         self.run_source(&source, &name)
@@ -266,7 +273,8 @@ impl Runtime {
             *self.deadline.lock().unwrap_or_else(|p| p.into_inner()) = Some(Instant::now() + d);
         }
         let out = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            self.engine.eval_ast_with_scope::<Dynamic>(&mut self.scope, &merged)
+            self.engine
+                .eval_ast_with_scope::<Dynamic>(&mut self.scope, &merged)
         }));
         // Keep only the function definitions for later entries.
         self.defined = merged.clone_functions_only();
@@ -305,6 +313,7 @@ fn register_all(r: &mut Registrar) {
     linalg::register(r);
     io::register(r);
     plot::register(r);
+    trajectory::register(r);
     dmp::register(r);
     promp::register(r);
     robot::register(r);
@@ -323,7 +332,11 @@ fn pos_text(file: &str, pos: Position) -> String {
 fn parse_error(e: &ParseError, name: &str) -> ScriptError {
     ScriptError {
         kind: ErrorKind::Compile,
-        message: format!("{}: syntax error: {}", pos_text(name, e.position()), e.err_type()),
+        message: format!(
+            "{}: syntax error: {}",
+            pos_text(name, e.position()),
+            e.err_type()
+        ),
         line: e.position().line(),
     }
 }
@@ -355,7 +368,10 @@ fn runtime_error(e: &EvalAltResult, name: &str) -> ScriptError {
     loop {
         match cur {
             EvalAltResult::ErrorInFunctionCall(func, src, inner, pos) => {
-                frames.push(format!("  in {func}(), called at {}", pos_text(&file, *pos)));
+                frames.push(format!(
+                    "  in {func}(), called at {}",
+                    pos_text(&file, *pos)
+                ));
                 if !src.is_empty() {
                     file = src.clone();
                 }

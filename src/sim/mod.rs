@@ -4,5 +4,6 @@
 
 pub mod hockey;
 pub mod physics;
+pub mod planner;
 pub mod robot;
 pub mod tetherball;
