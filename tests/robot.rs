@@ -1,0 +1,255 @@
+//! Robots from URDF: forward kinematics against closed forms and the published
+//! DH tables, Jacobians against finite differences, inverse kinematics, and
+//! malformed URDFs rejected with a reason.
+
+use modpol::sim::robot::{IkOptions, Robot};
+use nalgebra::{Matrix4, Vector3};
+
+fn planar_closed_form(q: &[f64], l: f64) -> (f64, f64) {
+    let (mut x, mut y, mut a) = (0.0, 0.0, 0.0);
+    for qi in q {
+        a += qi;
+        x += l * a.cos();
+        y += l * a.sin();
+    }
+    (x, y)
+}
+
+#[test]
+fn planar_fk_matches_closed_form() {
+    let r = Robot::builtin("planar7").unwrap();
+    assert_eq!(r.dof(), 7);
+    for k in 0..20 {
+        let q: Vec<f64> = (0..7)
+            .map(|i| ((k * 7 + i) as f64 * 0.77).sin() * 1.5)
+            .collect();
+        let p = r.fk(&q).unwrap();
+        let (x, y) = planar_closed_form(&q, 0.25);
+        assert!((p.x - x).abs() < 1e-12 && (p.y - y).abs() < 1e-12 && p.z.abs() < 1e-12);
+        let pts = r.link_positions(&q).unwrap();
+        assert_eq!(pts.len(), 9);
+        assert!((pts[8] - p).norm() < 1e-12);
+        // Consecutive joints are one link length apart (joint 1 sits on the base).
+        for w in pts[1..].windows(2) {
+            assert!(((w[1] - w[0]).norm() - 0.25).abs() < 1e-12);
+        }
+    }
+}
+
+/// Standard DH (Spong): T = Rz(θ) Tz(d) Tx(a) Rx(α).
+fn dh(theta: f64, d: f64, a: f64, alpha: f64) -> Matrix4<f64> {
+    let (ct, st) = (theta.cos(), theta.sin());
+    let (ca, sa) = (alpha.cos(), alpha.sin());
+    Matrix4::new(
+        ct,
+        -st * ca,
+        st * sa,
+        a * ct,
+        st,
+        ct * ca,
+        -ct * sa,
+        a * st,
+        0.0,
+        sa,
+        ca,
+        d,
+        0.0,
+        0.0,
+        0.0,
+        1.0,
+    )
+}
+
+#[test]
+fn wam_fk_matches_published_dh_table() {
+    use std::f64::consts::FRAC_PI_2 as P;
+    let table = [
+        (0.0, -P, 0.0),
+        (0.0, P, 0.0),
+        (0.045, -P, 0.55),
+        (-0.045, P, 0.0),
+        (0.0, -P, 0.3),
+        (0.0, P, 0.0),
+        (0.0, 0.0, 0.06),
+    ];
+    let r = Robot::builtin("barrett_wam").unwrap();
+    assert_eq!(r.limits()[3], (-0.9, 3.1));
+    for k in 0..10 {
+        let q: Vec<f64> = (0..7).map(|i| ((k * 3 + i) as f64 * 1.3).cos()).collect();
+        let mut t = Matrix4::identity();
+        for (i, (a, al, d)) in table.iter().enumerate() {
+            t *= dh(q[i], *d, *a, *al);
+        }
+        let pose = r.fk_pose(&q).unwrap().to_homogeneous();
+        assert!((pose - t).amax() < 1e-12, "q = {q:?}");
+    }
+}
+
+#[test]
+fn lwr4_zero_posture_is_straight_up() {
+    let r = Robot::builtin("kuka_lwr4").unwrap();
+    let p = r.fk(&[0.0; 7]).unwrap();
+    assert!((p - Vector3::new(0.0, 0.0, 1.1785)).norm() < 1e-12);
+    // Bending A4 by 90° puts the wrist 0.39 + 0.078 m out sideways from the elbow at 0.7105 m.
+    let p = r
+        .fk(&[0.0, 0.0, 0.0, std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0])
+        .unwrap();
+    assert!((p.z - 0.7105).abs() < 1e-12);
+    assert!(((p.x * p.x + p.y * p.y).sqrt() - 0.468).abs() < 1e-12);
+}
+
+#[test]
+fn jacobians_match_finite_differences() {
+    for name in ["planar7", "kuka_lwr4", "barrett_wam"] {
+        let r = Robot::builtin(name).unwrap();
+        let q: Vec<f64> = (0..r.dof()).map(|i| 0.3 + 0.2 * i as f64).collect();
+        let j = r.jacobian(&q).unwrap();
+        assert_eq!(j.shape(), (6, r.dof()));
+        let h = 1e-6;
+        let pose = r.fk_pose(&q).unwrap();
+        for i in 0..r.dof() {
+            let mut qp = q.clone();
+            qp[i] += h;
+            let mut qm = q.clone();
+            qm[i] -= h;
+            let (pp, pm) = (r.fk_pose(&qp).unwrap(), r.fk_pose(&qm).unwrap());
+            let dp = (pp.translation.vector - pm.translation.vector) / (2.0 * h);
+            // Angular velocity from the rotation increment R(q+h) R(q)ᵀ ≈ I + [ω h]×.
+            let w = (pp.rotation * pose.rotation.inverse()).scaled_axis()
+                - (pm.rotation * pose.rotation.inverse()).scaled_axis();
+            let w = w / (2.0 * h);
+            for k in 0..3 {
+                assert!((j[(k, i)] - dp[k]).abs() < 1e-7, "{name} lin {k},{i}");
+                assert!((j[(k + 3, i)] - w[k]).abs() < 1e-7, "{name} ang {k},{i}");
+            }
+        }
+    }
+}
+
+#[test]
+fn ik_reaches_reachable_and_reports_unreachable() {
+    let r = Robot::builtin("planar7").unwrap();
+    let q0 = vec![0.3; 7];
+    for target in [[0.8, 0.6], [-0.5, 1.0], [1.2, -0.4], [0.3, 0.2]] {
+        let t = Vector3::new(target[0], target[1], 0.0);
+        let res = r.ik(&t, &q0, &IkOptions::default()).unwrap();
+        assert!(res.converged, "{target:?}: error {}", res.error);
+        assert!((r.fk(&res.q).unwrap() - t).norm() < 1e-5);
+        for (q, (lo, hi)) in res.q.iter().zip(r.limits()) {
+            assert!(q >= lo && q <= hi);
+        }
+    }
+    let far = Vector3::new(3.0, 0.0, 0.0);
+    let res = r.ik(&far, &q0, &IkOptions::default()).unwrap();
+    assert!(!res.converged);
+    assert!(res.error > 1.2);
+    // Out of the plane is unreachable for a planar arm.
+    let res = r
+        .ik(&Vector3::new(0.5, 0.5, 0.3), &q0, &IkOptions::default())
+        .unwrap();
+    assert!(!res.converged && (res.error - 0.3).abs() < 1e-3);
+    // The 3-D arms reach a point in front of them.
+    for name in ["kuka_lwr4", "barrett_wam"] {
+        let r = Robot::builtin(name).unwrap();
+        let t = Vector3::new(0.4, 0.2, 0.6);
+        let res = r.ik(&t, &[0.1; 7], &IkOptions::default()).unwrap();
+        assert!(res.converged, "{name}: {}", res.error);
+    }
+    assert!(r.ik(&far, &[0.0; 3], &IkOptions::default()).is_err());
+}
+
+fn joint(name: &str, parent: &str, child: &str, ty: &str) -> String {
+    format!(
+        r#"<joint name="{name}" type="{ty}"><parent link="{parent}"/><child link="{child}"/>
+           <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>"#
+    )
+}
+
+fn urdf(links: &[&str], joints: &[String]) -> String {
+    let mut s = String::from(r#"<robot name="t">"#);
+    for l in links {
+        s += &format!(r#"<link name="{l}"/>"#);
+    }
+    for j in joints {
+        s += j;
+    }
+    s + "</robot>"
+}
+
+#[test]
+fn malformed_urdfs_say_why() {
+    let cases: Vec<(String, &str)> = vec![
+        ("<robot name=\"x\"><link name=".into(), "not a valid URDF"),
+        (
+            urdf(&["a", "b"], &[joint("j", "a", "nope", "revolute")]),
+            "child link \"nope\", which is not defined",
+        ),
+        (
+            urdf(
+                &["a", "b"],
+                &[
+                    joint("j1", "a", "b", "revolute"),
+                    joint("j2", "b", "a", "revolute"),
+                ],
+            ),
+            "loop",
+        ),
+        (
+            urdf(&["a", "b"], &[joint("j", "a", "b", "fixed")]),
+            "no movable joint",
+        ),
+        (
+            urdf(&["a", "b"], &[joint("j", "a", "b", "floating")]),
+            "cannot use",
+        ),
+        (
+            urdf(&["a", "b", "c"], &[joint("j", "a", "b", "revolute")]),
+            "2 root links",
+        ),
+        (
+            urdf(
+                &["a", "b", "c"],
+                &[
+                    joint("j1", "a", "b", "revolute"),
+                    joint("j2", "c", "b", "revolute"),
+                ],
+            ),
+            "child of two joints",
+        ),
+    ];
+    for (xml, want) in cases {
+        let e = Robot::from_urdf_str(&xml, "bad.urdf")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(want) && e.contains("bad.urdf"),
+            "{e:?} should say {want:?}"
+        );
+    }
+    assert!(Robot::builtin("r2d2")
+        .unwrap_err()
+        .to_string()
+        .contains("planar7"));
+    assert!(Robot::from_urdf_file(std::path::Path::new("/nonexistent.urdf")).is_err());
+}
+
+#[test]
+fn tip_link_option_and_prismatic_joint() {
+    let xml = urdf(
+        &["a", "b", "c", "d"],
+        &[
+            joint("j1", "a", "b", "revolute"),
+            format!(
+                r#"<joint name="slide" type="prismatic"><origin xyz="1 0 0"/><parent link="b"/><child link="c"/>
+                   <axis xyz="1 0 0"/><limit lower="0" upper="0.5" effort="1" velocity="1"/></joint>"#
+            ),
+            joint("j3", "a", "d", "revolute"),
+        ],
+    );
+    let r = Robot::from_urdf_str(&xml, "t.urdf").unwrap();
+    assert_eq!(r.joint_names(), &["j1".to_string(), "slide".to_string()]);
+    let p = r.fk(&[std::f64::consts::FRAC_PI_2, 0.25]).unwrap();
+    assert!((p - Vector3::new(0.0, 1.25, 0.0)).norm() < 1e-12);
+    let r = Robot::from_urdf_str_to(&xml, "t.urdf", Some("d")).unwrap();
+    assert_eq!(r.dof(), 1);
+}
