@@ -239,10 +239,9 @@ fn tip_link_option_and_prismatic_joint() {
         &["a", "b", "c", "d"],
         &[
             joint("j1", "a", "b", "revolute"),
-            format!(
                 r#"<joint name="slide" type="prismatic"><origin xyz="1 0 0"/><parent link="b"/><child link="c"/>
                    <axis xyz="1 0 0"/><limit lower="0" upper="0.5" effort="1" velocity="1"/></joint>"#
-            ),
+            .to_string(),
             joint("j3", "a", "d", "revolute"),
         ],
     );
