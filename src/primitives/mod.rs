@@ -10,3 +10,4 @@ pub mod dmp;
 pub mod promp;
 pub mod trajdist;
 pub mod trajectory;
+pub mod demos;
