@@ -11,3 +11,4 @@ pub mod promp;
 pub mod trajdist;
 pub mod trajectory;
 pub mod demos;
+pub mod dmp_rhythmic;
