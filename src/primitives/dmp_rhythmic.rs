@@ -17,13 +17,12 @@ pub fn estimate_period(demo: &Trajectory) -> Result<f64> {
     let dur = demo.duration();
     let step = dur / (m - 1) as f64;
     let dof = demo.dof();
-    let mut xs = vec![vec![0.0; m]; dof];
-    for k in 0..m {
-        let p = demo.at(t0 + k as f64 * step)?;
-        for d in 0..dof {
-            xs[d][k] = p[d];
-        }
-    }
+    let samples = (0..m)
+        .map(|k| demo.at(t0 + k as f64 * step))
+        .collect::<Result<Vec<_>>>()?;
+    let mut xs: Vec<Vec<f64>> = (0..dof)
+        .map(|d| samples.iter().map(|p| p[d]).collect())
+        .collect();
     let mut signals = Vec::new();
     for x in &mut xs {
         let mean = x.iter().sum::<f64>() / m as f64;
