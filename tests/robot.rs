@@ -252,3 +252,75 @@ fn tip_link_option_and_prismatic_joint() {
     let r = Robot::from_urdf_str_to(&xml, "t.urdf", Some("d")).unwrap();
     assert_eq!(r.dof(), 1);
 }
+
+mod via_points {
+    use modpol::sim::planner::{via_point_demos, ViaPointSpec};
+    use modpol::sim::robot::Robot;
+
+    fn std_of(xs: &[f64]) -> f64 {
+        let m = xs.iter().sum::<f64>() / xs.len() as f64;
+        (xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (xs.len() - 1) as f64).sqrt()
+    }
+
+    #[test]
+    fn demos_pass_the_via_point_and_target_with_minimum_intervention() {
+        let robot = Robot::builtin("planar7").unwrap();
+        let spec = ViaPointSpec::default();
+        let mut rng = modpol::rng::from_seed(7);
+        let demos = via_point_demos(&robot, &spec, 20, &mut rng).unwrap();
+        assert_eq!(demos.len(), 20);
+        let (tv, pv) = spec.via[0];
+        let kv = (tv / spec.dt).round() as usize;
+        let mut ee = vec![Vec::new(), Vec::new()];
+        let mut joints = vec![Vec::new(); 7];
+        for d in &demos {
+            assert_eq!(d.len(), 101);
+            let q_via: Vec<f64> = d.positions().row(kv).iter().copied().collect();
+            let x = robot.fk(&q_via).unwrap();
+            assert!(((x.x - pv[0]).powi(2) + (x.y - pv[1]).powi(2)).sqrt() < 5e-3);
+            let q_end: Vec<f64> = d.positions().row(100).iter().copied().collect();
+            let xe = robot.fk(&q_end).unwrap();
+            let err = ((xe.x - spec.target[0]).powi(2) + (xe.y - spec.target[1]).powi(2)).sqrt();
+            assert!(err < 5e-3);
+            // Starts at q0 and ends at rest.
+            assert!(d.given_velocities().unwrap().row(100).amax() < 1e-6);
+            // Mid-way between the constraints the end effector is free to vary.
+            let q_mid: Vec<f64> = d.positions().row(60).iter().copied().collect();
+            let xm = robot.fk(&q_mid).unwrap();
+            ee[0].push(xm.x);
+            ee[1].push(xm.y);
+            for (j, q) in q_via.iter().enumerate() {
+                joints[j].push(*q);
+            }
+        }
+        let joint_sd = joints.iter().map(|j| std_of(j)).sum::<f64>() / 7.0;
+        // Task-space spread at the via-point is ~0 (< 5 mm by construction);
+        // joint spread must be large: at least 0.05 rad on average.
+        assert!(joint_sd > 0.05, "joint std at the via-point {joint_sd}");
+        // The end effector does vary away from the constraints (the demos differ).
+        assert!(std_of(&ee[0]) + std_of(&ee[1]) > 0.01);
+        // Same seed, same demos.
+        let again = via_point_demos(&robot, &spec, 20, &mut modpol::rng::from_seed(7)).unwrap();
+        assert_eq!(again, demos);
+    }
+
+    #[test]
+    fn bad_specs_are_errors() {
+        let robot = Robot::builtin("planar7").unwrap();
+        let mut rng = modpol::rng::from_seed(1);
+        assert!(via_point_demos(&robot, &ViaPointSpec::default(), 0, &mut rng).is_err());
+        let far = ViaPointSpec {
+            target: [5.0, 0.0],
+            ..Default::default()
+        };
+        let e = via_point_demos(&robot, &far, 1, &mut rng)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("reachable"), "{e}");
+        let late = ViaPointSpec {
+            via: vec![(1.5, [0.5, 0.5])],
+            ..Default::default()
+        };
+        assert!(via_point_demos(&robot, &late, 1, &mut rng).is_err());
+    }
+}
