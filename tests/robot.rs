@@ -271,7 +271,7 @@ mod via_points {
         assert_eq!(demos.len(), 20);
         let (tv, pv) = spec.via[0];
         let kv = (tv / spec.dt).round() as usize;
-        let mut ee = vec![Vec::new(), Vec::new()];
+        let mut ee = [Vec::new(), Vec::new()];
         let mut joints = vec![Vec::new(); 7];
         for d in &demos {
             assert_eq!(d.len(), 101);
