@@ -1,6 +1,344 @@
-//! The REPL (placeholder until the REPL lands).
+//! The interactive prompt (rustyline): history in `~/.modpol_history`,
+//! multi-line input (an unfinished block continues on the next line), tab
+//! completion of registered functions, variables and `:commands`, and
+//! `:help [NAME]`, `:load FILE`, `:vars`, `:quit`. An error never ends the
+//! session; values print with their type. When stdin is not a terminal the same
+//! loop reads plain lines, so the REPL can be driven by a pipe (and tested).
+
+use crate::script::core::Docs;
 use crate::Runtime;
-/// Run the REPL.
-pub fn run(_rt: &mut Runtime) -> std::io::Result<()> {
-    Ok(())
+use rustyline::completion::{Completer, Pair};
+use rustyline::error::ReadlineError;
+use rustyline::highlight::Highlighter;
+use rustyline::hint::Hinter;
+use rustyline::history::DefaultHistory;
+use rustyline::validate::Validator;
+use rustyline::{Context, Editor, Helper};
+use std::io::{BufRead, IsTerminal, Write};
+use std::sync::{Arc, Mutex};
+
+const COMMANDS: &[&str] = &[":help", ":load", ":vars", ":quit", ":exit"];
+
+/// Names offered by tab completion; the variables part is refreshed after each entry.
+struct Completions {
+    functions: Vec<String>,
+    variables: Arc<Mutex<Vec<String>>>,
+}
+
+impl Helper for Completions {}
+impl Hinter for Completions {
+    type Hint = String;
+}
+impl Highlighter for Completions {}
+impl Validator for Completions {}
+
+impl Completer for Completions {
+    type Candidate = Pair;
+
+    fn complete(
+        &self,
+        line: &str,
+        pos: usize,
+        _ctx: &Context<'_>,
+    ) -> rustyline::Result<(usize, Vec<Pair>)> {
+        let before = &line[..pos];
+        let start = before
+            .rfind(|c: char| !(c.is_alphanumeric() || c == '_' || c == ':'))
+            .map(|i| i + 1)
+            .unwrap_or(0);
+        let word = &before[start..];
+        if word.is_empty() {
+            return Ok((start, Vec::new()));
+        }
+        let vars = self.variables.lock().map(|v| v.clone()).unwrap_or_default();
+        let mut out: Vec<String> = COMMANDS
+            .iter()
+            .map(|c| c.to_string())
+            .chain(self.functions.iter().cloned())
+            .chain(vars)
+            .filter(|n| n.starts_with(word))
+            .collect();
+        out.sort();
+        out.dedup();
+        Ok((
+            start,
+            out.into_iter()
+                .map(|n| Pair {
+                    display: n.clone(),
+                    replacement: n,
+                })
+                .collect(),
+        ))
+    }
+}
+
+/// True when `src` is an unfinished entry: an open bracket, brace or
+/// parenthesis, or an unterminated string, outside comments.
+pub fn is_incomplete(src: &str) -> bool {
+    let mut depth: i64 = 0;
+    let mut chars = src.chars().peekable();
+    let mut in_str: Option<char> = None;
+    while let Some(c) = chars.next() {
+        if let Some(q) = in_str {
+            match c {
+                '\\' => {
+                    chars.next();
+                }
+                c if c == q => in_str = None,
+                _ => {}
+            }
+            continue;
+        }
+        match c {
+            '"' | '`' => in_str = Some(c),
+            '\'' => {
+                // A character literal: skip it whole.
+                if chars.next() == Some('\\') {
+                    chars.next();
+                }
+                chars.next();
+            }
+            '/' if chars.peek() == Some(&'/') => {
+                for d in chars.by_ref() {
+                    if d == '\n' {
+                        break;
+                    }
+                }
+            }
+            '/' if chars.peek() == Some(&'*') => {
+                chars.next();
+                let mut prev = ' ';
+                for d in chars.by_ref() {
+                    if prev == '*' && d == '/' {
+                        break;
+                    }
+                    prev = d;
+                }
+            }
+            '(' | '[' | '{' => depth += 1,
+            ')' | ']' | '}' => depth -= 1,
+            _ => {}
+        }
+    }
+    depth > 0 || in_str.is_some()
+}
+
+enum Input {
+    Line(String),
+    Interrupted,
+    Eof,
+}
+
+trait LineSource {
+    fn read(&mut self, prompt: &str) -> Input;
+    fn remember(&mut self, _entry: &str) {}
+}
+
+struct Terminal {
+    editor: Editor<Completions, DefaultHistory>,
+}
+
+impl LineSource for Terminal {
+    fn read(&mut self, prompt: &str) -> Input {
+        match self.editor.readline(prompt) {
+            Ok(l) => Input::Line(l),
+            Err(ReadlineError::Interrupted) => Input::Interrupted,
+            Err(_) => Input::Eof,
+        }
+    }
+    fn remember(&mut self, entry: &str) {
+        let _ = self.editor.add_history_entry(entry);
+    }
+}
+
+struct Piped<R: BufRead> {
+    input: R,
+}
+
+impl<R: BufRead> LineSource for Piped<R> {
+    fn read(&mut self, _prompt: &str) -> Input {
+        let mut s = String::new();
+        match self.input.read_line(&mut s) {
+            Ok(0) | Err(_) => Input::Eof,
+            Ok(_) => Input::Line(s.trim_end_matches(['\n', '\r']).to_string()),
+        }
+    }
+}
+
+fn history_path() -> Option<std::path::PathBuf> {
+    dirs::home_dir().map(|h| h.join(".modpol_history"))
+}
+
+/// Run the REPL on the terminal, or on piped stdin when it is not one.
+pub fn run(rt: &mut Runtime) -> std::io::Result<()> {
+    let stdout = std::io::stdout();
+    if std::io::stdin().is_terminal() {
+        let variables = Arc::new(Mutex::new(Vec::new()));
+        let mut functions: Vec<String> =
+            rt.docs().entries().iter().map(|e| e.name.clone()).collect();
+        functions.retain(|n| n.chars().all(|c| c.is_alphanumeric() || c == '_'));
+        functions.sort();
+        functions.dedup();
+        let mut editor: Editor<Completions, DefaultHistory> =
+            Editor::new().map_err(|e| std::io::Error::other(e.to_string()))?;
+        editor.set_helper(Some(Completions {
+            functions,
+            variables: variables.clone(),
+        }));
+        if let Some(p) = history_path() {
+            let _ = editor.load_history(&p);
+        }
+        println!(
+            "modpol {} — :help for help, :quit to leave",
+            env!("CARGO_PKG_VERSION")
+        );
+        let mut term = Terminal { editor };
+        let r = session(rt, &mut term, &mut stdout.lock(), Some(&variables));
+        if let Some(p) = history_path() {
+            let _ = term.editor.save_history(&p);
+        }
+        r
+    } else {
+        let stdin = std::io::stdin();
+        let mut src = Piped {
+            input: stdin.lock(),
+        };
+        session(rt, &mut src, &mut stdout.lock(), None)
+    }
+}
+
+/// Run a REPL session over any line reader, writing to `out` (used by tests).
+pub fn run_with(
+    rt: &mut Runtime,
+    input: impl BufRead,
+    out: &mut impl Write,
+) -> std::io::Result<()> {
+    session(rt, &mut Piped { input }, out, None)
+}
+
+fn session(
+    rt: &mut Runtime,
+    src: &mut impl LineSource,
+    out: &mut impl Write,
+    variables: Option<&Arc<Mutex<Vec<String>>>>,
+) -> std::io::Result<()> {
+    let mut entry = 1usize;
+    loop {
+        let mut buf = String::new();
+        let mut prompt = "modpol> ";
+        let text = loop {
+            match src.read(prompt) {
+                Input::Eof => {
+                    if buf.is_empty() {
+                        return Ok(());
+                    }
+                    break buf;
+                }
+                Input::Interrupted => {
+                    buf.clear();
+                    prompt = "modpol> ";
+                    continue;
+                }
+                Input::Line(l) => {
+                    if !buf.is_empty() {
+                        buf.push('\n');
+                    }
+                    buf.push_str(&l);
+                    if is_incomplete(&buf) {
+                        prompt = "   ...> ";
+                        continue;
+                    }
+                    break buf;
+                }
+            }
+        };
+        let trimmed = text.trim();
+        if trimmed.is_empty() {
+            continue;
+        }
+        src.remember(trimmed);
+        if let Some(cmd) = trimmed.strip_prefix(':') {
+            let mut parts = cmd.splitn(2, char::is_whitespace);
+            let name = parts.next().unwrap_or("");
+            let arg = parts.next().map(str::trim).filter(|a| !a.is_empty());
+            match name {
+                "quit" | "exit" | "q" => return Ok(()),
+                "help" | "h" => writeln!(out, "{}", help_text(rt, arg))?,
+                "vars" => {
+                    for (n, _, v) in rt.scope().iter() {
+                        writeln!(out, "{n}: {}", rt.type_name(&v))?;
+                    }
+                }
+                "load" => match arg {
+                    None => writeln!(out, "error: :load needs a file name")?,
+                    Some(f) => match rt.run_file(std::path::Path::new(f)) {
+                        Ok(v) => print_value(rt, &v, out)?,
+                        Err(e) => writeln!(out, "{e}")?,
+                    },
+                },
+                other => writeln!(
+                    out,
+                    "error: unknown command :{other}; commands are {}",
+                    COMMANDS.join(", ")
+                )?,
+            }
+        } else {
+            match rt.run_source(&text, &format!("<repl:{entry}>")) {
+                Ok(v) => print_value(rt, &v, out)?,
+                Err(e) => writeln!(out, "{e}")?,
+            }
+            entry += 1;
+        }
+        out.flush()?;
+        if let Some(vars) = variables {
+            if let Ok(mut v) = vars.lock() {
+                *v = rt.scope().iter().map(|(n, _, _)| n.to_string()).collect();
+            }
+        }
+    }
+}
+
+fn print_value(rt: &Runtime, v: &rhai::Dynamic, out: &mut impl Write) -> std::io::Result<()> {
+    if v.is_unit() {
+        return Ok(());
+    }
+    writeln!(out, "{} : {}", rt.display(v), rt.type_name(v))
+}
+
+fn help_text(rt: &Runtime, name: Option<&str>) -> String {
+    match name {
+        None => format!(
+            "Type Rhai statements; an unfinished block continues on the next line.\n\
+             Commands: :help [NAME]  :load FILE  :vars  :quit\n\n{}",
+            Docs::render(&rt.docs().matching(None))
+        ),
+        Some(n) => {
+            let exact = rt.docs().lookup(n);
+            let entries = if exact.is_empty() {
+                rt.docs().matching(Some(n))
+            } else {
+                exact
+            };
+            if entries.is_empty() {
+                format!("no function matches \"{n}\"")
+            } else {
+                Docs::render(&entries)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn incomplete_detection() {
+        assert!(is_incomplete("fn f(x) {"));
+        assert!(is_incomplete("let a = [1,\n2"));
+        assert!(!is_incomplete("fn f(x) { x + 1 }"));
+        assert!(!is_incomplete("let s = \"{\";"));
+        assert!(!is_incomplete("// {\n1"));
+        assert!(is_incomplete("let s = \"abc"));
+    }
 }

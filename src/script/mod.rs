@@ -296,9 +296,29 @@ impl Runtime {
         self.run_source(source, "<eval>")
     }
 
+    /// A value as `print` shows it (its registered `to_string`, if any).
+    pub fn display(&self, v: &Dynamic) -> String {
+        let f = rhai::FnPtr::new("to_string");
+        if let Ok(f) = f {
+            if let Ok(s) = f.call::<String>(&self.engine, &self.defined, (v.clone(),)) {
+                return s;
+            }
+        }
+        v.to_string()
+    }
+
     /// The script-facing name of a value's type ("Vector", "ProMP", "int").
     pub fn type_name(&self, v: &Dynamic) -> String {
-        self.engine.map_type_name(v.type_name()).to_string()
+        match self.engine.map_type_name(v.type_name()) {
+            "i64" => "int".into(),
+            "f64" => "float".into(),
+            "bool" => "bool".into(),
+            "char" => "char".into(),
+            n if n.ends_with("ImmutableString") || n == "string" => "string".into(),
+            n if n.ends_with("Array") || n == "array" => "array".into(),
+            n if n.ends_with("Map") || n == "map" => "map".into(),
+            n => n.rsplit("::").next().unwrap_or(n).to_string(),
+        }
     }
 }
 

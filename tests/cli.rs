@@ -1,0 +1,235 @@
+//! The `modpol` binary driven as a user drives it.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn modpol() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_modpol"))
+}
+
+fn script(dir: &Path, name: &str, body: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, body).unwrap();
+    p
+}
+
+fn run(args: &[&str]) -> Output {
+    modpol().args(args).output().unwrap()
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).to_string()
+}
+
+#[test]
+fn prints_a_computed_value() {
+    let d = tempfile::tempdir().unwrap();
+    let f = script(
+        d.path(),
+        "a.rhai",
+        "let v = vec([3, 4]);\nprint(v.norm() * 2);\n",
+    );
+    let o = run(&["run", f.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(text(&o.stdout).trim(), "10.0");
+}
+
+#[test]
+fn args_reach_the_script() {
+    let d = tempfile::tempdir().unwrap();
+    let f = script(
+        d.path(),
+        "a.rhai",
+        "print(ARGS.len()); print(ARGS[0]); print(ARGS[1]);\n",
+    );
+    let o = run(&["run", f.to_str().unwrap(), "--quick", "x y"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(text(&o.stdout), "2\n--quick\nx y\n");
+}
+
+#[test]
+fn runtime_error_on_line_3_exits_1_and_names_the_line() {
+    let d = tempfile::tempdir().unwrap();
+    let f = script(
+        d.path(),
+        "err.rhai",
+        "let a = 1;\nlet b = 2;\nlet c = a + undefined_variable;\n",
+    );
+    let o = run(&["run", f.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = text(&o.stderr);
+    assert!(err.contains("err.rhai:3:"), "{err}");
+    assert!(err.contains("undefined_variable"), "{err}");
+}
+
+#[test]
+fn error_inside_a_function_shows_the_call_chain() {
+    let d = tempfile::tempdir().unwrap();
+    let f = script(
+        d.path(),
+        "chain.rhai",
+        "fn inner(m) {\n  m.inv()\n}\nfn outer() { inner(mat([[1, 2], [2, 4]])) }\nouter();\n",
+    );
+    let o = run(&["run", f.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = text(&o.stderr);
+    assert!(err.starts_with(&format!("{}:2:", f.display())), "{err}");
+    assert!(err.contains("singular"), "{err}");
+    assert!(
+        err.contains("in inner(), called at") && err.contains("in outer(), called at"),
+        "{err}"
+    );
+}
+
+#[test]
+fn dimension_mismatch_is_a_clean_error() {
+    let d = tempfile::tempdir().unwrap();
+    let f = script(
+        d.path(),
+        "dim.rhai",
+        "let v = vec([1, 2, 3]) + vec([1, 2]);\n",
+    );
+    let o = run(&["run", f.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = text(&o.stderr);
+    assert!(err.contains("dim.rhai:1:"), "{err}");
+    assert!(
+        err.contains("length 3") && err.contains("length 2"),
+        "{err}"
+    );
+    assert!(
+        !err.contains("panicked") && !err.contains("RUST_BACKTRACE"),
+        "{err}"
+    );
+}
+
+#[test]
+fn unknown_option_key_names_the_accepted_keys() {
+    let d = tempfile::tempdir().unwrap();
+    let f = script(
+        d.path(),
+        "opt.rhai",
+        "let c = curve(#{ x: [1], mean: [2], colour: 3 });\n",
+    );
+    let o = run(&["run", f.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = text(&o.stderr);
+    assert!(err.contains("unknown option colour"), "{err}");
+    assert!(err.contains("label, x, mean, std, trials"), "{err}");
+}
+
+#[test]
+fn check_reports_a_syntax_error_on_line_2() {
+    let d = tempfile::tempdir().unwrap();
+    let f = script(
+        d.path(),
+        "syn.rhai",
+        "let a = 1;\nlet b = (2 + ;\nlet c = 3;\n",
+    );
+    let o = run(&["check", f.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = text(&o.stderr);
+    assert!(err.contains("syn.rhai:2:"), "{err}");
+    // A correct file checks clean and is not run.
+    let ok = script(d.path(), "ok.rhai", "print(\"ran\");\n");
+    let o = run(&["check", ok.to_str().unwrap()]);
+    assert!(o.status.success());
+    assert!(!text(&o.stdout).contains("ran"));
+}
+
+#[test]
+fn check_reports_several_errors() {
+    let d = tempfile::tempdir().unwrap();
+    let f = script(
+        d.path(),
+        "two.rhai",
+        "let a = ;\nlet b = 1;\nlet c = 2 +;\n",
+    );
+    let o = run(&["check", f.to_str().unwrap()]);
+    let err = text(&o.stderr);
+    assert!(
+        err.contains("two.rhai:1:") && err.contains("two.rhai:3:"),
+        "{err}"
+    );
+    assert!(err.contains("2 errors"), "{err}");
+}
+
+#[test]
+fn doc_lists_functions_grouped_by_domain() {
+    let o = run(&["doc"]);
+    assert!(o.status.success());
+    let out = text(&o.stdout);
+    for needle in [
+        "## linear algebra",
+        "vec(array) -> Vector",
+        "## curves and plots",
+        "plot_curves(",
+        "save(value, path)",
+    ] {
+        assert!(out.contains(needle), "missing {needle}");
+    }
+    let o = run(&["doc", "inv"]);
+    let out = text(&o.stdout);
+    assert!(
+        out.contains("m.inv()") && !out.contains("plot_curves"),
+        "{out}"
+    );
+}
+
+#[test]
+fn wrong_subcommand_exits_2() {
+    assert_eq!(run(&["frobnicate"]).status.code(), Some(2));
+    assert_eq!(run(&[]).status.code(), Some(2));
+    assert_eq!(run(&["run"]).status.code(), Some(2));
+}
+
+#[test]
+fn seed_flag_and_seed_function() {
+    let d = tempfile::tempdir().unwrap();
+    let f = script(d.path(), "r.rhai", "print(randn());\n");
+    let a = text(&run(&["--seed", "3", "run", f.to_str().unwrap()]).stdout);
+    let b = text(&run(&["--seed", "3", "run", f.to_str().unwrap()]).stdout);
+    let c = text(&run(&["--seed", "4", "run", f.to_str().unwrap()]).stdout);
+    assert_eq!(a, b);
+    assert_ne!(a, c);
+    let g = script(d.path(), "s.rhai", "seed(7); print(randn());\n");
+    let x = text(&run(&["--seed", "1", "run", g.to_str().unwrap()]).stdout);
+    let y = text(&run(&["--seed", "2", "run", g.to_str().unwrap()]).stdout);
+    assert_eq!(x, y, "seed(n) in the script overrides --seed");
+    assert!(x.trim().parse::<f64>().is_ok());
+}
+
+#[test]
+fn imports_stdlib_and_relative_files() {
+    let d = tempfile::tempdir().unwrap();
+    script(d.path(), "helpers.rhai", "fn twice(x) { 2 * x }\n");
+    let f = script(
+        d.path(),
+        "main.rhai",
+        "import \"stats\" as s;\nimport \"helpers\" as h;\nprint(s::mean([1, 2, 3, 6]));\nprint(h::twice(21));\n",
+    );
+    // Run from another folder: the import resolves next to the script.
+    let o = modpol()
+        .args(["run", f.to_str().unwrap()])
+        .current_dir("/")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(text(&o.stdout), "3.0\n42\n");
+}
+
+#[test]
+fn error_in_an_imported_module_names_the_module() {
+    let d = tempfile::tempdir().unwrap();
+    script(
+        d.path(),
+        "bad.rhai",
+        "fn f() {\n  vec([1]) + vec([1, 2])\n}\n",
+    );
+    let f = script(d.path(), "m.rhai", "import \"bad\" as b;\nb::f();\n");
+    let o = run(&["run", f.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = text(&o.stderr);
+    assert!(err.contains(":2:"), "{err}");
+    assert!(err.contains("m.rhai:2:"), "{err}");
+}
