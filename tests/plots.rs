@@ -9,7 +9,7 @@ fn plot_curves_png_and_svg() {
     let png = d.path().join("c.png");
     let svg = d.path().join("c.svg");
     let mut rt = Runtime::new();
-    rt.eval(&format!(
+    let _ = rt.eval(&format!(
         r#"
         let a = curve(#{{ label: "REPS", x: [10, 100, 1000], mean: [-3, -2, -1], std: [0.5, 0.4, 0.1] }});
         let b = curve(#{{ label: "CrKR", x: [10, 100, 1000], trials: [[-4, -3, -2], [-3, -3, -2.5]] }});

@@ -81,7 +81,7 @@ pub fn format_matrix(m: &Matrix) -> String {
         "Matrix {}x{}\n[{}]",
         m.nrows(),
         m.ncols(),
-        rows.join(",\n ").replacen('[', "[", 1)
+        rows.join(",\n ")
     )
 }
 
@@ -99,7 +99,7 @@ fn inverse(m: &Matrix) -> RResult<Matrix> {
     // the reciprocal condition number from the singular values.
     let sv = m.clone().svd(false, false).singular_values;
     let (smax, smin) = (sv.max(), sv.min());
-    if !(smin > 0.0) || smin / smax < 1e-14 {
+    if smin.is_nan() || smin <= 0.0 || smin / smax < 1e-14 {
         return Err(err(format!(
             "the {} Matrix is singular (condition number {:.2e}); it has no inverse",
             shape(m),

@@ -272,23 +272,15 @@ impl Runtime {
         if let Some(d) = self.limits.deadline {
             *self.deadline.lock().unwrap_or_else(|p| p.into_inner()) = Some(Instant::now() + d);
         }
-        let out = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        // A panic that escaped a binding's own guard is still caught here
+        // (silently, with its Rust location) and reported as a modpol bug.
+        let out = self::core::guard(|| {
             self.engine
                 .eval_ast_with_scope::<Dynamic>(&mut self.scope, &merged)
-        }));
+        });
         // Keep only the function definitions for later entries.
         self.defined = merged.clone_functions_only();
-        match out {
-            Ok(Ok(v)) => Ok(v),
-            Ok(Err(e)) => Err(runtime_error(&e, name)),
-            Err(_) => Err(ScriptError {
-                kind: ErrorKind::Runtime,
-                message: format!(
-                    "{name}: internal error in modpol (this is a bug, please report it)"
-                ),
-                line: None,
-            }),
-        }
+        out.map_err(|e| runtime_error(&e, name))
     }
 
     /// Evaluate an expression or statements, as `run_source` with the name `<eval>`.
