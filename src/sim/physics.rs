@@ -1,1 +1,426 @@
-//! (placeholder: filled in by its issue)
+//! The one boundary between modpol's math (nalgebra, f64) and rapier3d's (glam,
+//! f32): conversions, and a small world-builder facade over rapier's
+//! `PhysicsWorld` so the scenes (hockey, tetherball) never see a glam type.
+//!
+//! Frames: z is up everywhere (gravity −g e_z); rapier's cylinders and capsules,
+//! which are built along y, are rotated here so that [`Shape::Cylinder`] stands
+//! along z. Worlds are built fresh per rollout (rapier's world is not `Clone`),
+//! and with `enhanced-determinism` the same inputs give bit-identical steps.
+
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use rapier3d::prelude as rp;
+
+/// A rigid body in a [`World`] (a thin wrapper so that callers need no rapier import).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BodyId(rp::RigidBodyHandle);
+
+// ---------------------------------------------------------- conversions ----
+
+/// nalgebra f64 vector → rapier (glam f32) vector.
+pub fn to_rapier_vec(v: &Vector3<f64>) -> rp::Vector {
+    rp::Vector::new(v.x as f32, v.y as f32, v.z as f32)
+}
+
+/// rapier (glam f32) vector → nalgebra f64 vector.
+pub fn from_rapier_vec(v: rp::Vector) -> Vector3<f64> {
+    Vector3::new(v.x as f64, v.y as f64, v.z as f64)
+}
+
+/// nalgebra isometry → rapier pose.
+pub fn to_rapier_pose(iso: &Isometry3<f64>) -> rp::Pose {
+    let q = iso.rotation.quaternion();
+    let rot = rp::Rotation::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32).normalize();
+    rp::Pose::from_parts(to_rapier_vec(&iso.translation.vector), rot)
+}
+
+/// rapier pose → nalgebra isometry.
+pub fn from_rapier_pose(p: &rp::Pose) -> Isometry3<f64> {
+    let r = p.rotation;
+    let q = UnitQuaternion::from_quaternion(Quaternion::new(
+        r.w as f64, r.x as f64, r.y as f64, r.z as f64,
+    ));
+    Isometry3::from_parts(Translation3::from(from_rapier_vec(p.translation)), q)
+}
+
+// --------------------------------------------------------------- shapes ----
+
+/// A collision shape in its body's frame (z up).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Shape {
+    /// A sphere.
+    Ball {
+        /// Radius (m).
+        radius: f64,
+    },
+    /// A box with half-extents along x, y, z.
+    Cuboid {
+        /// Half-extents (m).
+        half: Vector3<f64>,
+    },
+    /// A cylinder whose axis is z.
+    Cylinder {
+        /// Half of the height along z (m).
+        half_height: f64,
+        /// Radius (m).
+        radius: f64,
+    },
+    /// A capsule between two points.
+    Capsule {
+        /// First end point (body frame).
+        a: Vector3<f64>,
+        /// Second end point (body frame).
+        b: Vector3<f64>,
+        /// Radius (m).
+        radius: f64,
+    },
+}
+
+/// One collider of a body: a shape placed in the body's frame, with its material.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Part {
+    /// The shape.
+    pub shape: Shape,
+    /// Where the shape sits in the body frame.
+    pub offset: Isometry3<f64>,
+    /// Coulomb friction coefficient μ (combined with the other collider's by averaging).
+    pub friction: f64,
+    /// Restitution e (combined by averaging).
+    pub restitution: f64,
+    /// Mass of this part (kg); `None` uses a density of 1000 kg/m³.
+    pub mass: Option<f64>,
+}
+
+impl Part {
+    /// A part at the body origin with μ = 0.5, e = 0 and default density.
+    pub fn new(shape: Shape) -> Self {
+        Part {
+            shape,
+            offset: Isometry3::identity(),
+            friction: 0.5,
+            restitution: 0.0,
+            mass: None,
+        }
+    }
+    /// Place the part in the body frame.
+    pub fn at(mut self, offset: Isometry3<f64>) -> Self {
+        self.offset = offset;
+        self
+    }
+    /// Set friction μ.
+    pub fn friction(mut self, mu: f64) -> Self {
+        self.friction = mu;
+        self
+    }
+    /// Set restitution e.
+    pub fn restitution(mut self, e: f64) -> Self {
+        self.restitution = e;
+        self
+    }
+    /// Set the part's mass (kg).
+    pub fn mass(mut self, m: f64) -> Self {
+        self.mass = Some(m);
+        self
+    }
+
+    fn collider(&self) -> rp::ColliderBuilder {
+        let f = |x: f64| x as f32;
+        // Rapier builds cylinders along y: a +90° turn about x stands them on z.
+        let y_to_z = Isometry3::rotation(Vector3::x() * std::f64::consts::FRAC_PI_2);
+        let (builder, offset) = match &self.shape {
+            Shape::Ball { radius } => (rp::ColliderBuilder::ball(f(*radius)), self.offset),
+            Shape::Cuboid { half } => (
+                rp::ColliderBuilder::cuboid(f(half.x), f(half.y), f(half.z)),
+                self.offset,
+            ),
+            Shape::Cylinder {
+                half_height,
+                radius,
+            } => (
+                rp::ColliderBuilder::cylinder(f(*half_height), f(*radius)),
+                self.offset * y_to_z,
+            ),
+            Shape::Capsule { a, b, radius } => (
+                rp::ColliderBuilder::capsule_from_endpoints(
+                    to_rapier_vec(a),
+                    to_rapier_vec(b),
+                    f(*radius),
+                ),
+                self.offset,
+            ),
+        };
+        let mut c = builder
+            .position(to_rapier_pose(&offset))
+            .friction(f(self.friction))
+            .restitution(f(self.restitution));
+        if let Some(m) = self.mass {
+            c = c.mass(f(m));
+        }
+        c
+    }
+}
+
+/// How a body moves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Motion {
+    /// Never moves (field, pole, ceiling).
+    Fixed,
+    /// Moved by forces and contacts (pucks, ball, string segments).
+    Dynamic,
+    /// Moved along given poses; pushes dynamic bodies with infinite mass (stick, racket).
+    Kinematic,
+}
+
+/// Everything needed to add one body to a [`World`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodySpec {
+    /// Fixed, dynamic or kinematic.
+    pub motion: Motion,
+    /// Initial pose in the world frame.
+    pub pose: Isometry3<f64>,
+    /// Its colliders.
+    pub parts: Vec<Part>,
+    /// Continuous collision detection (for fast bodies: no tunnelling).
+    pub ccd: bool,
+    /// Which rotations are free (about x, y, z); a puck keeps only z.
+    pub rotations: [bool; 3],
+    /// Linear damping (1/s), e.g. air drag on the string.
+    pub linear_damping: f64,
+    /// Angular damping (1/s).
+    pub angular_damping: f64,
+}
+
+impl BodySpec {
+    /// A body of the given motion at `pose`, without parts yet.
+    pub fn new(motion: Motion, pose: Isometry3<f64>) -> Self {
+        BodySpec {
+            motion,
+            pose,
+            parts: Vec::new(),
+            ccd: false,
+            rotations: [true; 3],
+            linear_damping: 0.0,
+            angular_damping: 0.0,
+        }
+    }
+    /// Add a collider.
+    pub fn part(mut self, p: Part) -> Self {
+        self.parts.push(p);
+        self
+    }
+    /// Enable continuous collision detection.
+    pub fn ccd(mut self, on: bool) -> Self {
+        self.ccd = on;
+        self
+    }
+    /// Choose which rotations stay free.
+    pub fn rotations(mut self, x: bool, y: bool, z: bool) -> Self {
+        self.rotations = [x, y, z];
+        self
+    }
+    /// Set linear and angular damping.
+    pub fn damping(mut self, linear: f64, angular: f64) -> Self {
+        self.linear_damping = linear;
+        self.angular_damping = angular;
+        self
+    }
+}
+
+// ---------------------------------------------------------------- world ----
+
+/// A rapier world seen through nalgebra types: add bodies, drive kinematic ones
+/// along poses, step, read poses and velocities.
+pub struct World {
+    w: rp::PhysicsWorld,
+    colliders: Vec<(BodyId, Vec<rp::ColliderHandle>)>,
+    steps: u64,
+}
+
+impl World {
+    /// An empty world with time step `dt` (s), gravity `gravity` (m/s²) and the
+    /// given number of solver iterations (rapier's default is 4).
+    pub fn new(dt: f64, gravity: Vector3<f64>, solver_iterations: usize) -> Self {
+        let mut w = rp::PhysicsWorld::new();
+        w.gravity = to_rapier_vec(&gravity);
+        w.integration_parameters.dt = dt as f32;
+        w.integration_parameters.num_solver_iterations = solver_iterations.max(1);
+        World {
+            w,
+            colliders: Vec::new(),
+            steps: 0,
+        }
+    }
+
+    /// Add a body with its colliders.
+    pub fn add(&mut self, spec: &BodySpec) -> BodyId {
+        let b = match spec.motion {
+            Motion::Fixed => rp::RigidBodyBuilder::fixed(),
+            Motion::Dynamic => rp::RigidBodyBuilder::dynamic(),
+            Motion::Kinematic => rp::RigidBodyBuilder::kinematic_position_based(),
+        }
+        .pose(to_rapier_pose(&spec.pose))
+        .ccd_enabled(spec.ccd)
+        .enabled_rotations(spec.rotations[0], spec.rotations[1], spec.rotations[2])
+        .linear_damping(spec.linear_damping as f32)
+        .angular_damping(spec.angular_damping as f32)
+        // Bodies must not fall asleep mid-rollout: our own rest test decides when to stop.
+        .can_sleep(false);
+        let h = self.w.insert_body(b);
+        let id = BodyId(h);
+        let cs = spec
+            .parts
+            .iter()
+            .map(|p| self.w.insert_collider(p.collider(), Some(h)))
+            .collect();
+        self.colliders.push((id, cs));
+        id
+    }
+
+    /// Join `a` and `b` with a ball-and-socket joint at the given anchors (each in
+    /// its body's frame); the joint's bodies do not collide with each other.
+    pub fn spherical_joint(
+        &mut self,
+        a: BodyId,
+        anchor_a: Vector3<f64>,
+        b: BodyId,
+        anchor_b: Vector3<f64>,
+    ) {
+        let j = rp::SphericalJointBuilder::new()
+            .local_anchor1(to_rapier_vec(&anchor_a))
+            .local_anchor2(to_rapier_vec(&anchor_b))
+            .contacts_enabled(false);
+        self.w.insert_impulse_joint(a.0, b.0, j);
+    }
+
+    /// Where a kinematic body must be at the end of the next step.
+    pub fn set_kinematic_target(&mut self, id: BodyId, pose: &Isometry3<f64>) {
+        if let Some(b) = self.w.bodies.get_mut(id.0) {
+            b.set_next_kinematic_position(to_rapier_pose(pose));
+        }
+    }
+
+    /// Teleport a body (e.g. return the control puck to its start), zeroing its velocity.
+    pub fn reset_body(&mut self, id: BodyId, pose: &Isometry3<f64>) {
+        if let Some(b) = self.w.bodies.get_mut(id.0) {
+            b.set_position(to_rapier_pose(pose), true);
+            b.set_linvel(rp::Vector::ZERO, true);
+            b.set_angvel(rp::Vector::ZERO, true);
+        }
+    }
+
+    /// Set a dynamic body's linear velocity (m/s).
+    pub fn set_velocity(&mut self, id: BodyId, v: &Vector3<f64>) {
+        if let Some(b) = self.w.bodies.get_mut(id.0) {
+            b.set_linvel(to_rapier_vec(v), true);
+        }
+    }
+
+    /// Advance by one time step.
+    pub fn step(&mut self) {
+        self.w.step();
+        self.steps += 1;
+    }
+
+    /// The time step (s).
+    pub fn dt(&self) -> f64 {
+        self.w.integration_parameters.dt as f64
+    }
+
+    /// Simulated time since the world was built (s).
+    pub fn time(&self) -> f64 {
+        self.steps as f64 * self.dt()
+    }
+
+    /// A body's pose (identity for an unknown body).
+    pub fn pose(&self, id: BodyId) -> Isometry3<f64> {
+        self.w
+            .bodies
+            .get(id.0)
+            .map(|b| from_rapier_pose(b.position()))
+            .unwrap_or_else(Isometry3::identity)
+    }
+
+    /// A body's position (origin of its frame).
+    pub fn position(&self, id: BodyId) -> Vector3<f64> {
+        self.pose(id).translation.vector
+    }
+
+    /// A body's linear velocity (m/s).
+    pub fn velocity(&self, id: BodyId) -> Vector3<f64> {
+        self.w
+            .bodies
+            .get(id.0)
+            .map(|b| from_rapier_vec(b.linvel()))
+            .unwrap_or_else(Vector3::zeros)
+    }
+
+    /// A body's mass (kg).
+    pub fn mass(&self, id: BodyId) -> f64 {
+        self.w
+            .bodies
+            .get(id.0)
+            .map(|b| b.mass() as f64)
+            .unwrap_or(0.0)
+    }
+
+    /// True when some collider of `a` touches some collider of `b` (active contact).
+    pub fn touching(&self, a: BodyId, b: BodyId) -> bool {
+        let find = |id: BodyId| {
+            self.colliders
+                .iter()
+                .find(|(i, _)| *i == id)
+                .map(|(_, c)| c.as_slice())
+                .unwrap_or(&[])
+        };
+        find(a).iter().any(|&ca| {
+            find(b).iter().any(|&cb| {
+                self.w
+                    .contact_pair(ca, cb)
+                    .is_some_and(|p| p.has_any_active_contact())
+            })
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pose_round_trip_is_exact_to_f32() {
+        let iso = Isometry3::new(Vector3::new(0.3, -1.2, 2.0), Vector3::new(0.1, -0.7, 0.4));
+        let back = from_rapier_pose(&to_rapier_pose(&iso));
+        assert!((back.translation.vector - iso.translation.vector).norm() < 1e-6);
+        assert!(back.rotation.angle_to(&iso.rotation) < 1e-6);
+        let p = Vector3::new(0.5, 0.2, -0.1);
+        assert!((back * nalgebra::Point3::from(p) - iso * nalgebra::Point3::from(p)).norm() < 1e-6);
+    }
+
+    #[test]
+    fn a_ball_falls_with_g_and_rests_on_a_cylinder_standing_on_z() {
+        let mut w = World::new(1.0 / 240.0, Vector3::new(0.0, 0.0, -9.81), 4);
+        // A flat disc (cylinder on z) of half height 0.05 centred at z = 0: top at 0.05.
+        w.add(
+            &BodySpec::new(Motion::Fixed, Isometry3::identity()).part(Part::new(Shape::Cylinder {
+                half_height: 0.05,
+                radius: 1.0,
+            })),
+        );
+        let ball = w.add(
+            &BodySpec::new(Motion::Dynamic, Isometry3::translation(0.0, 0.0, 1.0))
+                .part(Part::new(Shape::Ball { radius: 0.1 })),
+        );
+        // Free fall for 0.25 s: z = 1 − g t²/2 (semi-implicit Euler is O(dt) off).
+        for _ in 0..60 {
+            w.step();
+        }
+        let z = w.position(ball).z;
+        let expect = 1.0 - 0.5 * 9.81 * 0.25f64.powi(2);
+        assert!((z - expect).abs() < 0.01, "z = {z}, expected {expect}");
+        for _ in 0..480 {
+            w.step();
+        }
+        // Rests on the disc's top (z = 0.05 + r), not on a y-axis cylinder.
+        let z = w.position(ball).z;
+        assert!((z - 0.15).abs() < 0.01, "resting z = {z}");
+    }
+}
