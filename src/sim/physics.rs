@@ -181,6 +181,10 @@ pub struct BodySpec {
     pub parts: Vec<Part>,
     /// Continuous collision detection (for fast bodies: no tunnelling).
     pub ccd: bool,
+    /// Soft (predictive) CCD distance (m), 0 = off: contacts are predicted this far
+    /// along the body's path. Needed for kinematic bodies, which rapier's swept CCD
+    /// does not cover (it sweeps only fast dynamic bodies).
+    pub soft_ccd: f64,
     /// Which rotations are free (about x, y, z); a puck keeps only z.
     pub rotations: [bool; 3],
     /// Linear damping (1/s), e.g. air drag on the string.
@@ -197,6 +201,7 @@ impl BodySpec {
             pose,
             parts: Vec::new(),
             ccd: false,
+            soft_ccd: 0.0,
             rotations: [true; 3],
             linear_damping: 0.0,
             angular_damping: 0.0,
@@ -210,6 +215,11 @@ impl BodySpec {
     /// Enable continuous collision detection.
     pub fn ccd(mut self, on: bool) -> Self {
         self.ccd = on;
+        self
+    }
+    /// Enable soft (predictive) CCD up to `distance` metres per step.
+    pub fn soft_ccd(mut self, distance: f64) -> Self {
+        self.soft_ccd = distance;
         self
     }
     /// Choose which rotations stay free.
@@ -259,6 +269,7 @@ impl World {
         }
         .pose(to_rapier_pose(&spec.pose))
         .ccd_enabled(spec.ccd)
+        .soft_ccd_prediction(spec.soft_ccd as f32)
         .enabled_rotations(spec.rotations[0], spec.rotations[1], spec.rotations[2])
         .linear_damping(spec.linear_damping as f32)
         .angular_damping(spec.angular_damping as f32)
