@@ -308,3 +308,188 @@ fn bad_input_is_an_error() {
         assert!(dmp.rollout(&spec).is_err(), "{spec:?}");
     }
 }
+
+mod script {
+    use modpol::Runtime;
+
+    fn err_of(rt: &mut Runtime, src: &str) -> String {
+        match rt.eval(src) {
+            Ok(v) => panic!("expected an error from {src:?}, got {v:?}"),
+            Err(e) => e.message,
+        }
+    }
+
+    #[test]
+    fn dmp_from_a_script() {
+        let mut rt = Runtime::new();
+        let v = rt
+            .eval(
+                r#"
+                let ts = []; let ps = [];
+                // Minimum-jerk reaches: at rest (also in acceleration) at both ends.
+                for i in 0..201 { let t = i / 200.0; let s = t * t * t * (10 - 15 * t + 6 * t * t); ts.push(t); ps.push([s, 0.5 * s]); }
+                let demo = trajectory(ts, ps);
+                let d = dmp_fit(demo, #{ basis: 15, kind: "discrete" });
+                let out = d.rollout(#{ goal: [2, 1], duration: 1.5 });
+                let last = out.at(1.5);
+                let th = d.params(#{ select: ["goal", "tau", "weights"] });
+                let same = d.with_params(th, #{ select: ["weights", "tau", "goal"] });
+                [last[0], last[1], th.len(), d.param_names().len(), same.params()[2],
+                 d.with_params([1, 1, 2]).duration(), d.kind(), out.len()]
+                "#,
+            )
+            .unwrap()
+            .into_array()
+            .unwrap();
+        assert!((v[0].as_float().unwrap() - 2.0).abs() < 1e-3);
+        assert!((v[1].as_float().unwrap() - 1.0).abs() < 1e-3);
+        assert_eq!(v[2].as_int().unwrap(), 2 + 1 + 30);
+        assert_eq!(v[3].as_int().unwrap(), 3); // default: goal (2) + tau
+        assert_eq!(v[4].as_float().unwrap(), 1.0);
+        assert_eq!(v[5].as_float().unwrap(), 2.0);
+        assert_eq!(v[6].clone().into_string().unwrap(), "discrete");
+        assert_eq!(v[7].as_int().unwrap(), 301);
+        // Saveable.
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("d.json").display().to_string();
+        let v = rt
+            .eval(&format!(
+                r#"save(d, "{p}"); let e = load("{p}"); e.params() == d.params()"#
+            ))
+            .unwrap();
+        assert!(v.as_bool().unwrap());
+    }
+
+    #[test]
+    fn dmp_script_errors_say_what_was_expected() {
+        let mut rt = Runtime::new();
+        rt.eval("let demo = trajectory([0, 0.5, 1], [[0], [0.5], [1]]);")
+            .unwrap();
+        let cases = [
+            (
+                "dmp_fit(demo, #{ bases: 3 })",
+                "accepted options are: basis",
+            ),
+            ("dmp_fit(demo, #{ kind: \"wavy\" })", "discrete"),
+            ("dmp_fit(demo, #{ period: 1 })", "rhythmic"),
+            (
+                "dmp_fit(demo).rollout(#{ goal: [1, 2] })",
+                "one entry per degree of freedom (1)",
+            ),
+            (
+                "dmp_fit(demo).rollout(#{ goal_vel: [1] })",
+                "final_velocity",
+            ),
+            (
+                "dmp_fit(demo).with_params([1, 2, 3])",
+                "theta must have 2 entries",
+            ),
+            (
+                "dmp_fit(demo).params(#{ select: [\"speed\"] })",
+                "\"goal\", \"goal_vel\"",
+            ),
+            (
+                "dmp_fit(demo).rollout(#{ tau: -1 })",
+                "tau must be positive",
+            ),
+            (
+                "trajectory([0, 1, 1], [[0], [1], [2]])",
+                "times must increase",
+            ),
+            ("trajectory([0, 1], [[0], [1, 2]])", "rows of equal length"),
+        ];
+        for (src, want) in cases {
+            let e = err_of(&mut rt, src);
+            assert!(e.contains(want), "{src}: {e:?} should contain {want:?}");
+            assert!(e.starts_with("<eval>:1:"), "{e}");
+        }
+    }
+
+    #[test]
+    fn malformed_csv_files_are_script_errors_naming_file_and_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let cases = [
+            ("ragged.csv", "t,q1\n0,1\n1,2,3\n", ":3: expected 2 fields"),
+            (
+                "nan.csv",
+                "t,q1\n0,1\n1,x\n",
+                ":3: column `q1` must be a finite number",
+            ),
+            (
+                "no_t.csv",
+                "time,q1\n0,1\n",
+                ":1: the header has no `t` column",
+            ),
+            (
+                "back.csv",
+                "t,q1\n0,1\n2,1\n1,1\n",
+                ":4: time must increase",
+            ),
+            (
+                "empty.csv",
+                "t,q1\n",
+                ":1: the file has a header but no data rows",
+            ),
+        ];
+        let mut rt = Runtime::new();
+        for (name, text, want) in cases {
+            let p = dir.path().join(name);
+            std::fs::write(&p, text).unwrap();
+            let e = err_of(&mut rt, &format!("load_demos(\"{}\")", p.display()));
+            assert!(
+                e.contains(&format!("{name}{want}")),
+                "{e:?} should contain {name}{want}"
+            );
+        }
+        // Round trip through save_demos, and a glob over several files.
+        let p = dir.path().join("ok1.csv").display().to_string();
+        let q = dir.path().join("ok2.csv").display().to_string();
+        let g = dir.path().join("ok*.csv").display().to_string();
+        let v = rt
+            .eval(&format!(
+                r#"let a = trajectory([0, 0.1, 0.2], [[1, 2], [3, 4], [5, 6.5]]);
+                   save_demos([a, a], "{p}"); save_demos(a, "{q}");
+                   let ds = load_demos("{g}");
+                   [ds.len(), ds[2].positions() == a.positions(), ds[0].times() == a.times()]"#
+            ))
+            .unwrap()
+            .into_array()
+            .unwrap();
+        assert_eq!(v[0].as_int().unwrap(), 3);
+        assert!(v[1].as_bool().unwrap() && v[2].as_bool().unwrap());
+        let e = err_of(
+            &mut rt,
+            &format!("load_demos(\"{}/none*.csv\")", dir.path().display()),
+        );
+        assert!(e.contains("no demonstration files match"));
+        let e = err_of(&mut rt, "save_demos([], \"x.csv\")");
+        assert!(e.contains("at least one trajectory, got 0"), "{e}");
+    }
+
+    #[test]
+    fn trajectory_plot_is_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("t.svg");
+        let mut rt = Runtime::new();
+        rt.eval(&format!(
+            r#"let a = trajectory([0, 0.5, 1], [[0, 1], [0.5, 0], [1, 2]]);
+               plot_trajectories([a, a], "{}", #{{ dofs: [1] }});"#,
+            p.display()
+        ))
+        .unwrap();
+        let svg = std::fs::read_to_string(&p).unwrap();
+        assert!(svg.contains("<svg") && svg.contains("q2"));
+        let png = dir.path().join("t.png");
+        rt.eval(&format!(r#"plot_trajectories(a, "{}");"#, png.display()))
+            .unwrap();
+        assert!(std::fs::metadata(&png).unwrap().len() > 1000);
+        let e = err_of(
+            &mut rt,
+            &format!(
+                r#"plot_trajectories(a, "{}", #{{ dofs: [5] }})"#,
+                p.display()
+            ),
+        );
+        assert!(e.contains("degree of freedom 5 does not exist"));
+    }
+}

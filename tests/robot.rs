@@ -324,3 +324,134 @@ mod via_points {
         assert!(via_point_demos(&robot, &late, 1, &mut rng).is_err());
     }
 }
+
+mod script {
+    use modpol::Runtime;
+
+    fn err_of(rt: &mut Runtime, src: &str) -> String {
+        match rt.eval(src) {
+            Ok(v) => panic!("expected an error from {src:?}, got {v:?}"),
+            Err(e) => e.message,
+        }
+    }
+
+    #[test]
+    fn robot_kinematics_from_a_script() {
+        let mut rt = Runtime::new();
+        let v = rt
+            .eval(
+                r#"
+                let r = robot("planar7");
+                let q = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7];
+                let p = r.fk(q);
+                let h = r.fk_pose(q);
+                let j = r.jacobian(q);
+                let res = r.ik([0.8, 0.7], [0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3]);
+                let bad = r.ik([4, 0], [0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3]);
+                [r.dof(), p[0], h.get(0, 3), j.rows(), j.cols(), res.converged, bad.converged,
+                 r.link_positions(q).rows(), r.joint_names()[6], robot("kuka_lwr4").dof(),
+                 r.fk(res.q)[1], r.limits().get(0, 1)]
+                "#,
+            )
+            .unwrap()
+            .into_array()
+            .unwrap();
+        assert_eq!(v[0].as_int().unwrap(), 7);
+        let x: f64 = (1..=7)
+            .map(|i| 0.25 * (0.1 * (i * (i + 1) / 2) as f64).cos())
+            .sum();
+        assert!((v[1].as_float().unwrap() - x).abs() < 1e-12);
+        assert!((v[2].as_float().unwrap() - x).abs() < 1e-12);
+        assert_eq!(v[3].as_int().unwrap(), 6);
+        assert_eq!(v[4].as_int().unwrap(), 7);
+        assert!(v[5].as_bool().unwrap());
+        assert!(!v[6].as_bool().unwrap());
+        assert_eq!(v[7].as_int().unwrap(), 9);
+        assert_eq!(v[8].clone().into_string().unwrap(), "joint7");
+        assert_eq!(v[9].as_int().unwrap(), 7);
+        assert!((v[10].as_float().unwrap() - 0.7).abs() < 1e-4);
+        assert_eq!(v[11].as_float().unwrap(), 2.9);
+    }
+
+    #[test]
+    fn via_point_demos_and_plot_arm_from_a_script() {
+        let dir = tempfile::tempdir().unwrap();
+        let svg = dir.path().join("arm.svg");
+        let mut rt = Runtime::new();
+        let v = rt
+            .eval(&format!(
+                r#"
+                let r = robot("planar7");
+                let ds = via_point_demos(r, #{{ n: 3, via_time: 0.5, via_point: [0.7, 0.9], target: [0.3, 1.1], seed: 3 }});
+                let again = via_point_demos(r, #{{ n: 3, via_time: 0.5, via_point: [0.7, 0.9], target: [0.3, 1.1], seed: 3 }});
+                plot_arm(r, ds, "{}", #{{ every: 10, points: [[0.7, 0.9], [0.3, 1.1]] }});
+                [ds.len(), r.fk(ds[1].at(0.5))[0], r.fk(ds[2].at(1.0))[1], ds[0].positions() == again[0].positions()]
+                "#,
+                svg.display()
+            ))
+            .unwrap()
+            .into_array()
+            .unwrap();
+        assert_eq!(v[0].as_int().unwrap(), 3);
+        assert!((v[1].as_float().unwrap() - 0.7).abs() < 5e-3);
+        assert!((v[2].as_float().unwrap() - 1.1).abs() < 5e-3);
+        assert!(v[3].as_bool().unwrap());
+        assert!(std::fs::read_to_string(&svg).unwrap().contains("<svg"));
+    }
+
+    #[test]
+    fn bad_robot_input_is_a_clear_script_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let bad = dir.path().join("bad.urdf");
+        std::fs::write(
+            &bad,
+            r#"<robot name="b"><link name="a"/><joint name="j" type="revolute"><parent link="a"/><child link="ghost"/></joint></robot>"#,
+        )
+        .unwrap();
+        let xml = dir.path().join("broken.urdf");
+        std::fs::write(&xml, "<robot name=\"b\"><link").unwrap();
+        let mut rt = Runtime::new();
+        rt.eval("let r = robot(\"planar7\");").unwrap();
+        let cases = [
+            (
+                format!("robot(\"{}\")", bad.display()),
+                "names child link \"ghost\", which is not defined".to_string(),
+            ),
+            (
+                format!("robot(\"{}\")", xml.display()),
+                "not a valid URDF".to_string(),
+            ),
+            ("robot(\"nope.urdf\")".into(), "nope.urdf".into()),
+            ("r.fk([1, 2])".into(), "must have 7 entries".into()),
+            (
+                "r.ik([1, 2, 3, 4], [0, 0, 0, 0, 0, 0, 0])".into(),
+                "[x, y] or [x, y, z]".into(),
+            ),
+            (
+                "via_point_demos(r, #{ n: 0 })".into(),
+                "n >= 1 demonstrations, got 0".into(),
+            ),
+            (
+                "via_point_demos(r, #{ n: 1, via_time: [0.2, 0.4], via_point: [0.5, 0.5] })".into(),
+                "2 via times but 1 via points".into(),
+            ),
+            (
+                "via_point_demos(r, #{ m: 1 })".into(),
+                "accepted options are".into(),
+            ),
+            (
+                "plot_arm(r, [], \"x.svg\")".into(),
+                "at least one trajectory, got 0".into(),
+            ),
+            (
+                "plot_arm(r, [trajectory([0, 1], [[0], [1]])], \"x.svg\")".into(),
+                "1 degrees of freedom, but the robot has 7".into(),
+            ),
+        ];
+        for (src, want) in cases {
+            let e = err_of(&mut rt, &src);
+            assert!(e.contains(&want), "{src}: {e:?} should contain {want:?}");
+            assert!(e.starts_with("<eval>:1:"), "{e}");
+        }
+    }
+}

@@ -1,6 +1,177 @@
-//! (placeholder: filled in by its issue)
+//! Trajectories in scripts: `trajectory(times, positions)`, the queries
+//! (`times`, `positions`, `velocities`, `at`, `len`, `dof`, `duration`),
+//! demonstration files (`load_demos`, `save_demos`) and `plot_trajectories`.
 
-use super::core::Registrar;
+use super::core::{array_of, err, guard, matrix, num, vector, Opts, RResult, Registrar};
+use crate::math::{Matrix, Vector};
+use crate::plot::trajectories::{plot_trajectories, TrajectoryPlot};
+use crate::primitives::demos::{load_demos, save_demos};
+use crate::primitives::trajectory::Trajectory;
+use rhai::{Array, Dynamic, ImmutableString, Map, INT};
+
+fn make(times: &Dynamic, pos: &Dynamic, vel: Option<&Dynamic>) -> RResult<Trajectory> {
+    let t = vector(times, "trajectory: times")?;
+    let p = matrix(pos, "trajectory: positions")?;
+    let v = vel
+        .map(|v| matrix(v, "trajectory: velocities"))
+        .transpose()?;
+    Ok(Trajectory::with_velocities(t.as_slice().to_vec(), p, v)?)
+}
+
+/// Trajectories from a script array (for the other bindings).
+pub fn trajectories(d: &Dynamic, what: &str) -> RResult<Vec<Trajectory>> {
+    if let Some(t) = d.clone().try_cast::<Trajectory>() {
+        return Ok(vec![t]);
+    }
+    array_of::<Trajectory>(d, what, "Trajectory")
+}
+
+fn describe(t: &Trajectory) -> String {
+    format!(
+        "Trajectory({} steps, {} DOF, {} s)",
+        t.len(),
+        t.dof(),
+        t.duration()
+    )
+}
 
 /// Register this domain's functions.
-pub fn register(_r: &mut Registrar) {}
+pub fn register(r: &mut Registrar) {
+    r.domain("trajectories");
+    r.ty::<Trajectory>("Trajectory")
+        .saveable::<Trajectory>("Trajectory");
+    r.func(
+        "trajectory",
+        "trajectory(times, positions) -> Trajectory",
+        "a sampled movement: increasing times, positions as rows (one column per DOF) or a Matrix",
+        |t: Dynamic, p: Dynamic| -> RResult<Trajectory> { guard(|| make(&t, &p, None)) },
+    );
+    r.func(
+        "trajectory",
+        "trajectory(times, positions, velocities) -> Trajectory",
+        "a sampled movement with given velocities (same shape as the positions)",
+        |t: Dynamic, p: Dynamic, v: Dynamic| -> RResult<Trajectory> {
+            guard(|| make(&t, &p, Some(&v)))
+        },
+    );
+    r.func(
+        "times",
+        "tr.times() -> Vector",
+        "the sample times",
+        |t: &mut Trajectory| -> Vector { Vector::from_column_slice(t.times()) },
+    );
+    r.func(
+        "positions",
+        "tr.positions() -> Matrix",
+        "positions, rows = times, columns = DOFs",
+        |t: &mut Trajectory| -> Matrix { t.positions().clone() },
+    );
+    r.func(
+        "velocities",
+        "tr.velocities() -> Matrix",
+        "the given velocities, or finite differences (central inside, one-sided at the ends)",
+        |t: &mut Trajectory| -> Matrix { t.velocities() },
+    );
+    r.func(
+        "at",
+        "tr.at(t) -> Vector",
+        "positions at time t, linearly interpolated (the end postures are held outside the movement)",
+        |tr: &mut Trajectory, t: Dynamic| -> RResult<Vector> {
+            guard(|| Ok(tr.at(num(&t, "at: t")?)?))
+        },
+    );
+    r.func(
+        "len",
+        "tr.len() -> int",
+        "number of time steps",
+        |t: &mut Trajectory| -> INT { t.len() as INT },
+    );
+    r.func(
+        "dof",
+        "tr.dof() -> int",
+        "number of degrees of freedom",
+        |t: &mut Trajectory| -> INT { t.dof() as INT },
+    );
+    r.func(
+        "duration",
+        "tr.duration() -> float",
+        "last time minus first time",
+        |t: &mut Trajectory| -> f64 { t.duration() },
+    );
+    r.engine
+        .register_fn("to_string", |t: &mut Trajectory| describe(t))
+        .register_fn("to_debug", |t: &mut Trajectory| describe(t));
+
+    r.domain("files");
+    r.func(
+        "load_demos",
+        "load_demos(path_or_glob) -> [Trajectory]",
+        "read CSV demonstrations: header row, a `t` column, optional `demo` column, one column per DOF",
+        |p: ImmutableString| -> RResult<Array> {
+            guard(|| {
+                Ok(load_demos(p.as_str())?
+                    .into_iter()
+                    .map(Dynamic::from)
+                    .collect())
+            })
+        },
+    );
+    r.func(
+        "save_demos",
+        "save_demos(trajs, path)",
+        "write trajectories as one CSV file (`demo,t,q1,..`) that load_demos reads back",
+        |trajs: Dynamic, p: ImmutableString| -> RResult<()> {
+            guard(|| {
+                let ts = trajectories(&trajs, "save_demos: trajs")?;
+                Ok(save_demos(&ts, std::path::Path::new(p.as_str()))?)
+            })
+        },
+    );
+
+    r.domain("plots");
+    let plot = |trajs: &Dynamic, path: &str, map: &Map| -> RResult<()> {
+        let o = Opts::new(map, "plot_trajectories", &["dofs", "title"])?;
+        let ts = trajectories(trajs, "plot_trajectories: trajs")?;
+        let dofs = match o.get("dofs") {
+            None => None,
+            Some(d) => Some(
+                vector(d, "plot_trajectories: option `dofs`")?
+                    .iter()
+                    .map(|&x| {
+                        if x >= 0.0 && x.fract() == 0.0 {
+                            Ok(x as usize)
+                        } else {
+                            Err(err(format!(
+                                "plot_trajectories: option `dofs` must list DOF numbers from 0, got {x}"
+                            )))
+                        }
+                    })
+                    .collect::<RResult<Vec<usize>>>()?,
+            ),
+        };
+        let mut opts = TrajectoryPlot {
+            dofs,
+            ..Default::default()
+        };
+        if let Some(t) = o.string_opt("title")? {
+            opts.title = t;
+        }
+        Ok(plot_trajectories(&ts, path, &opts)?)
+    };
+    r.func(
+        "plot_trajectories",
+        "plot_trajectories(trajs, path, #{ dofs, title })",
+        "one panel per DOF with every trajectory's positions over time (PNG or SVG by extension)",
+        move |t: Dynamic, p: ImmutableString, m: Map| -> RResult<()> {
+            guard(|| plot(&t, p.as_str(), &m))
+        },
+    );
+    r.func(
+        "plot_trajectories",
+        "plot_trajectories(trajs, path)",
+        "plot_trajectories with all DOFs",
+        move |t: Dynamic, p: ImmutableString| -> RResult<()> {
+            guard(|| plot(&t, p.as_str(), &Map::new()))
+        },
+    );
+}
