@@ -363,7 +363,8 @@ mod script {
     #[test]
     fn dmp_script_errors_say_what_was_expected() {
         let mut rt = Runtime::new();
-        rt.eval("let demo = trajectory([0, 0.5, 1], [[0], [0.5], [1]]);")
+        let _ = rt
+            .eval("let demo = trajectory([0, 0.5, 1], [[0], [0.5], [1]]);")
             .unwrap();
         let cases = [
             (
@@ -471,16 +472,18 @@ mod script {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("t.svg");
         let mut rt = Runtime::new();
-        rt.eval(&format!(
-            r#"let a = trajectory([0, 0.5, 1], [[0, 1], [0.5, 0], [1, 2]]);
+        let _ = rt
+            .eval(&format!(
+                r#"let a = trajectory([0, 0.5, 1], [[0, 1], [0.5, 0], [1, 2]]);
                plot_trajectories([a, a], "{}", #{{ dofs: [1] }});"#,
-            p.display()
-        ))
-        .unwrap();
+                p.display()
+            ))
+            .unwrap();
         let svg = std::fs::read_to_string(&p).unwrap();
         assert!(svg.contains("<svg") && svg.contains("q2"));
         let png = dir.path().join("t.png");
-        rt.eval(&format!(r#"plot_trajectories(a, "{}");"#, png.display()))
+        let _ = rt
+            .eval(&format!(r#"plot_trajectories(a, "{}");"#, png.display()))
             .unwrap();
         assert!(std::fs::metadata(&png).unwrap().len() > 1000);
         let e = err_of(

@@ -411,7 +411,7 @@ mod script {
         let xml = dir.path().join("broken.urdf");
         std::fs::write(&xml, "<robot name=\"b\"><link").unwrap();
         let mut rt = Runtime::new();
-        rt.eval("let r = robot(\"planar7\");").unwrap();
+        let _ = rt.eval("let r = robot(\"planar7\");").unwrap();
         let cases = [
             (
                 format!("robot(\"{}\")", bad.display()),

@@ -18,7 +18,7 @@
 //! Rhythmic movements: period τP, τₑ = τP/2π, von Mises bases over the phase
 //! t/(τP) (one period = 1), forcing f = ψ·w.
 
-use super::basis::BasisSet;
+use super::basis::{BasisKind, BasisSet};
 use super::trajectory::{finite_differences, Trajectory};
 use crate::error::{Error, Result};
 use crate::math::linalg::spd_solve;
@@ -307,31 +307,40 @@ impl Dmp {
         // the DOF's amplitude scale; regressors Φ_ti = ψ_i(t)·x(t) (stroke) or ψ_i(t).
         let te = dmp.time_constant(1.0);
         let nb = opts.basis;
-        let mut phi = Matrix::zeros(n, nb);
-        let mut target = Matrix::zeros(n, dof);
+        // Normal equations accumulated row by row over each sample's window of
+        // non-negligible bases (Φ is banded), then a ridge and a Cholesky solve.
+        let mut gram = Matrix::zeros(nb, nb);
+        let mut rhs = Matrix::zeros(nb, dof);
+        let mut psi = vec![0.0; nb];
+        let amp: Vec<f64> = (0..dof).map(|d| dmp.amplitude(d, &dmp.goal)).collect();
+        let mut f = vec![0.0; dof];
         for (k, &t) in times.iter().enumerate() {
-            let (psi, s) = dmp.features(t, 1.0);
-            for i in 0..nb {
-                phi[(k, i)] = psi[i] * s;
-            }
-            for d in 0..dof {
+            let (lo, hi, sc) = dmp.features_into(t, 1.0, &mut psi);
+            for (d, fd) in f.iter_mut().enumerate() {
                 let gm = dmp.moving_goal(d, t, 1.0);
-                let f = te * te * a[(k, d)]
-                    - alpha * (beta * (gm - y[(k, d)]) + te * (dmp.goal_vel[d] - v[(k, d)]));
-                target[(k, d)] = f / dmp.amplitude(d, &dmp.goal);
+                *fd = (te * te * a[(k, d)]
+                    - alpha * (beta * (gm - y[(k, d)]) + te * (dmp.goal_vel[d] - v[(k, d)])))
+                    / amp[d];
+            }
+            for i in lo..hi {
+                let pi = psi[i] * sc;
+                if pi == 0.0 {
+                    continue;
+                }
+                for j in lo..hi {
+                    gram[(i, j)] += pi * psi[j] * sc;
+                }
+                for (d, fd) in f.iter().enumerate() {
+                    rhs[(i, d)] += pi * fd;
+                }
             }
         }
-        let mut gram = phi.transpose() * &phi;
         let mean_diag = gram.trace() / nb as f64;
         let lambda = (opts.ridge * mean_diag).max(1e-14 * mean_diag.max(1e-300));
         for i in 0..nb {
             gram[(i, i)] += lambda;
         }
-        let w = spd_solve(
-            &gram,
-            &(phi.transpose() * target),
-            "the DMP weight regression matrix",
-        )?;
+        let w = spd_solve(&gram, &rhs, "the DMP weight regression matrix")?;
         dmp.weights = w.transpose();
         if dmp.weights.iter().any(|x| !x.is_finite()) {
             return Err(Error::numerical(
@@ -349,14 +358,50 @@ impl Dmp {
         }
     }
 
-    /// The basis values at time t and the common factor of the forcing term
-    /// (the canonical phase x for strokes, 1 for rhythmic movements).
-    fn features(&self, t: f64, tau: f64) -> (Vector, f64) {
+    /// The normalised bases ψ(z(t)) written into `psi`, the index range
+    /// [lo, hi) outside which they are exactly 0, and the common factor of the
+    /// forcing term (the canonical phase x for strokes, 1 for rhythmic movements).
+    ///
+    /// Same values as [`BasisSet::eval`] (a softmax over log φ_i), except that
+    /// bases below e⁻⁴⁰ of the largest are set to 0 instead of exponentiated:
+    /// their share is under 1e-17, and skipping them makes a 50-basis
+    /// evaluation cost about ten exponentials.
+    fn features_into(&self, t: f64, tau: f64, psi: &mut [f64]) -> (usize, usize, f64) {
         let z = t / (tau * self.period);
-        match self.kind {
-            DmpKind::Rhythmic => (self.basis.eval(z), 1.0),
-            _ => (self.basis.eval(z), (-self.alpha_x * z).exp()),
+        let centres = self.basis.centres();
+        let h = self.basis.width();
+        let n = centres.len();
+        let periodic = self.basis.kind() == BasisKind::VonMises;
+        let mut m = f64::NEG_INFINITY;
+        for (p, &c) in psi.iter_mut().zip(centres) {
+            *p = if periodic {
+                h * (2.0 * std::f64::consts::PI * (z - c)).cos()
+            } else {
+                -(z - c) * (z - c) / (2.0 * h)
+            };
+            m = m.max(*p);
         }
+        let (mut lo, mut hi, mut sum) = (n, 0, 0.0);
+        for (i, p) in psi.iter_mut().enumerate() {
+            let d = *p - m;
+            if d < -40.0 {
+                *p = 0.0;
+            } else {
+                *p = d.exp();
+                sum += *p;
+                lo = lo.min(i);
+                hi = i + 1;
+            }
+        }
+        for p in psi[lo..hi].iter_mut() {
+            *p /= sum;
+        }
+        let sc = if periodic {
+            1.0
+        } else {
+            (-self.alpha_x * z).exp()
+        };
+        (lo, hi, sc)
     }
 
     /// g_m(t) = g − ġ(τₑ − t) for DOF d (just g when ġ = 0).
@@ -449,12 +494,18 @@ impl Dmp {
         m[(2, 3)] = 1.0;
         let e = (m * h).exp();
         let amp: Vec<f64> = (0..dof).map(|d| dmp.amplitude(d, &dmp.goal)).collect();
-        let input = |t: f64, out: &mut [f64]| {
-            let (psi, s) = dmp.features(t, tau);
-            let f = &dmp.weights * psi;
+        let nb = dmp.basis.len();
+        let mut psi = vec![0.0; nb];
+        let w = &dmp.weights;
+        let mut input = |t: f64, out: &mut [f64]| {
+            let (lo, hi, sc) = dmp.features_into(t, tau, &mut psi);
             for d in 0..dof {
+                let mut f = 0.0;
+                for i in lo..hi {
+                    f += w[(d, i)] * psi[i];
+                }
                 let gm = dmp.goal[d] - dmp.goal_vel[d] * (te - t);
-                out[d] = (alpha * beta * gm + alpha * te * dmp.goal_vel[d] + f[d] * s * amp[d])
+                out[d] = (alpha * beta * gm + alpha * te * dmp.goal_vel[d] + f * sc * amp[d])
                     / (te * te);
             }
         };
@@ -667,5 +718,44 @@ impl Dmp {
     /// The weights, dof × bases.
     pub fn weights(&self) -> &Matrix {
         &self.weights
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn windowed_bases_match_the_basis_set() {
+        let n = 101;
+        let times: Vec<f64> = (0..n).map(|i| i as f64 / 50.0).collect();
+        let pos = Matrix::from_fn(n, 1, |i, _| (3.0 * times[i]).sin() + times[i]);
+        let demo = Trajectory::new(times, pos).unwrap();
+        for kind in [DmpKind::Discrete, DmpKind::Rhythmic] {
+            for nb in [1, 5, 50] {
+                let o = DmpOptions {
+                    basis: nb,
+                    kind,
+                    ..Default::default()
+                };
+                let d = Dmp::fit_with_period(&demo, &o, Some(0.7)).unwrap();
+                let mut psi = vec![0.0; nb];
+                for k in 0..40 {
+                    let t = k as f64 * 0.07;
+                    let (lo, hi, _) = d.features_into(t, 1.3, &mut psi);
+                    let want = d.basis.eval(t / (1.3 * d.period));
+                    assert!(lo < hi);
+                    for i in 0..nb {
+                        assert!(
+                            (psi[i] - want[i]).abs() < 1e-15,
+                            "{kind:?} {nb} t={t} i={i}"
+                        );
+                        if i < lo || i >= hi {
+                            assert_eq!(psi[i], 0.0);
+                        }
+                    }
+                }
+            }
+        }
     }
 }
