@@ -305,6 +305,25 @@ mod via_points {
     }
 
     #[test]
+    fn demos_for_a_late_via_point_and_other_seeds() {
+        // Set B of the experiment: the via-point at t = 0.75 s.
+        let robot = Robot::builtin("planar7").unwrap();
+        let spec = ViaPointSpec {
+            via: vec![(0.75, [0.6, 0.9])],
+            ..Default::default()
+        };
+        for seed in [1, 2] {
+            let demos =
+                via_point_demos(&robot, &spec, 10, &mut modpol::rng::from_seed(seed)).unwrap();
+            for d in &demos {
+                let q: Vec<f64> = d.positions().row(75).iter().copied().collect();
+                let x = robot.fk(&q).unwrap();
+                assert!(((x.x - 0.6).powi(2) + (x.y - 0.9).powi(2)).sqrt() < 5e-3);
+            }
+        }
+    }
+
+    #[test]
     fn bad_specs_are_errors() {
         let robot = Robot::builtin("planar7").unwrap();
         let mut rng = modpol::rng::from_seed(1);

@@ -141,15 +141,38 @@ impl Problem<'_> {
         Ok((c, a))
     }
 
-    /// Solve min ½‖v − ε‖² s.t. c(v) = 0 from v = ε.
+    /// Solve min ½‖v − ε‖² s.t. c(v) = 0, first directly from v = ε; if that
+    /// stalls, by continuation in the noise: the noise-free solution first,
+    /// then ε scaled by ¼, ½, ¾, 1, each stage started from the previous one.
     fn solve(&self, eps: &[f64]) -> Result<Vec<f64>> {
+        if let Ok(v) = self.solve_from(eps, eps) {
+            return Ok(v);
+        }
+        let zero = vec![0.0; eps.len()];
+        let mut v = self.solve_from(&zero, &zero)?;
+        for s in [0.25, 0.5, 0.75, 1.0] {
+            let e: Vec<f64> = eps.iter().map(|x| s * x).collect();
+            v = self.solve_from(&e, &v)?;
+        }
+        Ok(v)
+    }
+
+    /// The Gauss–Newton iteration for min ½‖v − ε‖² s.t. c(v) = 0 from `v0`.
+    fn solve_from(&self, eps: &[f64], v0: &[f64]) -> Result<Vec<f64>> {
         let nv = eps.len();
-        let mut v = eps.to_vec();
+        let mut v = v0.to_vec();
         let (mut c, mut a) = self.constraints(&v)?;
         let norm = |c: &[f64]| c.iter().map(|x| x * x).sum::<f64>().sqrt();
-        for _ in 0..300 {
+        let mut history = Vec::new();
+        for it in 0..1000 {
             if norm(&c) < 1e-9 {
                 return Ok(v);
+            }
+            // Give up when 50 iterations have not halved the violation (an
+            // unreachable target stalls; a reachable one converges linearly).
+            history.push(norm(&c));
+            if it >= 50 && history[it] > 0.5 * history[it - 50] {
+                break;
             }
             // Minimum-norm step: v⁺ − ε = −Aᵀ(AAᵀ + μI)⁻¹(c − A(v − ε)).
             let d = Matrix::from_fn(nv, 1, |i, _| v[i] - eps[i]);
