@@ -1,1 +1,213 @@
-//! (placeholder: filled in by its issue)
+//! The time-varying stochastic linear feedback controller that reproduces a
+//! trajectory distribution (Paraschos et al. 2013, 2018):
+//! u_t = K_t y_t + k_t + ε_u, ε_u ~ N(0, Σ_u), for the double integrator
+//! ẏ = A y + B u with y = [q; q̇], A = [[0, I], [0, 0]], B = [0; I] (what a robot
+//! is under inverse-dynamics control).
+//!
+//! Discretisation (derived for this integrator, not copied): over a step dt the
+//! control is held, so q' = q + q̇ dt + ½ u dt² and q̇' = q̇ + u dt. The target is
+//! the conditional of the distribution p(y_{t+dt} | y_t) =
+//! N(μ_{t+dt} + M_t (y_t − μ_t), Σ_{t+dt} − M_t Σ_t M_tᵀ), M_t = C_tᵀ Σ_t⁻¹,
+//! C_t = Cov(y_t, y_{t+dt}). Matching the velocity rows (the ones B reaches):
+//! - K_t = B⁺ ((M_t − I)/dt − A)   (the discrete form of
+//!   B⁺((Ψ̇ᵀΣ_wΨ − ½Σ_s)Σ_t⁻¹ − A): both agree to first order in dt),
+//! - k_t = B⁺ (μ_{t+dt} − M_t μ_t)/dt,
+//! - B Σ_u Bᵀ dt² = Σ_s dt with Σ_s = (Σ_{t+dt} − M_t Σ_t M_tᵀ)/dt, so
+//!   Σ_u = B⁺ Σ_s B⁺ᵀ / dt = (velocity block of the conditional covariance)/dt².
+//!
+//! Then a state drawn from N(μ_t, Σ_t) lands, in its velocities, exactly on
+//! N(μ_{t+dt}, Σ_{t+dt}); positions follow by the (trapezoidal) integration.
+//! Guards: Σ_t is regularised in the regression (see `trajdist::regression`),
+//! and the conditional covariance is floored at 0 (round-off near the end of
+//! the movement, where the distribution narrows, can make it indefinite).
+
+use super::trajdist::TrajDist;
+use super::trajectory::Trajectory;
+use crate::error::{Error, Result};
+use crate::math::linalg::{cholesky_jitter, floor_eigenvalues, randn_vector, symmetrize};
+use crate::math::{Matrix, Vector};
+use serde::{Deserialize, Serialize};
+
+/// The controlled system.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum System {
+    /// One double integrator per DOF (q̈ = u).
+    DoubleIntegrator,
+}
+
+/// The gains of one time step.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Gains {
+    /// Start time of the step.
+    pub t: f64,
+    /// Step length dt.
+    pub dt: f64,
+    /// Feedback gain K_t (dof × 2·dof).
+    pub k_mat: Matrix,
+    /// Feed-forward term k_t (dof).
+    pub k_vec: Vector,
+    /// Control noise covariance Σ_u (dof × dof, positive semi-definite).
+    pub sigma_u: Matrix,
+    /// A square root F of Σ_u (F Fᵀ = Σ_u), for sampling.
+    noise_root: Matrix,
+}
+
+/// A time-varying stochastic linear feedback controller.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FeedbackController {
+    dof: usize,
+    system: System,
+    times: Vec<f64>,
+    gains: Vec<Gains>,
+    start_mean: Vector,
+    start_cov: Matrix,
+}
+
+/// A square root V √Λ of a positive semi-definite matrix (negative eigenvalues floored at 0).
+fn psd_root(m: &Matrix) -> Matrix {
+    let eig = nalgebra::SymmetricEigen::new(symmetrize(m));
+    let s = eig.eigenvalues.map(|l| if l.is_finite() { l.max(0.0).sqrt() } else { 0.0 });
+    &eig.eigenvectors * Matrix::from_diagonal(&s)
+}
+
+impl FeedbackController {
+    /// The controller that follows `dist` on its time grid.
+    pub fn new(dist: &TrajDist, system: System) -> Result<Self> {
+        if !dist.has_transitions() {
+            return Err(Error::invalid(
+                "this trajectory distribution has no transitions and cannot be followed",
+            ));
+        }
+        let dof = dist.dof();
+        let times = dist.times().to_vec();
+        let mut gains = Vec::with_capacity(times.len() - 1);
+        for k in 0..times.len() - 1 {
+            let dt = times[k + 1] - times[k];
+            let m = dist
+                .transition(k)
+                .ok_or_else(|| Error::invalid("a transition is missing"))?;
+            let mv = m.rows(dof, dof);
+            // (M_v − [0 I]) / dt: the velocity rows of (M − I)/dt − A.
+            let mut k_mat = mv.into_owned();
+            for d in 0..dof {
+                k_mat[(d, dof + d)] -= 1.0;
+            }
+            k_mat /= dt;
+            let k_vec = (dist.mean_at(k + 1).rows(dof, dof) - mv * dist.mean_at(k)) / dt;
+            let cond = dist.cov_at(k + 1) - m * dist.cov_at(k) * m.transpose();
+            let cond_v = floor_eigenvalues(&cond.view((dof, dof), (dof, dof)).into_owned(), 0.0);
+            let sigma_u = cond_v / (dt * dt);
+            let noise_root = psd_root(&sigma_u);
+            gains.push(Gains {
+                t: times[k],
+                dt,
+                k_mat,
+                k_vec,
+                sigma_u,
+                noise_root,
+            });
+        }
+        Ok(FeedbackController {
+            dof,
+            system,
+            times,
+            start_mean: dist.mean_at(0).clone(),
+            start_cov: dist.cov_at(0).clone(),
+            gains,
+        })
+    }
+
+    /// The controller that follows a ProMP on a grid of step `dt` (rounded so
+    /// that the steps end exactly at T).
+    pub fn for_promp(p: &super::promp::ProMp, dt: f64, system: System) -> Result<Self> {
+        if !(dt.is_finite() && dt > 0.0 && dt <= p.duration()) {
+            return Err(Error::invalid(format!(
+                "dt must be positive and at most the duration {} s, got {dt}",
+                p.duration()
+            )));
+        }
+        let n = (p.duration() / dt - 1e-9).ceil().max(1.0) as usize;
+        Self::new(&p.trajdist(&p.default_times(n))?, system)
+    }
+
+    /// Number of degrees of freedom.
+    pub fn dof(&self) -> usize {
+        self.dof
+    }
+
+    /// The controlled system.
+    pub fn system(&self) -> System {
+        self.system
+    }
+
+    /// The time grid.
+    pub fn times(&self) -> &[f64] {
+        &self.times
+    }
+
+    /// The gains in force at time t (the step that contains t; the last step's
+    /// gains from its start to the end of the movement).
+    pub fn gains(&self, t: f64) -> Result<&Gains> {
+        let (t0, t1) = (self.times[0], self.times[self.times.len() - 1]);
+        let slack = 1e-9 * (t1 - t0);
+        if !t.is_finite() || t < t0 - slack || t > t1 + slack {
+            return Err(Error::invalid(format!(
+                "t must lie within the movement [{t0}, {t1}], got {t}"
+            )));
+        }
+        let k = self
+            .times
+            .iter()
+            .rposition(|&s| s <= t + slack)
+            .unwrap_or(0)
+            .min(self.gains.len() - 1);
+        Ok(&self.gains[k])
+    }
+
+    /// Roll out the closed loop `n` times. `y0` is the start state [q; q̇]
+    /// (None: each rollout draws it from the distribution at the start);
+    /// rollout i uses the random stream (seed, 0, i).
+    pub fn simulate(&self, n: usize, y0: Option<&Vector>, seed: u64) -> Result<Vec<Trajectory>> {
+        let dof = self.dof;
+        if let Some(y) = y0 {
+            if y.len() != 2 * dof {
+                return Err(Error::invalid(format!(
+                    "y0 must hold {} positions and {} velocities ({} values), got {}",
+                    dof,
+                    dof,
+                    2 * dof,
+                    y.len()
+                )));
+            }
+        }
+        let start_l = cholesky_jitter(&self.start_cov, "the start covariance")?.l();
+        let steps = self.times.len();
+        (0..n)
+            .map(|i| {
+                let mut rng = crate::rng::stream(seed, 0, i as u64);
+                let mut y = match y0 {
+                    Some(y) => y.clone(),
+                    None => crate::math::linalg::sample_mvn(&self.start_mean, &start_l, &mut rng),
+                };
+                let mut pos = Matrix::zeros(steps, dof);
+                let mut vel = Matrix::zeros(steps, dof);
+                for k in 0..steps {
+                    pos.set_row(k, &y.rows(0, dof).transpose());
+                    vel.set_row(k, &y.rows(dof, dof).transpose());
+                    if k + 1 == steps {
+                        break;
+                    }
+                    let g = &self.gains[k];
+                    let u = &g.k_mat * &y + &g.k_vec + &g.noise_root * randn_vector(dof, &mut rng);
+                    let dt = g.dt;
+                    let (q, qd) = (y.rows(0, dof).into_owned(), y.rows(dof, dof).into_owned());
+                    let q_next = &q + &qd * dt + &u * (0.5 * dt * dt);
+                    let qd_next = &qd + &u * dt;
+                    y.rows_mut(0, dof).copy_from(&q_next);
+                    y.rows_mut(dof, dof).copy_from(&qd_next);
+                }
+                Trajectory::with_velocities(self.times.clone(), pos, Some(vel))
+            })
+            .collect()
+    }
+}

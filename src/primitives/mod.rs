@@ -10,3 +10,5 @@ pub mod dmp;
 pub mod promp;
 pub mod trajdist;
 pub mod trajectory;
+pub mod promp_fit;
+pub mod promp_ops;

@@ -1,0 +1,248 @@
+//! The ProMP operators, each returning a new value:
+//!
+//! - conditioning on a via-point y* with accuracy Σ* at time t (any subset of
+//!   DOFs, positions and/or velocities: the rows of Ψ_t):
+//!   K = Σ_w Ψ_t (Σ* + Ψ_tᵀ Σ_w Ψ_t)⁻¹, μ' = μ_w + K (y* − Ψ_tᵀ μ_w),
+//!   Σ' = Σ_w − K Ψ_tᵀ Σ_w;
+//! - co-activation in weight space with constant activations α_i:
+//!   Λ_w = Σ_i α_i Σ_{w,i}⁻¹ (keeps correlations across time);
+//! - blending: the per-time-step product of the state marginals
+//!   p*(y_t) ∝ Π_i p_i(y_t)^{α_i(t)}, i.e. Λ*_t = Σ_i α_i(t) Σ_{t,i}⁻¹ and
+//!   μ*_t = Σ*_t Σ_i α_i(t) Σ_{t,i}⁻¹ μ_{t,i} — the factor in front is Σ*_t,
+//!   not its inverse as one printed version has it.
+//!
+//! For blending, the transition a controller follows comes from the product of
+//! the joint distributions of consecutive states p_i(y_t, y_{t+dt})^{α_i(t)}
+//! (Paraschos et al. 2018); the marginals themselves are the per-step product.
+
+use super::promp::{Deriv, ProMp};
+use super::trajdist::{regression, TrajDist};
+use crate::error::{Error, Result};
+use crate::math::gaussian::Gaussian;
+use crate::math::linalg::is_positive_definite;
+use crate::math::{Matrix, Vector};
+
+/// The accuracy Σ* of a via-point: a variance for every value, or a matrix.
+#[derive(Clone, Debug)]
+pub enum Accuracy {
+    /// Σ* = σ I.
+    Scalar(f64),
+    /// A full positive-definite Σ*.
+    Matrix(Matrix),
+}
+
+impl Accuracy {
+    /// Σ* for `m` observed values, checked.
+    pub fn matrix(&self, m: usize) -> Result<Matrix> {
+        match self {
+            Accuracy::Scalar(s) => {
+                if s.is_finite() && *s > 0.0 {
+                    Ok(Matrix::identity(m, m) * *s)
+                } else {
+                    Err(Error::invalid(format!(
+                        "sigma must be a positive variance, got {s}"
+                    )))
+                }
+            }
+            Accuracy::Matrix(s) => {
+                if s.shape() != (m, m) {
+                    Err(Error::invalid(format!(
+                        "sigma must be a {m}x{m} matrix for {m} observed values, got {}x{}",
+                        s.nrows(),
+                        s.ncols()
+                    )))
+                } else if !is_positive_definite(s) {
+                    Err(Error::invalid(
+                        "sigma must be a symmetric positive-definite matrix, but it is not",
+                    ))
+                } else {
+                    Ok(s.clone())
+                }
+            }
+        }
+    }
+}
+
+/// A via-point: desired positions and/or velocities of some DOFs at one time.
+#[derive(Clone, Debug)]
+pub struct ViaPoint {
+    /// The DOFs observed (None: all, in order).
+    pub dofs: Option<Vec<usize>>,
+    /// Desired positions of those DOFs.
+    pub pos: Option<Vector>,
+    /// Desired velocities of those DOFs.
+    pub vel: Option<Vector>,
+    /// The accuracy of all observed values (positions first, then velocities).
+    pub sigma: Accuracy,
+}
+
+impl ProMp {
+    /// Condition on all positions at time t: p(w | y_t = y*).
+    pub fn condition(&self, t: f64, y: &Vector, sigma: &Accuracy) -> Result<ProMp> {
+        if y.len() != self.dof() {
+            return Err(Error::invalid(format!(
+                "condition needs {} positions (one per DOF), got {}",
+                self.dof(),
+                y.len()
+            )));
+        }
+        self.condition_on(
+            t,
+            &ViaPoint {
+                dofs: None,
+                pos: Some(y.clone()),
+                vel: None,
+                sigma: sigma.clone(),
+            },
+        )
+    }
+
+    /// Condition on a via-point of any subset of DOFs, positions and/or velocities.
+    pub fn condition_on(&self, t: f64, via: &ViaPoint) -> Result<ProMp> {
+        let dofs: Vec<usize> = via.dofs.clone().unwrap_or_else(|| (0..self.dof()).collect());
+        if dofs.is_empty() {
+            return Err(Error::invalid("condition needs at least one DOF"));
+        }
+        if let Some(&d) = dofs.iter().find(|&&d| d >= self.dof()) {
+            return Err(Error::invalid(format!(
+                "condition: DOF index {d} is out of range for a ProMP with {} DOFs",
+                self.dof()
+            )));
+        }
+        if via.pos.is_none() && via.vel.is_none() {
+            return Err(Error::invalid(
+                "condition needs desired positions (pos) and/or velocities (vel)",
+            ));
+        }
+        let mut items = Vec::new();
+        let mut y = Vec::new();
+        for (what, vals, kind) in [("pos", &via.pos, Deriv::Pos), ("vel", &via.vel, Deriv::Vel)] {
+            if let Some(v) = vals {
+                if v.len() != dofs.len() {
+                    return Err(Error::invalid(format!(
+                        "condition: {what} needs {} values (one per conditioned DOF), got {}",
+                        dofs.len(),
+                        v.len()
+                    )));
+                }
+                items.extend(dofs.iter().map(|&d| (d, kind)));
+                y.extend(v.iter().copied());
+            }
+        }
+        let y = Vector::from_vec(y);
+        let r = via.sigma.matrix(y.len())?;
+        let rows = self.rows(t, &items)?;
+        let (hmu, sh, hsh) = self.project(&rows);
+        let w = self.weights().condition_projected(&sh, &hsh, &hmu, &y, &r)?;
+        self.with_weights(w, self.noise().clone())
+    }
+
+    /// The weight-space product p · q (both activations 1).
+    pub fn product(&self, other: &ProMp) -> Result<ProMp> {
+        ProMp::coactivate(&[self.clone(), other.clone()], &[1.0, 1.0])
+    }
+
+    /// Co-activation in weight space: Π_i p_i(w)^{α_i} with constant α_i ≥ 0.
+    /// The ProMPs must share bases, DOFs and duration. The observation noise
+    /// combines in information form too.
+    pub fn coactivate(ps: &[ProMp], acts: &[f64]) -> Result<ProMp> {
+        check_compatible(ps, acts.len(), true)?;
+        let factors: Vec<(&Gaussian, f64)> = ps.iter().map(|p| p.weights()).zip(acts.iter().copied()).collect();
+        let w = Gaussian::product(&factors)?;
+        let mut info = Vector::zeros(ps[0].dof());
+        for (p, &a) in ps.iter().zip(acts) {
+            info += p.noise().map(|v| a / v.max(1e-300));
+        }
+        let noise = info.map(|l| 1.0 / l);
+        ps[0].with_weights(w, noise)
+    }
+}
+
+fn check_compatible(ps: &[ProMp], n_acts: usize, same_basis: bool) -> Result<()> {
+    if ps.is_empty() {
+        return Err(Error::invalid("a product needs at least one ProMP, got none"));
+    }
+    if n_acts != ps.len() {
+        return Err(Error::invalid(format!(
+            "one activation per ProMP is needed: {} ProMPs but {n_acts} activations",
+            ps.len()
+        )));
+    }
+    let p0 = &ps[0];
+    for (i, p) in ps.iter().enumerate().skip(1) {
+        if p.dof() != p0.dof() {
+            return Err(Error::invalid(format!(
+                "all ProMPs must have the same DOFs: ProMP 0 has {}, ProMP {i} has {}",
+                p0.dof(),
+                p.dof()
+            )));
+        }
+        if same_basis && p.basis() != p0.basis() {
+            return Err(Error::invalid(format!(
+                "a weight-space product needs the same bases: ProMP {i}'s bases differ from ProMP 0's (use blend for different bases)"
+            )));
+        }
+        if same_basis && (p.duration() - p0.duration()).abs() > 1e-9 * p0.duration() {
+            return Err(Error::invalid(format!(
+                "a weight-space product needs equal durations: ProMP 0 lasts {} s, ProMP {i} {} s (use blend)",
+                p0.duration(),
+                p.duration()
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Blend ProMPs with time-varying activations: `acts[i][k]` is α_i(times[k]).
+///
+/// Returns the per-step product of the state marginals on the grid, with the
+/// transitions from the product of consecutive-state joints (see the module
+/// comment), so that the result can be followed by a feedback controller.
+pub fn blend(ps: &[ProMp], acts: &[Vec<f64>], times: &[f64]) -> Result<TrajDist> {
+    check_compatible(ps, acts.len(), false)?;
+    if times.len() < 2 {
+        return Err(Error::invalid("blend needs at least two times"));
+    }
+    if let Some((i, a)) = acts.iter().enumerate().find(|(_, a)| a.len() != times.len()) {
+        return Err(Error::invalid(format!(
+            "activation {i} has {} values but there are {} times",
+            a.len(),
+            times.len()
+        )));
+    }
+    let dof = ps[0].dof();
+    let n = 2 * dof;
+    let mut means = Vec::with_capacity(times.len());
+    let mut covs = Vec::with_capacity(times.len());
+    let mut trans = Vec::with_capacity(times.len() - 1);
+    for (k, &t) in times.iter().enumerate() {
+        let alphas: Vec<f64> = acts.iter().map(|a| a[k]).collect();
+        let at = |e: Error| Error::invalid(format!("blend at t = {t}: {e}"));
+        let states = ps
+            .iter()
+            .map(|p| p.state(t).and_then(|(m, c)| Gaussian::unchecked(m, c)))
+            .collect::<Result<Vec<_>>>()
+            .map_err(at)?;
+        let f: Vec<(&Gaussian, f64)> = states.iter().zip(alphas.iter().copied()).collect();
+        let prod = Gaussian::product(&f).map_err(at)?;
+        means.push(prod.mean().clone());
+        covs.push(prod.cov().clone());
+        if k + 1 < times.len() {
+            let pairs = ps
+                .iter()
+                .map(|p| {
+                    p.state_pair(t, times[k + 1])
+                        .and_then(|(m, c)| Gaussian::unchecked(m, c))
+                })
+                .collect::<Result<Vec<_>>>()
+                .map_err(at)?;
+            let f: Vec<(&Gaussian, f64)> = pairs.iter().zip(alphas.iter().copied()).collect();
+            let joint = Gaussian::product(&f).map_err(at)?;
+            let c = joint.cov();
+            let sa = c.view((0, 0), (n, n)).into_owned();
+            let cross = c.view((0, n), (n, n)).into_owned();
+            trans.push(regression(&sa, &cross)?);
+        }
+    }
+    TrajDist::new(dof, times.to_vec(), means, covs, trans)
+}
