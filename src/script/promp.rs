@@ -1,6 +1,554 @@
-//! (placeholder: filled in by its issue)
+//! Script bindings for ProMPs (`promp_fit`, queries, `condition`, `*`,
+//! `coactivate`, `blend`, `sigmoid`), trajectory distributions, the stochastic
+//! feedback controller, and `plot_promp`. Thin adapters: arguments are checked
+//! and converted here, the work happens in `primitives::promp*`.
 
-use super::core::Registrar;
+use super::core::{
+    array_of, count, err, guard, matrix_or_scalar, num, type_name, vector, Opts, RResult,
+    Registrar,
+};
+use crate::math::{Matrix, Vector};
+use crate::primitives::controller::{FeedbackController, System};
+use crate::primitives::promp::ProMp;
+use crate::primitives::promp_fit::{fit, FitMethod, FitOptions};
+use crate::primitives::promp_ops::{blend, Accuracy, ViaPoint};
+use crate::primitives::trajdist::TrajDist;
+use crate::primitives::trajectory::Trajectory;
+use rhai::{Array, Dynamic, FnPtr, ImmutableString, Map, NativeCallContext};
 
-/// Register this domain's functions.
-pub fn register(_r: &mut Registrar) {}
+/// A time-varying activation α(t) = offset + Σ_j s_j σ((t − t0_j)/w_j), built
+/// from `sigmoid(t0, width)` with `+`, `-` and `*` by numbers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Activation {
+    offset: f64,
+    terms: Vec<(f64, f64, f64)>,
+}
+
+impl Activation {
+    /// α(t).
+    pub fn at(&self, t: f64) -> f64 {
+        self.offset
+            + self
+                .terms
+                .iter()
+                .map(|(s, t0, w)| s / (1.0 + (-(t - t0) / w).exp()))
+                .sum::<f64>()
+    }
+    fn scaled(&self, c: f64) -> Self {
+        Activation {
+            offset: self.offset * c,
+            terms: self.terms.iter().map(|(s, t0, w)| (s * c, *t0, *w)).collect(),
+        }
+    }
+    fn plus(&self, other: &Activation) -> Self {
+        let mut terms = self.terms.clone();
+        terms.extend(other.terms.iter().copied());
+        Activation {
+            offset: self.offset + other.offset,
+            terms,
+        }
+    }
+    fn constant(c: f64) -> Self {
+        Activation {
+            offset: c,
+            terms: Vec::new(),
+        }
+    }
+}
+
+fn times_of(d: &Dynamic, what: &str) -> RResult<Vec<f64>> {
+    Ok(vector(d, what)?.as_slice().to_vec())
+}
+
+fn to_array<T: Clone + Send + Sync + 'static>(xs: Vec<T>) -> Array {
+    xs.into_iter().map(Dynamic::from).collect()
+}
+
+fn fit_opts(o: &Opts) -> RResult<FitOptions> {
+    let d = FitOptions::default();
+    let method = match o.choice("method", &["lsq", "em"], "lsq")?.as_str() {
+        "em" => FitMethod::Em,
+        _ => FitMethod::Lsq,
+    };
+    let ridge = o.f64("ridge", d.ridge)?;
+    if !(ridge.is_finite() && ridge >= 0.0) {
+        return Err(err(format!(
+            "promp_fit: option `ridge` must be a non-negative number, got {ridge}"
+        )));
+    }
+    Ok(FitOptions {
+        basis: o.usize("basis", d.basis)?,
+        width: if o.has("width") { Some(o.positive("width", 1.0)?) } else { None },
+        ridge,
+        method,
+        noise: if o.has("noise") { Some(o.positive("noise", 1.0)?) } else { None },
+        prior: o.f64("prior", d.prior)?,
+        iterations: o.usize("iterations", d.iterations)?,
+    })
+}
+
+fn accuracy(d: &Dynamic, m: usize) -> RResult<Accuracy> {
+    if d.is::<f64>() || d.is::<i64>() {
+        Ok(Accuracy::Scalar(num(d, "sigma")?))
+    } else {
+        Ok(Accuracy::Matrix(matrix_or_scalar(d, m, "sigma")?))
+    }
+}
+
+fn via_point(p: &ProMp, map: &Map) -> RResult<ViaPoint> {
+    let o = Opts::new(map, "condition", &["pos", "vel", "dofs", "sigma"])?;
+    let dofs = match o.get("dofs") {
+        None => None,
+        Some(d) => Some(
+            vector(d, "condition: option `dofs`")?
+                .iter()
+                .map(|&x| {
+                    if x.fract() == 0.0 && x >= 0.0 {
+                        Ok(x as usize)
+                    } else {
+                        Err(err(format!(
+                            "condition: option `dofs` must hold DOF indices (whole numbers from 0), got {x}"
+                        )))
+                    }
+                })
+                .collect::<RResult<Vec<usize>>>()?,
+        ),
+    };
+    let pos = o.vector_opt("pos")?;
+    let vel = o.vector_opt("vel")?;
+    let per = dofs.as_ref().map(|d| d.len()).unwrap_or(p.dof());
+    let m = per * (pos.is_some() as usize + vel.is_some() as usize);
+    let sigma = match o.get("sigma") {
+        None => Accuracy::Scalar(1e-6),
+        Some(d) => accuracy(d, m)?,
+    };
+    Ok(ViaPoint {
+        dofs,
+        pos,
+        vel,
+        sigma,
+    })
+}
+
+fn controller_opts(o: &Opts) -> RResult<System> {
+    o.choice("system", &["double_integrator"], "double_integrator")?;
+    Ok(System::DoubleIntegrator)
+}
+
+/// Evaluate one activation (closure, `sigmoid(...)` expression or number) at every time.
+fn activation_values(ctx: &NativeCallContext, a: &Dynamic, times: &[f64], i: usize) -> RResult<Vec<f64>> {
+    if let Some(f) = a.clone().try_cast::<FnPtr>() {
+        times
+            .iter()
+            .map(|&t| {
+                let v: Dynamic = f.call_within_context(ctx, (t,))?;
+                num(&v, &format!("activation {i} at t = {t}"))
+            })
+            .collect()
+    } else if let Some(s) = a.clone().try_cast::<Activation>() {
+        Ok(times.iter().map(|&t| s.at(t)).collect())
+    } else if a.is::<f64>() || a.is::<i64>() {
+        let c = num(a, "activation")?;
+        Ok(vec![c; times.len()])
+    } else {
+        Err(err(format!(
+            "activation {i} must be a closure |t| ..., a sigmoid(...) expression or a number, got {}",
+            type_name(a)
+        )))
+    }
+}
+
+fn promps(d: &Dynamic, what: &str) -> RResult<Vec<ProMp>> {
+    array_of::<ProMp>(d, what, "ProMP")
+}
+
+fn gains_map(c: &FeedbackController, t: f64) -> RResult<Map> {
+    let g = c.gains(t)?;
+    let mut m = Map::new();
+    m.insert("t".into(), Dynamic::from_float(g.t));
+    m.insert("dt".into(), Dynamic::from_float(g.dt));
+    m.insert("K".into(), Dynamic::from(g.k_mat.clone()));
+    m.insert("k".into(), Dynamic::from(g.k_vec.clone()));
+    m.insert("sigma_u".into(), Dynamic::from(g.sigma_u.clone()));
+    Ok(m)
+}
+
+/// Register the ProMP domain.
+pub fn register(r: &mut Registrar) {
+    r.domain("ProMP");
+    r.ty::<ProMp>("ProMP")
+        .ty::<TrajDist>("TrajDist")
+        .ty::<FeedbackController>("Controller")
+        .ty::<Activation>("Activation");
+    r.saveable::<ProMp>("ProMP")
+        .saveable::<TrajDist>("TrajDist")
+        .saveable::<FeedbackController>("Controller");
+
+    r.func(
+        "promp_fit",
+        "promp_fit(demos, #{ basis, width, ridge, method: \"lsq\"|\"em\", noise, prior, iterations }) -> ProMP",
+        "learn one joint weight Gaussian over all DOFs from demonstrations (time normalised per demo)",
+        |demos: Dynamic, opts: Map| -> RResult<ProMp> {
+            guard(|| {
+                let o = Opts::new(&opts, "promp_fit", &["basis", "width", "ridge", "method", "noise", "prior", "iterations"])?;
+                let demos = array_of::<Trajectory>(&demos, "promp_fit: demos", "Trajectory")?;
+                Ok(fit(&demos, &fit_opts(&o)?)?)
+            })
+        },
+    );
+    r.func("promp_fit", "promp_fit(demos) -> ProMP", "promp_fit with 10 bases, least squares", |demos: Dynamic| -> RResult<ProMp> {
+        guard(|| {
+            let demos = array_of::<Trajectory>(&demos, "promp_fit: demos", "Trajectory")?;
+            Ok(fit(&demos, &FitOptions::default())?)
+        })
+    });
+
+    r.func("dof", "p.dof() -> int", "number of degrees of freedom", |p: &mut ProMp| p.dof() as i64);
+    r.func("duration", "p.duration() -> float", "the movement's duration T", |p: &mut ProMp| p.duration());
+    r.func("n_basis", "p.n_basis() -> int", "bases per DOF", |p: &mut ProMp| p.basis().len() as i64);
+    r.func("weights_mean", "p.weights_mean() -> Vector", "μ_w", |p: &mut ProMp| p.weights().mean().clone());
+    r.func("weights_cov", "p.weights_cov() -> Matrix", "Σ_w", |p: &mut ProMp| p.weights().cov().clone());
+    r.func("noise", "p.noise() -> Vector", "observation noise variance per DOF (diagonal of Σ_y)", |p: &mut ProMp| p.noise().clone());
+
+    macro_rules! at_t {
+        ($name:expr, $sig:expr, $help:expr, $ty:ty, $ret:ty, $f:expr) => {
+            r.func($name, $sig, $help, |p: &mut $ty, t: Dynamic| -> RResult<$ret> {
+                guard(|| {
+                    let t = num(&t, "t")?;
+                    let f: fn(&$ty, f64) -> crate::Result<$ret> = $f;
+                    Ok(f(p, t)?)
+                })
+            });
+        };
+    }
+    at_t!("mean", "p.mean(t) -> Vector", "mean positions at time t", ProMp, Vector, |p, t| p.mean(t));
+    at_t!("mean_vel", "p.mean_vel(t) -> Vector", "mean velocities at time t", ProMp, Vector, |p, t| p.mean_vel(t));
+    at_t!("cov", "p.cov(t) -> Matrix", "covariance of the positions at time t", ProMp, Matrix, |p, t| p.cov(t));
+    at_t!("std", "p.std(t) -> Vector", "standard deviation of each position at time t", ProMp, Vector, |p, t| p.std(t));
+    at_t!("std_vel", "p.std_vel(t) -> Vector", "standard deviation of each velocity at time t", ProMp, Vector, |p, t| p.std_vel(t));
+    at_t!("mean", "d.mean(t) -> Vector", "mean positions at time t", TrajDist, Vector, |p, t| p.mean(t));
+    at_t!("mean_vel", "d.mean_vel(t) -> Vector", "mean velocities at time t", TrajDist, Vector, |p, t| p.mean_vel(t));
+    at_t!("cov", "d.cov(t) -> Matrix", "covariance of the positions at time t", TrajDist, Matrix, |p, t| p.cov(t));
+    at_t!("std", "d.std(t) -> Vector", "standard deviation of each position at time t", TrajDist, Vector, |p, t| p.std(t));
+    at_t!("std_vel", "d.std_vel(t) -> Vector", "standard deviation of each velocity at time t", TrajDist, Vector, |p, t| p.std_vel(t));
+
+    macro_rules! over_times {
+        ($name:expr, $sig:expr, $help:expr, $ty:ty, $f:expr) => {
+            r.func($name, $sig, $help, |p: &mut $ty, times: Dynamic| -> RResult<Matrix> {
+                guard(|| {
+                    let times = times_of(&times, "times")?;
+                    let f: fn(&$ty, &[f64]) -> crate::Result<Matrix> = $f;
+                    Ok(f(p, &times)?)
+                })
+            });
+        };
+    }
+    over_times!("mean_traj", "p.mean_traj(times) -> Matrix", "mean positions, rows = times", ProMp, |p, t| p.mean_traj(t));
+    over_times!("std_traj", "p.std_traj(times) -> Matrix", "position stds, rows = times", ProMp, |p, t| p.std_traj(t));
+    over_times!("mean_traj", "d.mean_traj(times) -> Matrix", "mean positions, rows = times", TrajDist, |p, t| p.mean_traj(t));
+    over_times!("std_traj", "d.std_traj(times) -> Matrix", "position stds, rows = times", TrajDist, |p, t| p.std_traj(t));
+    r.func("dof", "d.dof() -> int", "number of degrees of freedom", |d: &mut TrajDist| d.dof() as i64);
+    r.func("times", "d.times() -> array", "the distribution's time grid", |d: &mut TrajDist| -> Array {
+        d.times().iter().map(|&t| Dynamic::from_float(t)).collect()
+    });
+    r.func("duration", "d.duration() -> float", "last minus first time of the grid", |d: &mut TrajDist| d.end() - d.start());
+
+    let env = r.env();
+    r.func(
+        "sample",
+        "p.sample(n, #{ seed, times }) -> array of Trajectory",
+        "draw n movements (w ~ N(μ_w, Σ_w)) with positions and velocities",
+        move |p: &mut ProMp, n: Dynamic, opts: Map| -> RResult<Array> {
+            guard(|| {
+                let o = Opts::new(&opts, "sample", &["seed", "times"])?;
+                let n = count(&n, "sample: n")?;
+                let times = match o.get("times") {
+                    Some(d) => times_of(d, "sample: option `times`")?,
+                    None => p.default_times(100),
+                };
+                let mut rng = crate::rng::from_seed(env.seed_from(&o, "seed")?);
+                Ok(to_array(p.sample(n, &times, &mut rng)?))
+            })
+        },
+    );
+    let env = r.env();
+    r.func(
+        "sample",
+        "p.sample(n) -> array of Trajectory",
+        "draw n movements at 101 times over [0, T]",
+        move |p: &mut ProMp, n: Dynamic| -> RResult<Array> {
+            guard(|| {
+                let n = count(&n, "sample: n")?;
+                let mut rng = crate::rng::from_seed(env.next_seed());
+                Ok(to_array(p.sample(n, &p.default_times(100), &mut rng)?))
+            })
+        },
+    );
+    r.func(
+        "log_likelihood",
+        "p.log_likelihood(traj) -> float",
+        "log p(trajectory | ProMP) including the observation noise",
+        |p: &mut ProMp, tr: Trajectory| -> RResult<f64> { guard(|| Ok(p.log_likelihood(&tr)?)) },
+    );
+
+    r.func(
+        "condition",
+        "p.condition(t, y, sigma) -> ProMP",
+        "condition all positions at time t on y (sigma: variance or matrix)",
+        |p: &mut ProMp, t: Dynamic, y: Dynamic, sigma: Dynamic| -> RResult<ProMp> {
+            guard(|| {
+                let t = num(&t, "condition: t")?;
+                let y = vector(&y, "condition: y")?;
+                Ok(p.condition(t, &y, &accuracy(&sigma, y.len())?)?)
+            })
+        },
+    );
+    r.func(
+        "condition",
+        "p.condition(t, #{ pos, vel, dofs, sigma }) -> ProMP",
+        "condition any DOFs' positions and/or velocities at time t (sigma default 1e-6)",
+        |p: &mut ProMp, t: Dynamic, opts: Map| -> RResult<ProMp> {
+            guard(|| {
+                let t = num(&t, "condition: t")?;
+                let via = via_point(p, &opts)?;
+                Ok(p.condition_on(t, &via)?)
+            })
+        },
+    );
+    r.engine.register_fn("*", |a: ProMp, b: ProMp| -> RResult<ProMp> {
+        guard(|| Ok(a.product(&b)?))
+    });
+    r.doc("*", "p * q -> ProMP", "co-activation in weight space (product of the weight Gaussians)");
+    r.func(
+        "coactivate",
+        "coactivate([p, q, ...], [a1, a2, ...]) -> ProMP",
+        "weight-space product Π p_i(w)^{a_i} with constant activations",
+        |ps: Dynamic, acts: Dynamic| -> RResult<ProMp> {
+            guard(|| {
+                let ps = promps(&ps, "coactivate: ProMPs")?;
+                let a = vector(&acts, "coactivate: activations")?;
+                Ok(ProMp::coactivate(&ps, a.as_slice())?)
+            })
+        },
+    );
+
+    fn blend_impl(ctx: &NativeCallContext, ps: &Dynamic, acts: &Dynamic, o: &Opts) -> RResult<TrajDist> {
+        let ps = promps(ps, "blend: ProMPs")?;
+        let acts = acts
+            .clone()
+            .try_cast::<Array>()
+            .ok_or_else(|| err(format!("blend: activations must be an array, got {}", type_name(acts))))?;
+        let times = match o.get("times") {
+            Some(d) => times_of(d, "blend: option `times`")?,
+            None => {
+                let p0 = ps.first().ok_or_else(|| err("blend needs at least one ProMP, got none"))?;
+                p0.default_times(o.usize("steps", 100)?)
+            }
+        };
+        let vals = acts
+            .iter()
+            .enumerate()
+            .map(|(i, a)| activation_values(ctx, a, &times, i))
+            .collect::<RResult<Vec<_>>>()?;
+        Ok(blend(&ps, &vals, &times)?)
+    }
+    r.func(
+        "blend",
+        "blend([p, q, ...], [a1, a2, ...], #{ times, steps }) -> TrajDist",
+        "per-time-step product of the marginals with activations |t| ..., sigmoid(t0, w) or numbers",
+        |ctx: NativeCallContext, ps: Dynamic, acts: Dynamic, opts: Map| -> RResult<TrajDist> {
+            guard(|| {
+                let o = Opts::new(&opts, "blend", &["times", "steps"])?;
+                blend_impl(&ctx, &ps, &acts, &o)
+            })
+        },
+    );
+    r.func(
+        "blend",
+        "blend([p, q, ...], [a1, a2, ...]) -> TrajDist",
+        "blend on 101 times over the first ProMP's duration",
+        |ctx: NativeCallContext, ps: Dynamic, acts: Dynamic| -> RResult<TrajDist> {
+            guard(|| blend_impl(&ctx, &ps, &acts, &Opts::empty("blend")))
+        },
+    );
+
+    r.func(
+        "sigmoid",
+        "sigmoid(t0, width) -> Activation",
+        "the activation 1/(1 + exp(−(t − t0)/width)); combine with 1.0 - s, a * s, s + s",
+        |t0: Dynamic, w: Dynamic| -> RResult<Activation> {
+            guard(|| {
+                let t0 = num(&t0, "sigmoid: t0")?;
+                let w = num(&w, "sigmoid: width")?;
+                if !(w.is_finite() && w > 0.0) {
+                    return Err(err(format!("sigmoid: width must be positive, got {w}")));
+                }
+                Ok(Activation { offset: 0.0, terms: vec![(1.0, t0, w)] })
+            })
+        },
+    );
+    r.func("at", "a.at(t) -> float", "an activation's value at time t", |a: &mut Activation, t: Dynamic| -> RResult<f64> {
+        guard(|| Ok(a.at(num(&t, "t")?)))
+    });
+    r.engine.register_fn("-", |c: f64, a: Activation| Activation::constant(c).plus(&a.scaled(-1.0)));
+    r.engine.register_fn("-", |c: i64, a: Activation| Activation::constant(c as f64).plus(&a.scaled(-1.0)));
+    r.engine.register_fn("-", |a: Activation, c: f64| a.plus(&Activation::constant(-c)));
+    r.engine.register_fn("-", |a: Activation, b: Activation| a.plus(&b.scaled(-1.0)));
+    r.engine.register_fn("+", |a: Activation, b: Activation| a.plus(&b));
+    r.engine.register_fn("+", |a: Activation, c: f64| a.plus(&Activation::constant(c)));
+    r.engine.register_fn("+", |c: f64, a: Activation| a.plus(&Activation::constant(c)));
+    r.engine.register_fn("*", |a: Activation, c: f64| a.scaled(c));
+    r.engine.register_fn("*", |c: f64, a: Activation| a.scaled(c));
+    r.engine.register_fn("*", |a: Activation, c: i64| a.scaled(c as f64));
+    r.engine.register_fn("*", |c: i64, a: Activation| a.scaled(c as f64));
+    r.doc("-", "1.0 - s, s - s, s - c", "activations combine with numbers and each other (+, -, * by numbers)");
+
+    r.func(
+        "controller",
+        "p.controller(#{ dt, system: \"double_integrator\" }) -> Controller",
+        "the stochastic linear feedback controller u = K_t y + k_t + ε that reproduces the ProMP",
+        |p: &mut ProMp, opts: Map| -> RResult<FeedbackController> {
+            guard(|| {
+                let o = Opts::new(&opts, "controller", &["dt", "system"])?;
+                let system = controller_opts(&o)?;
+                Ok(FeedbackController::for_promp(p, o.positive("dt", 0.01)?, system)?)
+            })
+        },
+    );
+    r.func("controller", "p.controller() -> Controller", "the controller with dt = 0.01", |p: &mut ProMp| -> RResult<FeedbackController> {
+        guard(|| Ok(FeedbackController::for_promp(p, 0.01, System::DoubleIntegrator)?))
+    });
+    r.func(
+        "controller",
+        "d.controller(#{ system }) -> Controller",
+        "the controller that follows a trajectory distribution on its time grid",
+        |d: &mut TrajDist, opts: Map| -> RResult<FeedbackController> {
+            guard(|| {
+                let o = Opts::new(&opts, "controller", &["system"])?;
+                Ok(FeedbackController::new(d, controller_opts(&o)?)?)
+            })
+        },
+    );
+    r.func("controller", "d.controller() -> Controller", "the controller for a trajectory distribution", |d: &mut TrajDist| -> RResult<FeedbackController> {
+        guard(|| Ok(FeedbackController::new(d, System::DoubleIntegrator)?))
+    });
+    r.func(
+        "gains",
+        "ctrl.gains(t) -> #{ t, dt, K, k, sigma_u }",
+        "the feedback gain, feed-forward term and control noise in force at time t",
+        |c: &mut FeedbackController, t: Dynamic| -> RResult<Map> { guard(|| gains_map(c, num(&t, "t")?)) },
+    );
+    r.func("dof", "ctrl.dof() -> int", "number of degrees of freedom", |c: &mut FeedbackController| c.dof() as i64);
+    let env = r.env();
+    r.func(
+        "simulate",
+        "ctrl.simulate(n, #{ seed, y0 }) -> array of Trajectory",
+        "roll out the closed loop n times (y0 = [q; q̇], default drawn from the start distribution)",
+        move |c: &mut FeedbackController, n: Dynamic, opts: Map| -> RResult<Array> {
+            guard(|| {
+                let o = Opts::new(&opts, "simulate", &["seed", "y0"])?;
+                let n = count(&n, "simulate: n")?;
+                let y0 = o.vector_opt("y0")?;
+                Ok(to_array(c.simulate(n, y0.as_ref(), env.seed_from(&o, "seed")?)?))
+            })
+        },
+    );
+    let env = r.env();
+    r.func(
+        "simulate",
+        "ctrl.simulate(n) -> array of Trajectory",
+        "roll out the closed loop n times from the start distribution",
+        move |c: &mut FeedbackController, n: Dynamic| -> RResult<Array> {
+            guard(|| {
+                let n = count(&n, "simulate: n")?;
+                Ok(to_array(c.simulate(n, None, env.next_seed())?))
+            })
+        },
+    );
+
+    register_plot(r);
+}
+
+/// `plot_promp(ps, path, #{ times, samples, dofs, via_points, labels, seed })`.
+fn register_plot(r: &mut Registrar) {
+    use crate::plot::promp::{plot_promp, Dist, PlotOptions, Via};
+    fn dists(d: &Dynamic) -> RResult<Vec<Dist>> {
+        let items: Array = match d.clone().try_cast::<Array>() {
+            Some(a) => a,
+            None => vec![d.clone()],
+        };
+        items
+            .into_iter()
+            .enumerate()
+            .map(|(i, x)| {
+                if let Some(p) = x.clone().try_cast::<ProMp>() {
+                    Ok(Dist::ProMp(p))
+                } else if let Some(t) = x.clone().try_cast::<TrajDist>() {
+                    Ok(Dist::Traj(t))
+                } else {
+                    Err(err(format!(
+                        "plot_promp: item {i} must be a ProMP or a TrajDist, got {}",
+                        type_name(&x)
+                    )))
+                }
+            })
+            .collect()
+    }
+    fn vias(d: &Dynamic) -> RResult<Vec<Via>> {
+        let a = d
+            .clone()
+            .try_cast::<Array>()
+            .ok_or_else(|| err("plot_promp: via_points must be an array of #{ t, pos, dofs }"))?;
+        a.iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let m = v.clone().try_cast::<Map>().ok_or_else(|| {
+                    err(format!("plot_promp: via_points[{i}] must be a map #{{ t, pos, dofs }}"))
+                })?;
+                let o = Opts::new(&m, "plot_promp via point", &["t", "pos", "dofs"])?;
+                let t = o.f64_opt("t")?.ok_or_else(|| err(format!("plot_promp: via_points[{i}] needs t")))?;
+                let pos = o.vector_opt("pos")?.ok_or_else(|| err(format!("plot_promp: via_points[{i}] needs pos")))?;
+                let dofs = o
+                    .floats_opt("dofs")?
+                    .map(|v| v.into_iter().map(|x| x.max(0.0) as usize).collect());
+                Ok(Via { t, pos, dofs })
+            })
+            .collect()
+    }
+    let env = r.env();
+    r.func(
+        "plot_promp",
+        "plot_promp(ps, path, #{ times, samples, dofs, via_points, labels, seed })",
+        "mean ± 2 std bands per DOF (one panel each), a few samples, via-points marked; PNG or SVG",
+        move |ps: Dynamic, path: ImmutableString, opts: Map| -> RResult<()> {
+            guard(|| {
+                let o = Opts::new(&opts, "plot_promp", &["times", "samples", "dofs", "via_points", "labels", "seed"])?;
+                let ds = dists(&ps)?;
+                let po = PlotOptions {
+                    times: o.floats_opt("times")?,
+                    samples: o.usize("samples", 0)?,
+                    dofs: o.floats_opt("dofs")?.map(|v| v.into_iter().map(|x| x.max(0.0) as usize).collect()),
+                    via_points: match o.get("via_points") {
+                        Some(d) => vias(d)?,
+                        None => Vec::new(),
+                    },
+                    labels: o.strings_opt("labels")?,
+                    seed: env.seed_from(&o, "seed")?,
+                };
+                Ok(plot_promp(&ds, path.as_str(), &po)?)
+            })
+        },
+    );
+    let env = r.env();
+    r.func(
+        "plot_promp",
+        "plot_promp(ps, path)",
+        "plot ProMPs / trajectory distributions with default options",
+        move |ps: Dynamic, path: ImmutableString| -> RResult<()> {
+            guard(|| {
+                let po = PlotOptions { seed: env.next_seed(), ..PlotOptions::default() };
+                Ok(plot_promp(&dists(&ps)?, path.as_str(), &po)?)
+            })
+        },
+    );
+}
