@@ -12,3 +12,4 @@ pub mod trajdist;
 pub mod trajectory;
 pub mod promp_fit;
 pub mod promp_ops;
+pub mod demos;
