@@ -73,19 +73,15 @@ fn psd_root(m: &Matrix) -> Matrix {
 impl FeedbackController {
     /// The controller that follows `dist` on its time grid.
     pub fn new(dist: &TrajDist, system: System) -> Result<Self> {
-        if !dist.has_transitions() {
-            return Err(Error::invalid(
-                "this trajectory distribution has no transitions and cannot be followed",
-            ));
-        }
+        let proc = dist.process().ok_or_else(|| {
+            Error::invalid("this trajectory distribution has no transitions and cannot be followed")
+        })?;
         let dof = dist.dof();
         let times = dist.times().to_vec();
         let mut gains = Vec::with_capacity(times.len() - 1);
         for k in 0..times.len() - 1 {
             let dt = times[k + 1] - times[k];
-            let m = dist
-                .transition(k)
-                .ok_or_else(|| Error::invalid("a transition is missing"))?;
+            let m = &proc.transitions[k];
             let mv = m.rows(dof, dof);
             // (M_v − [0 I]) / dt: the velocity rows of (M − I)/dt − A.
             let mut k_mat = mv.into_owned();
@@ -93,8 +89,8 @@ impl FeedbackController {
                 k_mat[(d, dof + d)] -= 1.0;
             }
             k_mat /= dt;
-            let k_vec = (dist.mean_at(k + 1).rows(dof, dof) - mv * dist.mean_at(k)) / dt;
-            let cond = dist.cov_at(k + 1) - m * dist.cov_at(k) * m.transpose();
+            let k_vec = (proc.means[k + 1].rows(dof, dof) - mv * &proc.means[k]) / dt;
+            let cond = &proc.covs[k + 1] - m * &proc.covs[k] * m.transpose();
             let cond_v = floor_eigenvalues(&cond.view((dof, dof), (dof, dof)).into_owned(), 0.0);
             let sigma_u = cond_v / (dt * dt);
             let noise_root = psd_root(&sigma_u);
@@ -111,8 +107,8 @@ impl FeedbackController {
             dof,
             system,
             times,
-            start_mean: dist.mean_at(0).clone(),
-            start_cov: dist.cov_at(0).clone(),
+            start_mean: proc.means[0].clone(),
+            start_cov: proc.covs[0].clone(),
             gains,
         })
     }

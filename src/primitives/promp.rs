@@ -202,7 +202,7 @@ impl ProMp {
 
     /// Mean positions at time t.
     pub fn mean(&self, t: f64) -> Result<Vector> {
-        Ok(self.marginal_means(t, Deriv::Pos)?)
+        self.marginal_means(t, Deriv::Pos)
     }
 
     /// Mean velocities at time t.
@@ -353,6 +353,11 @@ impl ProMp {
                 covs.push(c);
             }
         }
-        TrajDist::new(self.dof, times.to_vec(), means, covs, trans)
+        let process = super::trajdist::Process {
+            means: means.clone(),
+            covs: covs.clone(),
+            transitions: trans,
+        };
+        TrajDist::new(self.dof, times.to_vec(), means, covs, Some(process))
     }
 }

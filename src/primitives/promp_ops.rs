@@ -11,15 +11,15 @@
 //!   μ*_t = Σ*_t Σ_i α_i(t) Σ_{t,i}⁻¹ μ_{t,i} — the factor in front is Σ*_t,
 //!   not its inverse as one printed version has it.
 //!
-//! For blending, the transition a controller follows comes from the product of
-//! the joint distributions of consecutive states p_i(y_t, y_{t+dt})^{α_i(t)}
-//! (Paraschos et al. 2018); the marginals themselves are the per-step product.
+//! A blend's marginals are not kinematically consistent (see `trajdist.rs`);
+//! the process its controller follows is built to reproduce the blended
+//! positions (see [`blend`]).
 
 use super::promp::{Deriv, ProMp};
-use super::trajdist::{regression, TrajDist};
+use super::trajdist::{regression, Process, TrajDist};
 use crate::error::{Error, Result};
 use crate::math::gaussian::Gaussian;
-use crate::math::linalg::is_positive_definite;
+use crate::math::linalg::{cholesky_jitter, is_positive_definite, symmetrize};
 use crate::math::{Matrix, Vector};
 
 /// The accuracy Σ* of a via-point: a variance for every value, or a matrix.
@@ -195,9 +195,9 @@ fn check_compatible(ps: &[ProMp], n_acts: usize, same_basis: bool) -> Result<()>
 
 /// Blend ProMPs with time-varying activations: `acts[i][k]` is α_i(times[k]).
 ///
-/// Returns the per-step product of the state marginals on the grid, with the
-/// transitions from the product of consecutive-state joints (see the module
-/// comment), so that the result can be followed by a feedback controller.
+/// Returns the per-step product of the state marginals on the grid, with a
+/// process that reproduces the blended positions, so that the result can be
+/// followed by a feedback controller.
 pub fn blend(ps: &[ProMp], acts: &[Vec<f64>], times: &[f64]) -> Result<TrajDist> {
     check_compatible(ps, acts.len(), false)?;
     if times.len() < 2 {
@@ -211,38 +211,105 @@ pub fn blend(ps: &[ProMp], acts: &[Vec<f64>], times: &[f64]) -> Result<TrajDist>
         )));
     }
     let dof = ps[0].dof();
-    let n = 2 * dof;
     let mut means = Vec::with_capacity(times.len());
     let mut covs = Vec::with_capacity(times.len());
-    let mut trans = Vec::with_capacity(times.len() - 1);
     for (k, &t) in times.iter().enumerate() {
-        let alphas: Vec<f64> = acts.iter().map(|a| a[k]).collect();
         let at = |e: Error| Error::invalid(format!("blend at t = {t}: {e}"));
         let states = ps
             .iter()
             .map(|p| p.state(t).and_then(|(m, c)| Gaussian::unchecked(m, c)))
             .collect::<Result<Vec<_>>>()
             .map_err(at)?;
-        let f: Vec<(&Gaussian, f64)> = states.iter().zip(alphas.iter().copied()).collect();
+        let f: Vec<(&Gaussian, f64)> = states.iter().zip(acts.iter().map(|a| a[k])).collect();
         let prod = Gaussian::product(&f).map_err(at)?;
         means.push(prod.mean().clone());
         covs.push(prod.cov().clone());
-        if k + 1 < times.len() {
-            let pairs = ps
-                .iter()
-                .map(|p| {
-                    p.state_pair(t, times[k + 1])
-                        .and_then(|(m, c)| Gaussian::unchecked(m, c))
-                })
-                .collect::<Result<Vec<_>>>()
-                .map_err(at)?;
-            let f: Vec<(&Gaussian, f64)> = pairs.iter().zip(alphas.iter().copied()).collect();
-            let joint = Gaussian::product(&f).map_err(at)?;
-            let c = joint.cov();
-            let sa = c.view((0, 0), (n, n)).into_owned();
-            let cross = c.view((0, n), (n, n)).into_owned();
-            trans.push(regression(&sa, &cross)?);
-        }
     }
-    TrajDist::new(dof, times.to_vec(), means, covs, trans)
+    let process = follow_process(ps, acts, times, &means, &covs)?;
+    TrajDist::new(dof, times.to_vec(), means, covs, Some(process))
+}
+
+/// The process a controller follows for a blend: a consistent process with
+/// exactly the blended position marginals N(m_t, P_t).
+///
+/// Take the most active ProMP as the reference x_t (state N(μ⁰_t, Σ⁰_t), exact
+/// transitions) and map it through q_t = m_t + T_t (x_t − μ⁰_t), T_t = L_P L₀⁻¹
+/// (Cholesky factors of P_t and of Σ⁰_t's position block), so that
+/// Cov(q_t) = T Σ⁰_qq Tᵀ = P_t. Then q̇_t = ṁ_t + Ṫ_t (x_t − μ⁰_t) + T_t (ẋ_t − μ̇⁰_t):
+/// the state is y_t = a_t + G_t (x_t − μ⁰_t) with a_t = [m_t; ṁ_t] and
+/// G_t = [[T, 0], [Ṫ, T]], hence Σ_t = G_t Σ⁰_t G_tᵀ and C_t = G_t C⁰_t G_{t+dt}ᵀ.
+/// ṁ and Ṫ are central differences on the grid. Because q̇ is the derivative of
+/// q, the positions of the controlled rollouts follow the blended positions;
+/// their velocities are d/dt of the blended positions, not the blended
+/// velocity marginal (which is not the velocity of any movement).
+fn follow_process(
+    ps: &[ProMp],
+    acts: &[Vec<f64>],
+    times: &[f64],
+    means: &[Vector],
+    covs: &[Matrix],
+) -> Result<Process> {
+    let dof = ps[0].dof();
+    let n = 2 * dof;
+    let total = |a: &Vec<f64>| a.iter().sum::<f64>();
+    let r = (0..ps.len())
+        .max_by(|&i, &j| total(&acts[i]).total_cmp(&total(&acts[j])))
+        .unwrap_or(0);
+    let reference = &ps[r];
+    let last = times.len() - 1;
+    // Reference state covariances, cross-covariances and the maps T_t.
+    let mut s0 = Vec::with_capacity(times.len());
+    let mut c0 = Vec::with_capacity(last);
+    let mut ts = Vec::with_capacity(times.len());
+    for k in 0..times.len() {
+        if k < last {
+            let (_, c) = reference.state_pair(times[k], times[k + 1])?;
+            s0.push(c.view((0, 0), (n, n)).into_owned());
+            c0.push(c.view((0, n), (n, n)).into_owned());
+        } else {
+            s0.push(reference.state(times[k])?.1);
+        }
+        let l0 = cholesky_jitter(&s0[k].view((0, 0), (dof, dof)).into_owned(), "the reference position covariance")?.l();
+        let lp = cholesky_jitter(&covs[k].view((0, 0), (dof, dof)).into_owned(), "the blended position covariance")?.l();
+        // T = L_P L₀⁻¹  ⇔  L₀ᵀ Tᵀ = L_Pᵀ.
+        let tt = l0
+            .tr_solve_lower_triangular(&lp.transpose())
+            .ok_or_else(|| Error::numerical("the reference position covariance is singular"))?;
+        ts.push(tt.transpose());
+    }
+    let diff = |k: usize| -> (usize, usize) {
+        match k {
+            0 => (0, 1),
+            k if k == last => (last - 1, last),
+            k => (k - 1, k + 1),
+        }
+    };
+    let mut g = Vec::with_capacity(times.len());
+    let mut pm = Vec::with_capacity(times.len());
+    for k in 0..times.len() {
+        let (a, b) = diff(k);
+        let h = times[b] - times[a];
+        let tdot = (&ts[b] - &ts[a]) / h;
+        let mdot = (means[b].rows(0, dof) - means[a].rows(0, dof)) / h;
+        let mut gk = Matrix::zeros(n, n);
+        gk.view_mut((0, 0), (dof, dof)).copy_from(&ts[k]);
+        gk.view_mut((dof, dof), (dof, dof)).copy_from(&ts[k]);
+        gk.view_mut((dof, 0), (dof, dof)).copy_from(&tdot);
+        let mut mk = Vector::zeros(n);
+        mk.rows_mut(0, dof).copy_from(&means[k].rows(0, dof));
+        mk.rows_mut(dof, dof).copy_from(&mdot);
+        g.push(gk);
+        pm.push(mk);
+    }
+    let pc: Vec<Matrix> = (0..times.len())
+        .map(|k| symmetrize(&(&g[k] * &s0[k] * g[k].transpose())))
+        .collect();
+    let transitions = (0..last)
+        .map(|k| regression(&pc[k], &(&g[k] * &c0[k] * g[k + 1].transpose())))
+        .collect::<Result<Vec<_>>>()?;
+    Ok(Process {
+        means: pm,
+        covs: pc,
+        transitions,
+    })
 }

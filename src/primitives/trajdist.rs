@@ -1,24 +1,42 @@
 //! Trajectory distributions: a Gaussian over the state y_t = [q_t; q̇_t] at each
-//! step of a time grid, plus the regression M_k = C_kᵀ Σ_k⁻¹ of y_{k+1} on y_k
-//! (C_k = Cov(y_k, y_{k+1})) that a feedback controller needs to reproduce the
-//! distribution. A ProMP produces one with exact transitions; `blend` produces
-//! one from a per-time-step product of marginals. Between grid points the
-//! marginals are interpolated linearly (a convex combination of covariances
-//! stays positive semi-definite).
+//! step of a time grid (the marginals that queries and plots use), plus the
+//! Gauss–Markov process a feedback controller follows: state means and
+//! covariances and the regression M_k = C_kᵀ Σ_k⁻¹ of y_{k+1} on y_k
+//! (C_k = Cov(y_k, y_{k+1})).
+//!
+//! For a ProMP the process is the ProMP itself (exact transitions). A blend's
+//! marginals (a per-time-step product) are not kinematically consistent — the
+//! blended position mean is not the integral of the blended velocity mean while
+//! activations hand over — so no controller can reproduce both; its process is
+//! built to reproduce the blended *positions* exactly (see `promp_ops::blend`).
+//! Between grid points the marginals are interpolated linearly (a convex
+//! combination of covariances stays positive semi-definite).
 
 use crate::error::{Error, Result};
 use crate::math::linalg::cholesky_jitter;
 use crate::math::{Matrix, Vector};
 use serde::{Deserialize, Serialize};
 
-/// Per-step state Gaussians over a time grid and the transitions between them.
+/// Per-step state Gaussians over a time grid and the process a controller follows.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrajDist {
     dof: usize,
     times: Vec<f64>,
     means: Vec<Vector>,
     covs: Vec<Matrix>,
-    transitions: Vec<Matrix>,
+    process: Option<Process>,
+}
+
+/// A Gauss–Markov state process on the grid: means, covariances and the
+/// transitions M_k (one per step but the last).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Process {
+    /// State means [q; q̇] per grid time.
+    pub means: Vec<Vector>,
+    /// State covariances per grid time.
+    pub covs: Vec<Matrix>,
+    /// M_k = C_kᵀ Σ_k⁻¹, k = 0 … N−1.
+    pub transitions: Vec<Matrix>,
 }
 
 /// M = Cᵀ Σ_a⁻¹, the regression of the next state on the current one.
@@ -36,14 +54,14 @@ pub fn regression(cov_a: &Matrix, cross: &Matrix) -> Result<Matrix> {
 }
 
 impl TrajDist {
-    /// A distribution from its parts; `transitions` has one matrix per step but
-    /// the last (or is empty when the distribution will not be followed).
+    /// A distribution from its marginals and, optionally, the process a
+    /// controller follows.
     pub fn new(
         dof: usize,
         times: Vec<f64>,
         means: Vec<Vector>,
         covs: Vec<Matrix>,
-        transitions: Vec<Matrix>,
+        process: Option<Process>,
     ) -> Result<Self> {
         let n = 2 * dof;
         if dof == 0 || times.len() < 2 {
@@ -59,12 +77,18 @@ impl TrajDist {
                 times[i - 1]
             )));
         }
-        let shapes_ok = means.len() == times.len()
-            && covs.len() == times.len()
-            && means.iter().all(|m| m.len() == n)
-            && covs.iter().all(|c| c.shape() == (n, n))
-            && (transitions.is_empty() || transitions.len() + 1 == times.len())
-            && transitions.iter().all(|m| m.shape() == (n, n));
+        let ok = |means: &[Vector], covs: &[Matrix]| {
+            means.len() == times.len()
+                && covs.len() == times.len()
+                && means.iter().all(|m| m.len() == n)
+                && covs.iter().all(|c| c.shape() == (n, n))
+        };
+        let shapes_ok = ok(&means, &covs)
+            && process.as_ref().is_none_or(|p| {
+                ok(&p.means, &p.covs)
+                    && p.transitions.len() + 1 == times.len()
+                    && p.transitions.iter().all(|m| m.shape() == (n, n))
+            });
         if !shapes_ok {
             return Err(Error::invalid(format!(
                 "a trajectory distribution over {dof} DOFs needs a {n}-D mean and a {n}x{n} covariance per time"
@@ -75,7 +99,7 @@ impl TrajDist {
             times,
             means,
             covs,
-            transitions,
+            process,
         })
     }
 
@@ -109,14 +133,9 @@ impl TrajDist {
         &self.covs[k]
     }
 
-    /// The transition M_k from step k to k + 1, if the distribution has them.
-    pub fn transition(&self, k: usize) -> Option<&Matrix> {
-        self.transitions.get(k)
-    }
-
-    /// True when the distribution carries transitions (it can be followed).
-    pub fn has_transitions(&self) -> bool {
-        !self.transitions.is_empty()
+    /// The process a controller follows, if the distribution has one.
+    pub fn process(&self) -> Option<&Process> {
+        self.process.as_ref()
     }
 
     /// The state mean and covariance at time t (linear interpolation).
