@@ -10,5 +10,7 @@ pub mod dmp;
 pub mod promp;
 pub mod trajdist;
 pub mod trajectory;
+pub mod promp_fit;
+pub mod promp_ops;
 pub mod demos;
 pub mod dmp_rhythmic;
