@@ -1,1 +1,397 @@
-//! (placeholder: filled in by its issue)
+//! The learning loop: for every trial and iteration, draw `episodes` contexts
+//! s ~ μ(s) and parameters θ ~ π(θ|s), roll them out, update the policy with
+//! the learner, and record the expected return of the policy's MEAN action
+//! (no exploration) against the number of real interactions. Also `evaluate`.
+//!
+//! Determinism: every episode has its own generator
+//! `rng::stream(seed, trial, iteration·2³² + episode)`, evaluation uses its own
+//! streams, results are collected in index order and summed sequentially, so
+//! a run is bit-identical at any thread count.
+//!
+//! Checkpoints: after every iteration the state of every trial (policy, learner
+//! state, curve so far) is written atomically as JSON. Because JSON text does
+//! not always round-trip an f64 to the last bit, the loop itself always
+//! continues from the state as re-read from its JSON text — so an
+//! uninterrupted run and a run resumed from its checkpoint compute with the
+//! very same numbers and end with the same curve.
+
+use crate::error::{Error, Result};
+use crate::experiment::curve::Curve;
+use crate::learn::samples::Samples;
+use crate::learn::{Learner, Policy, Stats, UpperPolicy};
+use crate::math::Vector;
+use crate::rng::{splitmix64, stream};
+use crate::task::Task;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// Options of [`learn`].
+#[derive(Clone, Debug)]
+pub struct LearnOptions {
+    /// Policy updates per trial.
+    pub iterations: usize,
+    /// Rollouts per update (None: the learner's hint, else 20).
+    pub episodes: Option<usize>,
+    /// Independent trials.
+    pub trials: usize,
+    /// The run's seed.
+    pub seed: u64,
+    /// Contexts over which the mean action is evaluated at each point of the curve.
+    pub eval_episodes: usize,
+    /// A JSON file to save after every iteration and to resume from.
+    pub checkpoint: Option<PathBuf>,
+    /// The curve's label (default: the learner's name).
+    pub label: Option<String>,
+}
+
+impl Default for LearnOptions {
+    fn default() -> Self {
+        LearnOptions {
+            iterations: 50,
+            episodes: None,
+            trials: 1,
+            seed: 0,
+            eval_episodes: 20,
+            checkpoint: None,
+            label: None,
+        }
+    }
+}
+
+/// The result of [`learn`].
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Run {
+    /// Mean ± std over trials of the mean action's expected return against real interactions.
+    pub curve: Curve,
+    /// The final policy of every trial.
+    pub policies: Vec<UpperPolicy>,
+    /// Learner statistics: `stats[trial][iteration]`.
+    pub stats: Vec<Vec<Stats>>,
+    /// Episodes per iteration that were used.
+    pub episodes: usize,
+    /// The iteration a checkpoint resumed from (None for a fresh run).
+    pub resumed_from: Option<usize>,
+}
+
+impl Run {
+    /// The final policy of the first trial.
+    pub fn policy(&self) -> &UpperPolicy {
+        &self.policies[0]
+    }
+
+    /// Per-iteration statistics averaged over trials (same keys as the learner's).
+    pub fn mean_stats(&self) -> Vec<Stats> {
+        let iters = self.stats.first().map(|s| s.len()).unwrap_or(0);
+        (0..iters)
+            .map(|it| {
+                let first = &self.stats[0][it];
+                first
+                    .iter()
+                    .map(|(k, _)| {
+                        let vals: Vec<f64> = self
+                            .stats
+                            .iter()
+                            .filter_map(|t| t.get(it))
+                            .filter_map(|s| s.iter().find(|(k2, _)| k2 == k).map(|(_, v)| *v))
+                            .collect();
+                        let m = vals.iter().sum::<f64>() / vals.len().max(1) as f64;
+                        (k.clone(), m)
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+}
+
+/// Which run a checkpoint belongs to (all must match to resume).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct Fingerprint {
+    task: String,
+    context_dim: usize,
+    param_dim: usize,
+    learner: String,
+    learner_state: String,
+    initial_policy: String,
+    episodes: usize,
+    trials: usize,
+    seed: u64,
+    eval_episodes: usize,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct TrialState {
+    policy: UpperPolicy,
+    learner: serde_json::Value,
+    returns: Vec<f64>,
+    stats: Vec<Stats>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct Checkpoint {
+    fingerprint: Fingerprint,
+    iterations_done: usize,
+    trials: Vec<TrialState>,
+}
+
+const CHECKPOINT_TAG: &str = "LearnCheckpoint";
+
+fn json_err(e: serde_json::Error) -> Error {
+    Error::invalid(format!("cannot serialise the learning state: {e}"))
+}
+
+/// The state as re-read from its own JSON text (see the module comment).
+fn canonical(ts: &TrialState) -> Result<TrialState> {
+    let text = serde_json::to_string(ts).map_err(json_err)?;
+    serde_json::from_str(&text).map_err(json_err)
+}
+
+/// The evaluation seed of one trial (separate from the exploration streams).
+fn eval_seed(seed: u64, trial: usize) -> u64 {
+    splitmix64(seed ^ 0x00E7_A1E7_A1E7_A1E7) ^ splitmix64(trial as u64)
+}
+
+/// The mean return of the policy's mean action over `episodes` contexts drawn
+/// with `stream(seed, 0, e)`; no exploration. Episodes run in parallel.
+pub fn evaluate(task: &dyn Task, policy: &dyn Policy, episodes: usize, seed: u64) -> Result<f64> {
+    check_dims(task, policy)?;
+    if episodes == 0 {
+        return Err(Error::invalid("evaluate needs at least one episode"));
+    }
+    let rewards: Vec<Result<f64>> = (0..episodes)
+        .into_par_iter()
+        .map(|e| {
+            let mut rng = stream(seed, 0, e as u64);
+            let s = task.sample_context(&mut rng);
+            let theta = policy.mean(&s)?;
+            let out = task
+                .rollout(&s, &theta, &mut rng)
+                .map_err(|err| Error::invalid(format!("evaluation episode {e}: {err}")))?;
+            finite_reward(out.reward, &format!("evaluation episode {e}"))
+        })
+        .collect();
+    let mut sum = 0.0;
+    for r in rewards {
+        sum += r?;
+    }
+    Ok(sum / episodes as f64)
+}
+
+fn finite_reward(r: f64, what: &str) -> Result<f64> {
+    if r.is_finite() {
+        Ok(r)
+    } else {
+        Err(Error::invalid(format!(
+            "{what}: the reward is {r}, expected a finite number"
+        )))
+    }
+}
+
+fn check_dims(task: &dyn Task, policy: &dyn Policy) -> Result<()> {
+    if policy.dim() != task.param_dim() {
+        return Err(Error::invalid(format!(
+            "{} takes θ of dimension {} but the policy has dimension {}",
+            task.name(),
+            task.param_dim(),
+            policy.dim()
+        )));
+    }
+    if policy.context_dim() != task.context_dim() {
+        return Err(Error::invalid(format!(
+            "{} has contexts of dimension {} but the policy expects {}",
+            task.name(),
+            task.context_dim(),
+            policy.context_dim()
+        )));
+    }
+    Ok(())
+}
+
+/// Draw one iteration's samples for one trial (episodes in parallel).
+fn collect_samples(
+    task: &dyn Task,
+    policy: &UpperPolicy,
+    seed: u64,
+    trial: usize,
+    iteration: usize,
+    episodes: usize,
+) -> Result<Samples> {
+    let rows: Vec<Result<(Vector, Vector, f64)>> = (0..episodes)
+        .into_par_iter()
+        .map(|e| {
+            let what = format!("trial {trial}, iteration {iteration}, episode {e}");
+            let mut rng = stream(seed, trial as u64, ((iteration as u64) << 32) | e as u64);
+            let s = task.sample_context(&mut rng);
+            let theta = policy.sample(&s, &mut rng)?;
+            let out = task
+                .rollout(&s, &theta, &mut rng)
+                .map_err(|err| Error::invalid(format!("{what}: {err}")))?;
+            Ok((s, theta, finite_reward(out.reward, &what)?))
+        })
+        .collect();
+    let mut ctx = Vec::with_capacity(episodes);
+    let mut th = Vec::with_capacity(episodes);
+    let mut r = Vec::with_capacity(episodes);
+    for row in rows {
+        let (s, t, x) = row?;
+        ctx.push(s);
+        th.push(t);
+        r.push(x);
+    }
+    Samples::from_rows(&ctx, &th, &r)
+}
+
+/// Run `trials` independent learning trials of `iterations` updates each.
+///
+/// Iteration 0 of the curve is the initial policy (0 interactions); point i is
+/// after i updates, i·episodes interactions. With a `checkpoint` file that
+/// exists, the run resumes after its last saved iteration (an error if the file
+/// belongs to a different run); it is rewritten after every iteration.
+pub fn learn(
+    task: &dyn Task,
+    policy: &UpperPolicy,
+    learner: &dyn Learner,
+    o: &LearnOptions,
+) -> Result<Run> {
+    check_dims(task, policy)?;
+    if o.trials == 0 {
+        return Err(Error::invalid("learn needs at least one trial"));
+    }
+    if o.eval_episodes == 0 {
+        return Err(Error::invalid("learn needs eval_episodes ≥ 1"));
+    }
+    let episodes = o.episodes.or(learner.episodes_hint()).unwrap_or(20);
+    if episodes == 0 {
+        return Err(Error::invalid(
+            "learn needs at least one episode per iteration",
+        ));
+    }
+    let fingerprint = Fingerprint {
+        task: task.name(),
+        context_dim: task.context_dim(),
+        param_dim: task.param_dim(),
+        learner: learner.name(),
+        learner_state: serde_json::to_string(&learner.state()?).map_err(json_err)?,
+        initial_policy: serde_json::to_string(policy).map_err(json_err)?,
+        episodes,
+        trials: o.trials,
+        seed: o.seed,
+        eval_episodes: o.eval_episodes,
+    };
+    let mut learners: Vec<Box<dyn Learner>> = (0..o.trials).map(|_| learner.clone_box()).collect();
+    let mut resumed_from = None;
+    let mut done = 0usize;
+    let mut states: Vec<TrialState> = Vec::new();
+    if let Some(path) = o.checkpoint.as_ref().filter(|p| p.exists()) {
+        let cp: Checkpoint = crate::io::load_json(path, CHECKPOINT_TAG)?;
+        if cp.fingerprint != fingerprint {
+            return Err(Error::invalid(format!(
+                "the checkpoint {} belongs to a different run (task, learner, policy, episodes, trials or seed differ); delete it or choose another file",
+                path.display()
+            )));
+        }
+        for (l, ts) in learners.iter_mut().zip(&cp.trials) {
+            l.restore(&ts.learner)?;
+        }
+        states = cp.trials;
+        done = cp.iterations_done;
+        resumed_from = Some(done);
+    } else {
+        let init: Vec<Result<TrialState>> = learners
+            .par_iter_mut()
+            .enumerate()
+            .map(|(t, l)| {
+                let p = l.start(policy)?;
+                let r0 = evaluate(task, &p, o.eval_episodes, eval_seed(o.seed, t))?;
+                let ts = canonical(&TrialState {
+                    policy: p,
+                    learner: l.state()?,
+                    returns: vec![r0],
+                    stats: Vec::new(),
+                })?;
+                l.restore(&ts.learner)?;
+                Ok(ts)
+            })
+            .collect();
+        for ts in init {
+            states.push(ts?);
+        }
+        save(o, &fingerprint, 0, &states)?;
+    }
+
+    let todo = o.iterations.saturating_sub(done);
+    let label = o.label.clone().unwrap_or_else(|| learner.name());
+    let bar = crate::progress::bar(todo as u64, &format!("{label} on {}", task.name()));
+    for it in done..o.iterations {
+        let next: Vec<Result<TrialState>> = learners
+            .par_iter_mut()
+            .zip(states.par_iter())
+            .enumerate()
+            .map(|(t, (l, ts))| {
+                let samples = collect_samples(task, &ts.policy, o.seed, t, it, episodes)?;
+                let p = l
+                    .update_policy(&ts.policy, &samples)
+                    .map_err(|e| Error::invalid(format!("trial {t}, iteration {it}: {e}")))?;
+                let r = evaluate(task, &p, o.eval_episodes, eval_seed(o.seed, t))?;
+                let mut returns = ts.returns.clone();
+                returns.push(r);
+                let mut stats = ts.stats.clone();
+                stats.push(
+                    l.stats()
+                        .into_iter()
+                        .filter(|(_, v)| v.is_finite())
+                        .collect(),
+                );
+                let new = canonical(&TrialState {
+                    policy: p,
+                    learner: l.state()?,
+                    returns,
+                    stats,
+                })?;
+                l.restore(&new.learner)?;
+                Ok(new)
+            })
+            .collect();
+        let mut fresh = Vec::with_capacity(o.trials);
+        for ts in next {
+            fresh.push(ts?);
+        }
+        states = fresh;
+        save(o, &fingerprint, it + 1, &states)?;
+        let mean_r = states
+            .iter()
+            .map(|s| *s.returns.last().unwrap_or(&f64::NAN))
+            .sum::<f64>()
+            / o.trials as f64;
+        bar.inc(1);
+        bar.status(format!(
+            "{} interactions, return {mean_r:.4}",
+            (it + 1) * episodes
+        ));
+    }
+    bar.finish();
+
+    let n_points = o.iterations.max(done) + 1;
+    let x: Vec<f64> = (0..n_points).map(|i| (i * episodes) as f64).collect();
+    let trials: Vec<Vec<f64>> = states.iter().map(|s| s.returns.clone()).collect();
+    let curve = Curve::from_trials(label, x, trials)?;
+    Ok(Run {
+        curve,
+        policies: states.iter().map(|s| s.policy.clone()).collect(),
+        stats: states.into_iter().map(|s| s.stats).collect(),
+        episodes,
+        resumed_from,
+    })
+}
+
+fn save(o: &LearnOptions, fp: &Fingerprint, done: usize, states: &[TrialState]) -> Result<()> {
+    if let Some(path) = &o.checkpoint {
+        let cp = Checkpoint {
+            fingerprint: fp.clone(),
+            iterations_done: done,
+            trials: states.to_vec(),
+        };
+        crate::io::save_json(path, CHECKPOINT_TAG, &cp)?;
+    }
+    Ok(())
+}

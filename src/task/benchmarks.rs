@@ -1,1 +1,309 @@
-//! (placeholder: filled in by its issue)
+//! Benchmark tasks with known optima, for tests and learner comparisons.
+//!
+//! - `contextual_quadratic`: s ~ U[−1, 1]^d, θ*(s) = b + M s (linear in s),
+//!   R(s, θ) = −(θ − θ*(s))ᵀ H (θ − θ*(s)); the optimal expected return is 0 and
+//!   a linear-Gaussian policy with linear features can reach it exactly.
+//! - `contextual_nonlinear`: θ*(s) = b + M s + c ⊙ sin(π W s) (not linear in s)
+//!   and a quartic penalty R = −ΔᵀHΔ − ½ (ΔᵀΔ)², Δ = θ − θ*(s): the optimum is
+//!   still 0, but linear features cannot reach it — richer features can.
+//! - `sphere`: non-contextual R(θ) = −‖θ − c‖².
+//!
+//! H has eigenvalues log-spaced in [1, 10] along a random rotation, and all
+//! constants are drawn from the task's own seed. Optional Gaussian reward
+//! noise comes from the episode's generator.
+
+use super::{Outcome, Task};
+use crate::error::{Error, Result};
+use crate::math::linalg::randn_vector;
+use crate::math::{Matrix, Vector};
+use crate::rng::{from_seed, Rng};
+use rand::Rng as _;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+/// Which benchmark.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum BenchmarkKind {
+    /// Quadratic reward around a linear optimum.
+    ContextualQuadratic,
+    /// Quartic reward around a non-linear optimum.
+    ContextualNonlinear,
+    /// −‖θ − c‖², no context.
+    Sphere,
+}
+
+/// A benchmark task (immutable; all constants fixed by its seed).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Benchmark {
+    kind: BenchmarkKind,
+    context_dim: usize,
+    param_dim: usize,
+    b: Vector,
+    m: Matrix,
+    h: Matrix,
+    amp: Vector,
+    w: Matrix,
+    noise: f64,
+}
+
+impl Benchmark {
+    fn build(
+        kind: BenchmarkKind,
+        context_dim: usize,
+        param_dim: usize,
+        seed: u64,
+        noise: f64,
+    ) -> Result<Self> {
+        if param_dim == 0 {
+            return Err(Error::invalid("a benchmark needs param_dim ≥ 1"));
+        }
+        if kind != BenchmarkKind::Sphere && context_dim == 0 {
+            return Err(Error::invalid(
+                "a contextual benchmark needs context_dim ≥ 1 (use sphere for none)",
+            ));
+        }
+        if !(noise.is_finite() && noise >= 0.0) {
+            return Err(Error::invalid(format!(
+                "the reward noise must be a non-negative number, got {noise}"
+            )));
+        }
+        let mut rng = from_seed(seed);
+        let d = context_dim;
+        let n = param_dim;
+        let b = Vector::from_fn(n, |_, _| rng.random_range(-1.0..1.0));
+        let m = Matrix::from_fn(n, d, |_, _| {
+            let z: f64 = StandardNormal.sample(&mut rng);
+            0.5 * z
+        });
+        let h = if kind == BenchmarkKind::Sphere {
+            Matrix::identity(n, n)
+        } else {
+            let g = Matrix::from_fn(n, n, |_, _| -> f64 { StandardNormal.sample(&mut rng) });
+            let q = g.qr().q();
+            let lam = Vector::from_fn(n, |i, _| {
+                if n == 1 {
+                    1.0
+                } else {
+                    10f64.powf(i as f64 / (n as f64 - 1.0))
+                }
+            });
+            crate::math::linalg::symmetrize(&(&q * Matrix::from_diagonal(&lam) * q.transpose()))
+        };
+        let amp = randn_vector(n, &mut rng).map(|x| 0.3 + 0.2 * x.abs());
+        let w = Matrix::from_fn(n, d, |_, _| -> f64 { StandardNormal.sample(&mut rng) });
+        Ok(Benchmark {
+            kind,
+            context_dim: d,
+            param_dim: n,
+            b,
+            m,
+            h,
+            amp,
+            w,
+            noise,
+        })
+    }
+
+    /// The contextual quadratic benchmark.
+    pub fn contextual_quadratic(
+        context_dim: usize,
+        param_dim: usize,
+        seed: u64,
+        noise: f64,
+    ) -> Result<Self> {
+        Self::build(
+            BenchmarkKind::ContextualQuadratic,
+            context_dim,
+            param_dim,
+            seed,
+            noise,
+        )
+    }
+
+    /// The harder benchmark with a non-linear optimum and a quartic reward.
+    pub fn contextual_nonlinear(
+        context_dim: usize,
+        param_dim: usize,
+        seed: u64,
+        noise: f64,
+    ) -> Result<Self> {
+        Self::build(
+            BenchmarkKind::ContextualNonlinear,
+            context_dim,
+            param_dim,
+            seed,
+            noise,
+        )
+    }
+
+    /// The sphere −‖θ − c‖² (c drawn from the seed in [−1, 1]^n).
+    pub fn sphere(param_dim: usize, seed: u64, noise: f64) -> Result<Self> {
+        Self::build(BenchmarkKind::Sphere, 0, param_dim, seed, noise)
+    }
+
+    /// Which benchmark this is.
+    pub fn kind(&self) -> BenchmarkKind {
+        self.kind
+    }
+
+    /// The optimal expected return (0 for every benchmark here).
+    pub fn optimal_return(&self) -> f64 {
+        0.0
+    }
+
+    /// The optimal linear map θ*(s) = b + M s as (b, M) (for the non-linear task
+    /// this is only its linear part).
+    pub fn optimal_linear_map(&self) -> (Vector, Matrix) {
+        (self.b.clone(), self.m.clone())
+    }
+
+    /// The curvature H of the reward.
+    pub fn curvature(&self) -> &Matrix {
+        &self.h
+    }
+
+    /// The optimal θ*(s).
+    pub fn optimal_params(&self, s: &Vector) -> Result<Vector> {
+        self.check_context(s)?;
+        Ok(self.opt(s))
+    }
+
+    fn opt(&self, s: &Vector) -> Vector {
+        match self.kind {
+            BenchmarkKind::Sphere => self.b.clone(),
+            BenchmarkKind::ContextualQuadratic => &self.b + &self.m * s,
+            BenchmarkKind::ContextualNonlinear => {
+                let ws = (&self.w * s).map(|x| (std::f64::consts::PI * x).sin());
+                &self.b + &self.m * s + self.amp.component_mul(&ws)
+            }
+        }
+    }
+
+    fn check_context(&self, s: &Vector) -> Result<()> {
+        if s.len() != self.context_dim {
+            return Err(Error::invalid(format!(
+                "{}: expected a context of dimension {}, got {}",
+                self.name(),
+                self.context_dim,
+                s.len()
+            )));
+        }
+        Ok(())
+    }
+
+    /// The noise-free reward R(s, θ).
+    pub fn reward(&self, s: &Vector, theta: &Vector) -> Result<f64> {
+        self.check_context(s)?;
+        if theta.len() != self.param_dim {
+            return Err(Error::invalid(format!(
+                "{}: expected θ of dimension {}, got {}",
+                self.name(),
+                self.param_dim,
+                theta.len()
+            )));
+        }
+        if theta.iter().any(|x| !x.is_finite()) {
+            return Err(Error::invalid(format!(
+                "{}: θ contains NaN or infinity",
+                self.name()
+            )));
+        }
+        let delta = theta - self.opt(s);
+        let q = delta.dot(&(&self.h * &delta));
+        Ok(match self.kind {
+            BenchmarkKind::ContextualNonlinear => -q - 0.5 * delta.norm_squared().powi(2),
+            _ => -q,
+        })
+    }
+
+    /// The exact expected return E_s[R] of the deterministic linear map
+    /// θ = a + A s under s ~ U[−1, 1]^d (quadratic benchmark and sphere only):
+    /// −(a − b)ᵀH(a − b) − tr((A − M)ᵀ H (A − M))/3.
+    pub fn expected_return_linear(&self, a: &Vector, big_a: &Matrix) -> Result<f64> {
+        if self.kind == BenchmarkKind::ContextualNonlinear {
+            return Err(Error::invalid(
+                "the expected return is only analytic for the quadratic benchmarks",
+            ));
+        }
+        if a.len() != self.param_dim
+            || big_a.nrows() != self.param_dim
+            || big_a.ncols() != self.context_dim
+        {
+            return Err(Error::invalid(
+                "expected_return_linear: a and A do not match the task's dimensions",
+            ));
+        }
+        let da = a - &self.b;
+        let dm = big_a - &self.m;
+        Ok(-da.dot(&(&self.h * &da)) - (dm.transpose() * &self.h * &dm).trace() / 3.0)
+    }
+}
+
+impl Task for Benchmark {
+    fn name(&self) -> String {
+        match self.kind {
+            BenchmarkKind::ContextualQuadratic => "contextual_quadratic".into(),
+            BenchmarkKind::ContextualNonlinear => "contextual_nonlinear".into(),
+            BenchmarkKind::Sphere => "sphere".into(),
+        }
+    }
+
+    fn context_dim(&self) -> usize {
+        self.context_dim
+    }
+
+    fn param_dim(&self) -> usize {
+        self.param_dim
+    }
+
+    fn sample_context(&self, rng: &mut Rng) -> Vector {
+        Vector::from_fn(self.context_dim, |_, _| rng.random_range(-1.0..1.0))
+    }
+
+    fn rollout(&self, s: &Vector, theta: &Vector, rng: &mut Rng) -> Result<Outcome> {
+        let r = self.reward(s, theta)?;
+        let r = if self.noise > 0.0 {
+            let e: f64 = StandardNormal.sample(rng);
+            r + self.noise * e
+        } else {
+            r
+        };
+        Ok(Outcome::from_reward(r))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn optimum_has_zero_reward_and_analytic_expectation_matches_sampling() {
+        let t = Benchmark::contextual_quadratic(3, 10, 7, 0.0).unwrap();
+        let mut rng = from_seed(1);
+        let s = t.sample_context(&mut rng);
+        assert_eq!(t.reward(&s, &t.optimal_params(&s).unwrap()).unwrap(), 0.0);
+        let e = t
+            .reward(&s, &(t.optimal_params(&s).unwrap().add_scalar(0.1)))
+            .unwrap();
+        assert!(e < 0.0);
+        // E_s[R] of a wrong linear map: analytic vs Monte Carlo.
+        let a = Vector::zeros(10);
+        let big_a = Matrix::zeros(10, 3);
+        let exact = t.expected_return_linear(&a, &big_a).unwrap();
+        let n = 20000;
+        let mc: f64 = (0..n)
+            .map(|_| {
+                let s = t.sample_context(&mut rng);
+                t.reward(&s, &(&a + &big_a * &s)).unwrap()
+            })
+            .sum::<f64>()
+            / n as f64;
+        assert!((mc - exact).abs() < 0.02 * exact.abs(), "{mc} vs {exact}");
+        assert!(t.reward(&s, &Vector::zeros(9)).is_err());
+        assert!(t.reward(&Vector::zeros(2), &Vector::zeros(10)).is_err());
+        let nl = Benchmark::contextual_nonlinear(2, 4, 1, 0.0).unwrap();
+        let s = nl.sample_context(&mut rng);
+        assert_eq!(nl.reward(&s, &nl.optimal_params(&s).unwrap()).unwrap(), 0.0);
+        assert!(Benchmark::contextual_quadratic(0, 3, 1, 0.0).is_err());
+    }
+}
