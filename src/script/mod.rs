@@ -272,23 +272,15 @@ impl Runtime {
         if let Some(d) = self.limits.deadline {
             *self.deadline.lock().unwrap_or_else(|p| p.into_inner()) = Some(Instant::now() + d);
         }
-        let out = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        // A panic that escaped a binding's own guard is still caught here
+        // (silently, with its Rust location) and reported as a modpol bug.
+        let out = self::core::guard(|| {
             self.engine
                 .eval_ast_with_scope::<Dynamic>(&mut self.scope, &merged)
-        }));
+        });
         // Keep only the function definitions for later entries.
         self.defined = merged.clone_functions_only();
-        match out {
-            Ok(Ok(v)) => Ok(v),
-            Ok(Err(e)) => Err(runtime_error(&e, name)),
-            Err(_) => Err(ScriptError {
-                kind: ErrorKind::Runtime,
-                message: format!(
-                    "{name}: internal error in modpol (this is a bug, please report it)"
-                ),
-                line: None,
-            }),
-        }
+        out.map_err(|e| runtime_error(&e, name))
     }
 
     /// Evaluate an expression or statements, as `run_source` with the name `<eval>`.
@@ -296,9 +288,29 @@ impl Runtime {
         self.run_source(source, "<eval>")
     }
 
+    /// A value as `print` shows it (its registered `to_string`, if any).
+    pub fn display(&self, v: &Dynamic) -> String {
+        let f = rhai::FnPtr::new("to_string");
+        if let Ok(f) = f {
+            if let Ok(s) = f.call::<String>(&self.engine, &self.defined, (v.clone(),)) {
+                return s;
+            }
+        }
+        v.to_string()
+    }
+
     /// The script-facing name of a value's type ("Vector", "ProMP", "int").
     pub fn type_name(&self, v: &Dynamic) -> String {
-        self.engine.map_type_name(v.type_name()).to_string()
+        match self.engine.map_type_name(v.type_name()) {
+            "i64" => "int".into(),
+            "f64" => "float".into(),
+            "bool" => "bool".into(),
+            "char" => "char".into(),
+            n if n.ends_with("ImmutableString") || n == "string" => "string".into(),
+            n if n.ends_with("Array") || n == "array" => "array".into(),
+            n if n.ends_with("Map") || n == "map" => "map".into(),
+            n => n.rsplit("::").next().unwrap_or(n).to_string(),
+        }
     }
 }
 
