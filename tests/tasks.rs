@@ -149,3 +149,44 @@ fn hockey_physics_is_bit_identical_across_runs() {
     };
     assert_eq!(go(), go());
 }
+
+// ---------------------------------------------------------- tetherball ----
+
+use modpol::sim::tetherball::{self, TetherScene};
+
+/// Pushed tangentially, the ball winds around the pole (more than a full turn in
+/// 3 s) in the push's direction, and the string (a chain of links) never stretches.
+#[test]
+fn tetherball_ball_winds_around_the_pole_both_ways() {
+    let scene = TetherScene::default();
+    let mut speeds = Vec::new();
+    for v in [-8.0, -5.0, -3.0, 3.0, 5.0, 8.0] {
+        let run = tetherball::simulate(&scene, None, &Vector3::new(0.0, v, 0.0)).unwrap();
+        let anchor = scene.anchor();
+        let max_len = run
+            .ball
+            .iter()
+            .map(|p| (p - anchor).norm())
+            .fold(0.0, f64::max);
+        let r_end = run.ball.last().unwrap().xy().norm();
+        eprintln!(
+            "v = {v}: winding {:.2} rad, speed {:.2} rad/s, max len {:.3}, r_end {:.3}, min z {:.3}",
+            run.total_winding(),
+            run.winding_speed(),
+            max_len,
+            r_end,
+            run.ball.iter().map(|p| p.z).fold(9.0, f64::min)
+        );
+        assert!(max_len < scene.string_length + scene.ball_radius + 0.02);
+        assert_eq!(run.total_winding().signum(), v.signum());
+        assert!(run.total_winding().abs() > 2.0 * std::f64::consts::PI);
+        speeds.push(run.winding_speed());
+    }
+    // Mirror symmetry of the scene about the x-z plane: ±v wind at opposite, equal rates.
+    for i in 0..3 {
+        assert!(
+            (speeds[i] + speeds[5 - i]).abs() < 0.05 * speeds[i].abs(),
+            "{speeds:?}"
+        );
+    }
+}

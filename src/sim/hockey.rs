@@ -9,7 +9,7 @@
 //! pucks slide until both rest (speed below `rest_speed` for `rest_steps`
 //! steps) or `max_time` passes, and returns the sampled paths.
 
-use super::physics::{BodySpec, Motion, Part, Shape, World};
+use super::physics::{poses_finite, BodySpec, Motion, Part, Shape, Tool, World};
 use crate::error::{Error, Result};
 use nalgebra::{Isometry3, Point3, Vector2, Vector3};
 
@@ -104,15 +104,8 @@ impl HockeyScene {
     }
 }
 
-/// The stick as a rigid body: its colliders in the flange frame, and the point
-/// whose path is recorded (the blade's centre).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Stick {
-    /// Colliders in the stick's (= flange) frame.
-    pub parts: Vec<Part>,
-    /// The blade point in the stick frame.
-    pub tip: Vector3<f64>,
-}
+/// The stick: a [`Tool`] carried by the KUKA's flange.
+pub type Stick = Tool;
 
 /// What one strike produced: paths sampled every step (rows t, x, y) and facts.
 #[derive(Clone, Debug, PartialEq)]
@@ -215,10 +208,7 @@ pub fn simulate(
         ));
     }
     if let Some((_, poses)) = stick {
-        if poses.iter().any(|p| {
-            !(p.translation.vector.iter().all(|x| x.is_finite())
-                && p.rotation.coords.iter().all(|x| x.is_finite()))
-        }) {
+        if !poses_finite(poses) {
             return Err(Error::invalid(
                 "hockey: the stick's poses contain NaN or infinity",
             ));

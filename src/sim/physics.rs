@@ -235,6 +235,24 @@ impl BodySpec {
     }
 }
 
+/// A tool carried by a robot's flange (hockey stick, racket): its colliders in
+/// the flange frame and the point whose path is recorded (blade or face centre).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Tool {
+    /// Colliders in the tool's (= flange) frame.
+    pub parts: Vec<Part>,
+    /// The recorded point in the tool frame.
+    pub tip: Vector3<f64>,
+}
+
+/// True when every entry of every pose is finite.
+pub fn poses_finite(poses: &[Isometry3<f64>]) -> bool {
+    poses.iter().all(|p| {
+        p.translation.vector.iter().all(|x| x.is_finite())
+            && p.rotation.coords.iter().all(|x| x.is_finite())
+    })
+}
+
 // ---------------------------------------------------------------- world ----
 
 /// A rapier world seen through nalgebra types: add bodies, drive kinematic ones
@@ -302,6 +320,27 @@ impl World {
         self.w.insert_impulse_joint(a.0, b.0, j);
     }
 
+    /// Join `child` to `parent` by a ball-and-socket joint in reduced coordinates
+    /// (a multibody link: it cannot stretch, whatever the mass ratio, which a light
+    /// string carrying a heavy ball needs). Anchors are in each body's frame.
+    /// Fails if the link would close a loop.
+    pub fn chain_link(
+        &mut self,
+        parent: BodyId,
+        anchor_parent: Vector3<f64>,
+        child: BodyId,
+        anchor_child: Vector3<f64>,
+    ) -> crate::error::Result<()> {
+        let j = rp::SphericalJointBuilder::new()
+            .local_anchor1(to_rapier_vec(&anchor_parent))
+            .local_anchor2(to_rapier_vec(&anchor_child))
+            .contacts_enabled(false);
+        self.w
+            .insert_multibody_joint(parent.0, child.0, j)
+            .map(|_| ())
+            .ok_or_else(|| crate::error::Error::invalid("a chain link may not close a loop"))
+    }
+
     /// Where a kinematic body must be at the end of the next step.
     pub fn set_kinematic_target(&mut self, id: BodyId, pose: &Isometry3<f64>) {
         if let Some(b) = self.w.bodies.get_mut(id.0) {
@@ -322,6 +361,21 @@ impl World {
     pub fn set_velocity(&mut self, id: BodyId, v: &Vector3<f64>) {
         if let Some(b) = self.w.bodies.get_mut(id.0) {
             b.set_linvel(to_rapier_vec(v), true);
+        }
+    }
+
+    /// Apply a constant force (N) to a body until [`World::clear_force`]; this also
+    /// works on multibody links, whose velocities cannot be set directly.
+    pub fn add_force(&mut self, id: BodyId, f: &Vector3<f64>) {
+        if let Some(b) = self.w.bodies.get_mut(id.0) {
+            b.add_force(to_rapier_vec(f), true);
+        }
+    }
+
+    /// Remove the forces added by [`World::add_force`].
+    pub fn clear_force(&mut self, id: BodyId) {
+        if let Some(b) = self.w.bodies.get_mut(id.0) {
+            b.reset_forces(true);
         }
     }
 
