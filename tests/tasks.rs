@@ -190,3 +190,34 @@ fn tetherball_ball_winds_around_the_pole_both_ways() {
         );
     }
 }
+
+// ------------------------------------------------------------ hockey tasks ----
+
+use modpol::task::hockey::{HockeyOptions, HockeyTarget};
+use modpol::task::Task;
+
+#[test]
+fn initial_hockey_strike_hits_the_control_puck_towards_the_target() {
+    let task = HockeyTarget::new(HockeyOptions::default()).unwrap();
+    let s = task.mean_context();
+    let theta = task.demo_theta();
+    let mut rng = modpol::rng::from_seed(1);
+    let out = task.rollout(&s, &theta, &mut rng).unwrap();
+    let c = out.path("control_puck").unwrap();
+    let last = c.row(c.nrows() - 1);
+    eprintln!(
+        "start {:?} reward {:.3} terms {:?} notes {:?} control end ({:.2}, {:.2}) steps {}",
+        task.rig().control_start(),
+        out.reward,
+        out.terms,
+        out.notes,
+        last[1],
+        last[2],
+        c.nrows()
+    );
+    assert_eq!(
+        out.notes.iter().find(|(n, _)| n == "stick_hit").unwrap().1,
+        "yes"
+    );
+    assert!(out.term("min_distance").unwrap() < 0.3);
+}

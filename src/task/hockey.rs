@@ -1,1 +1,738 @@
-//! (placeholder: filled in by its issue)
+//! Robot hockey (tasks.md): the KUKA LWR strikes a control puck with a hockey
+//! stick towards a target puck.
+//!
+//! - [`HockeyTarget`] — target shooting (GPREPS, Kupcsik et al.): context
+//!   s = [b_x, b_y, d*], θ = the striking DMP's joint goals g, final joint
+//!   velocities ġ and temporal scaling τ (15 values); reward
+//!   R = −min_t ‖x_t − b‖ − |d_T − d*|.
+//! - [`HockeySequential`] — three strikes per episode (Daniel et al. 2013): per
+//!   step context = the target puck's 2-D position, per-step θ = the DMP's joint
+//!   goals; step reward −min_t ‖x_t − y_t‖ (control to target puck), final
+//!   reward = the zone (1, 2, 3) the target puck ends in, 0 outside. Its plain
+//!   [`Task`] face is the episodic view with the three θ stacked.
+//!
+//! The demonstration is built here: a joint-space strike that swings joint a1
+//! (the vertical base axis) through a minimum-jerk arc, the other joints held
+//! at a reference posture. The stick is a rigid body fixed to the flange that
+//! reaches the field; its blade meets the control puck at the arc's fastest
+//! point, and the arc's centre φ₀ is solved so that the puck leaves towards the
+//! mean target. A final-velocity DMP imitates this strike.
+//!
+//! Joint targets beyond the URDF limits are **clamped** at every step and
+//! reported: term `clamped_steps` and note `clamped` list the joints affected.
+
+use super::{Outcome, SequentialTask, StepOutcome, Task};
+use crate::error::{Error, Result};
+use crate::math::{Matrix, Vector};
+use crate::primitives::dmp::{Dmp, DmpKind, DmpOptions, DmpParam, RolloutSpec};
+use crate::primitives::trajectory::Trajectory;
+use crate::rng::Rng;
+use crate::sim::hockey::{simulate, HockeyRun, HockeyScene, Stick};
+use crate::sim::physics::{Part, Shape, Tool};
+use crate::sim::robot::Robot;
+use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector2, Vector3};
+use rand::Rng as _;
+
+// ------------------------------------------- arm driving (shared with tetherball) ----
+
+/// A robot carrying a tool: joint paths become tool poses through forward
+/// kinematics, with joint-limit clamping counted per joint.
+#[derive(Clone, Debug)]
+pub struct Arm {
+    /// The kinematic chain.
+    pub robot: Robot,
+    /// Where the robot's base stands in the world.
+    pub base: Isometry3<f64>,
+}
+
+/// Tool poses for a sampled joint path, and how often each joint was clamped.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ArmPath {
+    /// Tool (flange) pose at the end of each simulation step.
+    pub poses: Vec<Isometry3<f64>>,
+    /// Per joint: the number of steps at which its target lay beyond the limits.
+    pub clamped: Vec<usize>,
+    /// The clamped joint angles (rows = steps).
+    pub joints: Vec<Vec<f64>>,
+}
+
+impl Arm {
+    /// Sample `traj` at t = dt, 2 dt, ..., until `until` (the end posture is
+    /// held past the trajectory's end), clamp into the limits, and map through
+    /// the forward kinematics.
+    pub fn follow(&self, traj: &Trajectory, dt: f64, until: f64) -> Result<ArmPath> {
+        let dof = self.robot.dof();
+        if traj.dof() != dof {
+            return Err(Error::invalid(format!(
+                "the movement has {} joints but the robot {} has {dof}",
+                traj.dof(),
+                self.robot.name()
+            )));
+        }
+        let n = ((until / dt).ceil() as usize).max(1);
+        let t0 = traj.times()[0];
+        let mut out = ArmPath {
+            poses: Vec::with_capacity(n),
+            clamped: vec![0; dof],
+            joints: Vec::with_capacity(n),
+        };
+        for k in 0..n {
+            let mut q: Vec<f64> = traj.at(t0 + (k + 1) as f64 * dt)?.iter().copied().collect();
+            for (j, (x, (lo, hi))) in q.iter_mut().zip(self.robot.limits()).enumerate() {
+                if *x < *lo || *x > *hi {
+                    out.clamped[j] += 1;
+                    *x = x.clamp(*lo, *hi);
+                }
+            }
+            out.poses.push(self.base * self.robot.fk_pose(&q)?);
+            out.joints.push(q);
+        }
+        Ok(out)
+    }
+
+    /// The note and count that report clamping (empty note when nothing was clamped).
+    pub fn clamp_report(&self, path: &ArmPath) -> (String, usize) {
+        let names = self.robot.joint_names();
+        let parts: Vec<String> = path
+            .clamped
+            .iter()
+            .enumerate()
+            .filter(|(_, &c)| c > 0)
+            .map(|(j, c)| format!("{} ({c} steps)", names[j]))
+            .collect();
+        let worst = path.clamped.iter().copied().max().unwrap_or(0);
+        (parts.join(", "), worst)
+    }
+}
+
+/// The minimum-jerk profile 10u³ − 15u⁴ + 6u⁵ on u ∈ [0, 1].
+pub fn min_jerk(u: f64) -> f64 {
+    let u = u.clamp(0.0, 1.0);
+    u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
+}
+
+/// A tool whose parts are given in the world for a reference flange pose,
+/// expressed in the flange frame: F⁻¹ · (world placement).
+pub fn tool_from_world(flange: &Isometry3<f64>, parts: Vec<Part>, tip: Vector3<f64>) -> Tool {
+    let inv = flange.inverse();
+    let parts = parts
+        .into_iter()
+        .map(|mut p| {
+            p.offset = inv * p.offset;
+            if let Shape::Capsule { a, b, radius } = p.shape {
+                p.shape = Shape::Capsule {
+                    a: (p.offset * Point3::from(a)).coords,
+                    b: (p.offset * Point3::from(b)).coords,
+                    radius,
+                };
+                p.offset = Isometry3::identity();
+            }
+            p
+        })
+        .collect();
+    Tool {
+        parts,
+        tip: (inv * Point3::from(tip)).coords,
+    }
+}
+
+/// Check θ: its length and that every entry is finite.
+pub fn check_theta(theta: &Vector, want: usize, task: &str) -> Result<()> {
+    if theta.len() != want {
+        return Err(Error::invalid(format!(
+            "{task}: theta must have {want} entries, got {}",
+            theta.len()
+        )));
+    }
+    if let Some(i) = theta.iter().position(|x| !x.is_finite()) {
+        return Err(Error::invalid(format!(
+            "{task}: theta[{i}] is {}, expected a finite number",
+            theta[i]
+        )));
+    }
+    Ok(())
+}
+
+/// A path matrix with rows [t, columns...].
+fn path_matrix<const N: usize>(times: &[f64], rows: impl Iterator<Item = [f64; N]>) -> Matrix {
+    let rows: Vec<[f64; N]> = rows.collect();
+    Matrix::from_fn(rows.len(), N + 1, |i, j| {
+        if j == 0 {
+            times[i]
+        } else {
+            rows[i][j - 1]
+        }
+    })
+}
+
+// ------------------------------------------------------------- the rig ----
+
+/// Options of the hockey tasks (scene and demonstration), with defaults.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HockeyOptions {
+    /// The physics scene (friction, masses, time step, ...).
+    pub scene: HockeyScene,
+    /// Duration T of the demonstrated strike (s).
+    pub strike_duration: f64,
+    /// Restitution of the stick's blade.
+    pub stick_restitution: f64,
+    /// DMP basis functions per joint.
+    pub basis: usize,
+    /// Inner radii (m, from the robot base) of zones 1, 2, 3 (sequential game).
+    pub zones: [f64; 3],
+    /// Radial depth of each zone (m).
+    pub zone_depth: f64,
+    /// Angular sector of the zones about the base, (from, to) in radians.
+    pub zone_sector: (f64, f64),
+}
+
+impl Default for HockeyOptions {
+    fn default() -> Self {
+        HockeyOptions {
+            scene: HockeyScene::default(),
+            strike_duration: 1.0,
+            stick_restitution: 0.6,
+            basis: 10,
+            zones: [2.3, 2.7, 3.1],
+            zone_depth: 0.4,
+            zone_sector: (0.0, 0.9),
+        }
+    }
+}
+
+impl HockeyOptions {
+    /// Check the options.
+    pub fn validate(&self) -> Result<()> {
+        self.scene.validate()?;
+        if !(self.strike_duration.is_finite() && (0.2..=5.0).contains(&self.strike_duration)) {
+            return Err(Error::invalid(format!(
+                "hockey option `strike_duration` must lie in [0.2, 5] s, got {}",
+                self.strike_duration
+            )));
+        }
+        if !(0.0..=1.0).contains(&self.stick_restitution) {
+            return Err(Error::invalid(format!(
+                "hockey option `stick_restitution` must lie in [0, 1], got {}",
+                self.stick_restitution
+            )));
+        }
+        if self.basis < 2 || self.basis > 100 {
+            return Err(Error::invalid(format!(
+                "hockey option `basis` must lie in [2, 100], got {}",
+                self.basis
+            )));
+        }
+        let z = self.zones;
+        if !(z[0] > 0.0 && z[0] < z[1] && z[1] < z[2] && z.iter().all(|x| x.is_finite())) {
+            return Err(Error::invalid(format!(
+                "hockey option `zones` must be three increasing positive radii, got {z:?}"
+            )));
+        }
+        if !(self.zone_depth > 0.0
+            && self.zone_depth <= z[1] - z[0] + 1e-9
+            && self.zone_depth <= z[2] - z[1] + 1e-9)
+        {
+            return Err(Error::invalid(format!(
+                "hockey option `zone_depth` must be positive and no larger than the gap between zones, got {}",
+                self.zone_depth
+            )));
+        }
+        Ok(())
+    }
+
+    /// The zone (1, 2, 3) containing `p`, or 0.
+    pub fn zone_of(&self, p: &Vector2<f64>) -> usize {
+        let r = p.norm();
+        let a = p.y.atan2(p.x);
+        if a < self.zone_sector.0 || a > self.zone_sector.1 {
+            return 0;
+        }
+        (0..3)
+            .rev()
+            .find(|&k| r >= self.zones[k] && r < self.zones[k] + self.zone_depth)
+            .map(|k| k + 1)
+            .unwrap_or(0)
+    }
+}
+
+/// The context support of target shooting: b_x, b_y, d*.
+pub const TARGET_SUPPORT: [(f64, f64); 3] = [(1.5, 2.5), (0.5, 1.0), (0.0, 1.0)];
+
+/// Where the sequential game's target puck starts: uniform over this box.
+pub const SEQUENTIAL_START: [(f64, f64); 2] = [(1.5, 2.0), (0.5, 1.0)];
+
+/// The KUKA with its stick, the control puck's start and the demonstrated strike.
+#[derive(Clone, Debug)]
+pub struct HockeyRig {
+    opts: HockeyOptions,
+    arm: Arm,
+    stick: Stick,
+    control_start: Vector2<f64>,
+    demo: Dmp,
+    /// The blade's radius about the base axis.
+    blade_radius: f64,
+}
+
+/// One strike's simulation and its arm path.
+#[derive(Clone, Debug)]
+pub struct Strike {
+    /// The pucks' and the stick's paths.
+    pub run: HockeyRun,
+    /// The arm's path (tool poses, clamping).
+    pub arm: ArmPath,
+}
+
+/// Reference posture of the LWR: the arm leans forward (+x) and the flange
+/// points down-forward, about 0.7 m out and 0.5 m up.
+const Q_REF: [f64; 7] = [0.0, -0.8, 0.0, 0.9, 0.0, -0.9, 0.0];
+
+/// Half thickness of the blade along the sweep (m).
+const BLADE_HALF: f64 = 0.01;
+
+impl HockeyRig {
+    /// Build the rig: robot, stick, the demonstrated strike aimed at `aim`
+    /// (the mean target position) and its DMP.
+    pub fn new(opts: HockeyOptions, aim: Vector2<f64>) -> Result<Self> {
+        opts.validate()?;
+        let robot = Robot::builtin("kuka_lwr4")?;
+        let flange = robot.fk_pose(&Q_REF)?;
+        let f = flange.translation.vector;
+        let scene = &opts.scene;
+        // The blade: on the field straight out from the flange, thin along the
+        // sweep direction (+y at yaw 0), just above the ice.
+        let blade_radius = Vector2::new(f.x, f.y).norm() + 0.1;
+        let blade_h = 0.012;
+        let blade_c = Vector3::new(blade_radius, 0.0, blade_h + 0.002);
+        let parts = vec![
+            Part::new(Shape::Cuboid {
+                half: Vector3::new(0.08, BLADE_HALF, blade_h),
+            })
+            .at(Isometry3::translation(blade_c.x, blade_c.y, blade_c.z))
+            .friction(0.1)
+            .restitution(opts.stick_restitution),
+            Part::new(Shape::Capsule {
+                a: f,
+                b: blade_c + Vector3::new(0.0, 0.0, blade_h + 0.03),
+                radius: 0.012,
+            })
+            .friction(0.1)
+            .restitution(opts.stick_restitution),
+        ];
+        let stick = tool_from_world(&flange, parts, blade_c);
+        let arm = Arm {
+            robot,
+            base: Isometry3::identity(),
+        };
+        // Solve the arc's centre φ₀: the puck sits just ahead of the blade at φ₀,
+        // and leaves along the blade's normal at first contact.
+        let ahead = scene.puck_radius + BLADE_HALF + 0.002;
+        let puck_at = |phi0: f64| {
+            let r = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), phi0);
+            let c = r * Vector3::new(blade_radius, ahead, 0.0);
+            Vector2::new(c.x, c.y)
+        };
+        let leaves = |phi0: f64| {
+            let c = puck_at(phi0);
+            let psi = c.y.atan2(c.x) - ((scene.puck_radius + BLADE_HALF) / c.norm()).asin();
+            Vector2::new(-psi.sin(), psi.cos())
+        };
+        let mut best = (f64::NEG_INFINITY, 0.0);
+        for i in 0..=3000 {
+            let phi0 = -1.5 + i as f64 * 0.001;
+            let to = aim - puck_at(phi0);
+            let score = leaves(phi0).dot(&to) / to.norm().max(1e-9);
+            if score > best.0 {
+                best = (score, phi0);
+            }
+        }
+        let phi0 = best.1;
+        let control_start = puck_at(phi0);
+        // Amplitude A of the arc: the puck must slide past the target by ~0.6 m.
+        // The puck leaves at ≈ (1 + e) times the blade's peak speed
+        // r·2A·1.875/T (the minimum-jerk peak), and slides v²/(2 μ g).
+        let e = 0.5 * (opts.stick_restitution + scene.restitution);
+        let slide = (aim - control_start).norm() + 0.6;
+        let v_puck = (2.0 * scene.friction * scene.gravity * slide).sqrt();
+        let omega = v_puck / (1.0 + e) / blade_radius;
+        let amp = (omega * opts.strike_duration / (2.0 * 1.875)).clamp(0.1, 1.2);
+        let demo = Self::demo(&arm, phi0, amp, opts.strike_duration, opts.basis)?;
+        Ok(HockeyRig {
+            opts,
+            arm,
+            stick,
+            control_start,
+            demo,
+            blade_radius,
+        })
+    }
+
+    /// The demonstrated strike: a1 sweeps φ₀ − A → φ₀ + A (minimum jerk), the
+    /// other joints hold the reference posture; imitated by a final-velocity DMP.
+    fn demo(arm: &Arm, phi0: f64, amp: f64, duration: f64, basis: usize) -> Result<Dmp> {
+        let n = (duration / 0.01).round() as usize;
+        let times: Vec<f64> = (0..=n).map(|k| k as f64 * duration / n as f64).collect();
+        let q = Matrix::from_fn(n + 1, arm.robot.dof(), |k, j| {
+            if j == 0 {
+                phi0 + amp * (2.0 * min_jerk(times[k] / duration) - 1.0)
+            } else {
+                Q_REF[j]
+            }
+        });
+        let traj = Trajectory::new(times, q)?;
+        Dmp::fit(
+            &traj,
+            &DmpOptions {
+                basis,
+                kind: DmpKind::FinalVelocity,
+                ..Default::default()
+            },
+        )
+    }
+
+    /// The options the rig was built with.
+    pub fn options(&self) -> &HockeyOptions {
+        &self.opts
+    }
+
+    /// The demonstrated strike's DMP.
+    pub fn demo_dmp(&self) -> &Dmp {
+        &self.demo
+    }
+
+    /// Where the control puck starts (it returns there before each strike).
+    pub fn control_start(&self) -> Vector2<f64> {
+        self.control_start
+    }
+
+    /// The blade's distance from the base axis.
+    pub fn blade_radius(&self) -> f64 {
+        self.blade_radius
+    }
+
+    /// Roll out `dmp`, drive the stick along it and simulate the pucks.
+    pub fn strike(&self, dmp: &Dmp, target: Option<&Vector2<f64>>) -> Result<Strike> {
+        let dt = self.opts.scene.dt;
+        // Longer movements than the time limit are cut by the limit.
+        let duration = dmp.duration().min(self.opts.scene.max_time);
+        let traj = dmp.rollout(&RolloutSpec {
+            dt: Some(dt),
+            duration: Some(duration),
+            ..Default::default()
+        })?;
+        let arm = self.arm.follow(&traj, dt, duration)?;
+        let run = simulate(
+            &self.opts.scene,
+            &self.control_start,
+            target,
+            Some((&self.stick, &arm.poses)),
+            &Vector2::zeros(),
+        )?;
+        Ok(Strike { run, arm })
+    }
+
+    /// Paths and notes common to both tasks' outcomes.
+    fn describe(&self, strike: &Strike, suffix: &str, out: &mut Outcome) {
+        let r = &strike.run;
+        out.paths.push((
+            format!("control_puck{suffix}"),
+            path_matrix(&r.times, r.control.iter().map(|p| [p.x, p.y])),
+        ));
+        if !r.target.is_empty() {
+            out.paths.push((
+                format!("target_puck{suffix}"),
+                path_matrix(&r.times, r.target.iter().map(|p| [p.x, p.y])),
+            ));
+        }
+        out.paths.push((
+            format!("stick{suffix}"),
+            path_matrix(&r.times, r.stick.iter().map(|p| [p.x, p.y, p.z])),
+        ));
+        let (note, worst) = self.arm.clamp_report(&strike.arm);
+        out.terms
+            .push((format!("clamped_steps{suffix}"), worst as f64));
+        if !note.is_empty() {
+            out.notes.push((format!("clamped{suffix}"), note));
+        }
+        out.notes.push((
+            format!("stick_hit{suffix}"),
+            if r.stick_hit.is_some() { "yes" } else { "no" }.into(),
+        ));
+    }
+}
+
+/// The minimum over the path of ‖x_t − b‖.
+fn min_distance(path: &[Vector2<f64>], b: &Vector2<f64>) -> f64 {
+    path.iter()
+        .map(|x| (x - b).norm())
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// A uniform draw from a box.
+fn uniform_box(support: &[(f64, f64)], rng: &mut Rng) -> Vector {
+    Vector::from_iterator(
+        support.len(),
+        support
+            .iter()
+            .map(|(lo, hi)| lo + (hi - lo) * rng.random::<f64>()),
+    )
+}
+
+/// Check a context against a box support.
+fn check_context(s: &Vector, support: &[(f64, f64)], names: &[&str], task: &str) -> Result<()> {
+    if s.len() != support.len() {
+        return Err(Error::invalid(format!(
+            "{task}: the context must have {} entries ({}), got {}",
+            support.len(),
+            names.join(", "),
+            s.len()
+        )));
+    }
+    for (i, ((lo, hi), x)) in support.iter().zip(s.iter()).enumerate() {
+        if !(x.is_finite() && *x >= lo - 1e-12 && *x <= hi + 1e-12) {
+            return Err(Error::invalid(format!(
+                "{task}: context entry {} = {x} lies outside its support [{lo}, {hi}]",
+                names[i]
+            )));
+        }
+    }
+    Ok(())
+}
+
+// -------------------------------------------------------- target shooting ----
+
+/// The θ layout of target shooting.
+const TARGET_SELECT: [DmpParam; 3] = [DmpParam::Goal, DmpParam::GoalVel, DmpParam::Tau];
+
+/// Robot hockey, target shooting.
+#[derive(Clone, Debug)]
+pub struct HockeyTarget {
+    rig: HockeyRig,
+}
+
+impl HockeyTarget {
+    /// The task with the given options; the demonstration aims at the mean context.
+    pub fn new(opts: HockeyOptions) -> Result<Self> {
+        let aim = Vector2::new(
+            0.5 * (TARGET_SUPPORT[0].0 + TARGET_SUPPORT[0].1),
+            0.5 * (TARGET_SUPPORT[1].0 + TARGET_SUPPORT[1].1),
+        );
+        Ok(HockeyTarget {
+            rig: HockeyRig::new(opts, aim)?,
+        })
+    }
+
+    /// The rig (robot, stick, demonstration).
+    pub fn rig(&self) -> &HockeyRig {
+        &self.rig
+    }
+
+    /// θ of the demonstration (the initial policy's mean).
+    pub fn demo_theta(&self) -> Vector {
+        self.rig.demo.params(&TARGET_SELECT)
+    }
+
+    /// The mean context [2.0, 0.75, 0.5].
+    pub fn mean_context(&self) -> Vector {
+        Vector::from_iterator(3, TARGET_SUPPORT.iter().map(|(lo, hi)| 0.5 * (lo + hi)))
+    }
+}
+
+impl Task for HockeyTarget {
+    fn name(&self) -> String {
+        "hockey_target".into()
+    }
+    fn context_dim(&self) -> usize {
+        3
+    }
+    fn param_dim(&self) -> usize {
+        self.rig.demo.param_count(&TARGET_SELECT)
+    }
+    fn param_names(&self) -> Vec<String> {
+        let names = self.rig.arm.robot.joint_names();
+        let mut out: Vec<String> = names.iter().map(|n| format!("goal[{n}]")).collect();
+        out.extend(names.iter().map(|n| format!("goal_vel[{n}]")));
+        out.push("tau".into());
+        out
+    }
+    fn sample_context(&self, rng: &mut Rng) -> Vector {
+        uniform_box(&TARGET_SUPPORT, rng)
+    }
+    fn rollout(&self, s: &Vector, theta: &Vector, _rng: &mut Rng) -> Result<Outcome> {
+        check_context(s, &TARGET_SUPPORT, &["b_x", "b_y", "d*"], "hockey_target")?;
+        check_theta(theta, self.param_dim(), "hockey_target")?;
+        let dmp = self.rig.demo.with_params(theta, &TARGET_SELECT)?;
+        let b = Vector2::new(s[0], s[1]);
+        let strike = self.rig.strike(&dmp, Some(&b))?;
+        let r = &strike.run;
+        let min_d = min_distance(&r.control, &b);
+        let d_t = (r.target_final().unwrap_or(b) - b).norm();
+        let err = (d_t - s[2]).abs();
+        let mut out = Outcome {
+            reward: -min_d - err,
+            terms: vec![
+                ("min_distance".into(), min_d),
+                ("displacement_error".into(), err),
+                ("target_displacement".into(), d_t),
+            ],
+            ..Default::default()
+        };
+        self.rig.describe(&strike, "", &mut out);
+        Ok(out)
+    }
+}
+
+// -------------------------------------------------------------- sequential ----
+
+/// Robot hockey, the sequential three-strike game.
+#[derive(Clone, Debug)]
+pub struct HockeySequential {
+    rig: HockeyRig,
+}
+
+/// Number of strikes per episode.
+pub const STRIKES: usize = 3;
+
+impl HockeySequential {
+    /// The game with the given options; the demonstration aims at the centre
+    /// of the target puck's start box.
+    pub fn new(opts: HockeyOptions) -> Result<Self> {
+        let aim = Vector2::new(
+            0.5 * (SEQUENTIAL_START[0].0 + SEQUENTIAL_START[0].1),
+            0.5 * (SEQUENTIAL_START[1].0 + SEQUENTIAL_START[1].1),
+        );
+        Ok(HockeySequential {
+            rig: HockeyRig::new(opts, aim)?,
+        })
+    }
+
+    /// The rig (robot, stick, demonstration).
+    pub fn rig(&self) -> &HockeyRig {
+        &self.rig
+    }
+
+    /// One step's θ of the demonstration (its joint goals).
+    pub fn demo_step_theta(&self) -> Vector {
+        self.rig.demo.params(&[DmpParam::Goal])
+    }
+
+    /// The episodic θ of the demonstration (three copies stacked).
+    pub fn demo_theta(&self) -> Vector {
+        let one = self.demo_step_theta();
+        Vector::from_iterator(
+            one.len() * STRIKES,
+            (0..STRIKES).flat_map(|_| one.iter().copied()),
+        )
+    }
+
+    fn check_state(s: &Vector) -> Result<()> {
+        if s.len() != 2 || !s.iter().all(|x| x.is_finite() && x.abs() < 10.0) {
+            return Err(Error::invalid(format!(
+                "hockey_sequential: a step context is the target puck's position [x, y] on the 20 m field, got {:?}",
+                s.as_slice()
+            )));
+        }
+        Ok(())
+    }
+}
+
+impl SequentialTask for HockeySequential {
+    fn horizon(&self) -> usize {
+        STRIKES
+    }
+    fn step_context_dim(&self) -> usize {
+        2
+    }
+    fn step_param_dim(&self) -> usize {
+        self.rig.arm.robot.dof()
+    }
+    fn initial_context(&self, rng: &mut Rng) -> Vector {
+        uniform_box(&SEQUENTIAL_START, rng)
+    }
+    fn step(&self, k: usize, s: &Vector, theta: &Vector, _rng: &mut Rng) -> Result<StepOutcome> {
+        if k >= STRIKES {
+            return Err(Error::invalid(format!(
+                "hockey_sequential: step {k} is past the last strike ({})",
+                STRIKES - 1
+            )));
+        }
+        Self::check_state(s)?;
+        check_theta(theta, self.step_param_dim(), "hockey_sequential step")?;
+        let dmp = self.rig.demo.with_params(theta, &[DmpParam::Goal])?;
+        let y0 = Vector2::new(s[0], s[1]);
+        let strike = self.rig.strike(&dmp, Some(&y0))?;
+        let r = &strike.run;
+        let min_d = r
+            .control
+            .iter()
+            .zip(&r.target)
+            .map(|(x, y)| (x - y).norm())
+            .fold(f64::INFINITY, f64::min);
+        let y_t = r.target_final().unwrap_or(y0);
+        let mut out = Outcome {
+            reward: -min_d,
+            terms: vec![("min_distance".into(), min_d)],
+            ..Default::default()
+        };
+        self.rig.describe(&strike, "", &mut out);
+        Ok(StepOutcome {
+            reward: -min_d,
+            next_context: Vector::from_vec(vec![y_t.x, y_t.y]),
+            outcome: out,
+        })
+    }
+    fn final_reward(&self, s: &Vector) -> f64 {
+        if s.len() != 2 {
+            return 0.0;
+        }
+        self.rig.opts.zone_of(&Vector2::new(s[0], s[1])) as f64
+    }
+}
+
+impl Task for HockeySequential {
+    fn name(&self) -> String {
+        "hockey_sequential".into()
+    }
+    fn context_dim(&self) -> usize {
+        2
+    }
+    fn param_dim(&self) -> usize {
+        self.step_param_dim() * STRIKES
+    }
+    fn param_names(&self) -> Vec<String> {
+        let names = self.rig.arm.robot.joint_names();
+        (1..=STRIKES)
+            .flat_map(|k| names.iter().map(move |n| format!("strike{k}.goal[{n}]")))
+            .collect()
+    }
+    fn sample_context(&self, rng: &mut Rng) -> Vector {
+        self.initial_context(rng)
+    }
+    /// The episodic view: θ = the three strikes' goals stacked; R = Σ step
+    /// rewards + the final zone reward.
+    fn rollout(&self, s: &Vector, theta: &Vector, rng: &mut Rng) -> Result<Outcome> {
+        check_context(s, &SEQUENTIAL_START, &["x", "y"], "hockey_sequential")?;
+        check_theta(theta, self.param_dim(), "hockey_sequential")?;
+        let n = self.step_param_dim();
+        let mut ctx = s.clone();
+        let mut out = Outcome::default();
+        let mut total = 0.0;
+        for k in 0..STRIKES {
+            let th = theta.rows(k * n, n).into_owned();
+            let st = self.step(k, &ctx, &th, rng)?;
+            total += st.reward;
+            out.terms.push((format!("step_reward{}", k + 1), st.reward));
+            for (name, m) in st.outcome.paths {
+                out.paths.push((format!("{name}{}", k + 1), m));
+            }
+            for (name, v) in st.outcome.notes {
+                out.notes.push((format!("{name}{}", k + 1), v));
+            }
+            ctx = st.next_context;
+        }
+        let zone = self.final_reward(&ctx);
+        out.terms.push(("zone".into(), zone));
+        out.notes.push(("zone".into(), format!("{zone}")));
+        out.reward = total + zone;
+        Ok(out)
+    }
+}
