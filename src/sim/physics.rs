@@ -320,27 +320,6 @@ impl World {
         self.w.insert_impulse_joint(a.0, b.0, j);
     }
 
-    /// Join `child` to `parent` by a ball-and-socket joint in reduced coordinates
-    /// (a multibody link: it cannot stretch, whatever the mass ratio, which a light
-    /// string carrying a heavy ball needs). Anchors are in each body's frame.
-    /// Fails if the link would close a loop.
-    pub fn chain_link(
-        &mut self,
-        parent: BodyId,
-        anchor_parent: Vector3<f64>,
-        child: BodyId,
-        anchor_child: Vector3<f64>,
-    ) -> crate::error::Result<()> {
-        let j = rp::SphericalJointBuilder::new()
-            .local_anchor1(to_rapier_vec(&anchor_parent))
-            .local_anchor2(to_rapier_vec(&anchor_child))
-            .contacts_enabled(false);
-        self.w
-            .insert_multibody_joint(parent.0, child.0, j)
-            .map(|_| ())
-            .ok_or_else(|| crate::error::Error::invalid("a chain link may not close a loop"))
-    }
-
     /// Where a kinematic body must be at the end of the next step.
     pub fn set_kinematic_target(&mut self, id: BodyId, pose: &Isometry3<f64>) {
         if let Some(b) = self.w.bodies.get_mut(id.0) {
@@ -364,8 +343,7 @@ impl World {
         }
     }
 
-    /// Apply a constant force (N) to a body until [`World::clear_force`]; this also
-    /// works on multibody links, whose velocities cannot be set directly.
+    /// Apply a constant force (N) to a body until [`World::clear_force`].
     pub fn add_force(&mut self, id: BodyId, f: &Vector3<f64>) {
         if let Some(b) = self.w.bodies.get_mut(id.0) {
             b.add_force(to_rapier_vec(f), true);
