@@ -10,6 +10,7 @@ use modpol::primitives::promp_fit::{fit, FitMethod, FitOptions};
 use modpol::primitives::promp_ops::{blend, Accuracy, ViaPoint};
 use modpol::primitives::trajdist::TrajDist;
 use modpol::rng::from_seed;
+use modpol::Runtime;
 
 /// A known ProMP: `dof` DOFs, `b` bases, T = 1, correlated weights (so that
 /// DOFs and times are coupled) with a fixed seed.
@@ -412,3 +413,161 @@ fn bad_input_is_a_clear_error() {
     assert!(fit(&demos, &FitOptions::default()).unwrap_err().to_string().contains("same number of DOFs"));
 }
 
+
+// -------------------------------------------------------------- scripts ----
+
+/// A runtime with `demos` (40 movements of a known 2-DOF ProMP) in its scope.
+fn runtime_with_demos() -> (Runtime, ProMp) {
+    let truth = known(2, 6, 30, 0.0);
+    let demos = demos_from(&truth, 40, 31);
+    let mut rt = Runtime::new();
+    let arr: rhai::Array = demos.into_iter().map(rhai::Dynamic::from).collect();
+    rt.scope_mut().push("demos", arr);
+    (rt, truth)
+}
+
+fn script_err(rt: &mut Runtime, src: &str) -> String {
+    match rt.eval(src) {
+        Ok(v) => panic!("expected an error from `{src}`, got {v:?}"),
+        Err(e) => e.message,
+    }
+}
+
+#[test]
+fn script_fit_query_condition_and_products() {
+    let (mut rt, _) = runtime_with_demos();
+    let _ = rt.eval(r#"let p = promp_fit(demos, #{ basis: 6, method: "em" });"#).unwrap();
+    assert_eq!(rt.eval("p.dof()").unwrap().as_int().unwrap(), 2);
+    let m: Vector = rt.eval("p.mean(0.5)").unwrap().cast();
+    let p: ProMp = rt.eval("p").unwrap().cast();
+    assert!((m - p.mean(0.5).unwrap()).amax() < 1e-12);
+    // Integers are accepted for times; mean_traj is rows = times.
+    let mt: Matrix = rt.eval("p.mean_traj([0, 0.5, 1])").unwrap().cast();
+    assert_eq!(mt.shape(), (3, 2));
+    // Conditioning by positions and by a map agree.
+    let a: Vector = rt.eval("p.condition(0.3, [0.2, -0.1], 1e-8).mean(0.3)").unwrap().cast();
+    let b: Vector = rt
+        .eval("p.condition(0.3, #{ pos: [0.2, -0.1], sigma: 1e-8 }).mean(0.3)")
+        .unwrap()
+        .cast();
+    assert!((a.clone() - Vector::from_vec(vec![0.2, -0.1])).amax() < 1e-6);
+    assert!((a - b).amax() < 1e-12);
+    // p * p halves the covariance.
+    let c: Matrix = rt.eval("(p * p).cov(0.5) * 2.0 - p.cov(0.5)").unwrap().cast();
+    assert!(c.amax() < 1e-9);
+    let c: ProMp = rt.eval("coactivate([p, p.condition(0.5, [0.0, 0.0], 1e-4)], [1, 0])").unwrap().cast();
+    assert!((c.weights().mean() - p.weights().mean()).amax() < 1e-12);
+    let n = rt.eval("p.sample(3, #{ seed: 1, times: [0.0, 0.5, 1.0] }).len()").unwrap();
+    assert_eq!(n.as_int().unwrap(), 3);
+    let ll = rt.eval("p.log_likelihood(demos[0])").unwrap().as_float().unwrap();
+    assert!(ll.is_finite());
+}
+
+#[test]
+fn script_blend_with_closures_and_sigmoids() {
+    let (mut rt, _) = runtime_with_demos();
+    let _ = rt.eval(
+        r#"
+        let p = promp_fit(demos, #{ basis: 6 });
+        let q = p.condition(0.8, [0.5, 0.5], 1e-4);
+        let s = sigmoid(0.5, 0.1);
+        let d1 = blend([p, q], [|t| 1.0 - 1.0 / (1.0 + exp(-(t - 0.5) / 0.1)), s], #{ steps: 50 });
+        let d2 = blend([p, q], [1.0 - s, s], #{ steps: 50 });
+        "#,
+    )
+    .unwrap();
+    let d1: TrajDist = rt.eval("d1").unwrap().cast();
+    let d2: TrajDist = rt.eval("d2").unwrap().cast();
+    for k in 0..d1.times().len() {
+        assert!((d1.mean_at(k) - d2.mean_at(k)).amax() < 1e-9);
+    }
+    // The same as the Rust blend.
+    let p: ProMp = rt.eval("p").unwrap().cast();
+    let q: ProMp = rt.eval("q").unwrap().cast();
+    let times = d1.times().to_vec();
+    let sig = |t: f64| 1.0 / (1.0 + (-(t - 0.5) / 0.1f64).exp());
+    let rust = blend(
+        &[p, q],
+        &[times.iter().map(|&t| 1.0 - sig(t)).collect(), times.iter().map(|&t| sig(t)).collect()],
+        &times,
+    )
+    .unwrap();
+    assert!((rust.mean(0.7).unwrap() - d1.mean(0.7).unwrap()).amax() < 1e-9);
+    let s: Vector = rt.eval("d1.std(0.7)").unwrap().cast();
+    assert!((s - rust.std(0.7).unwrap()).amax() < 1e-9);
+    // Controller on the blend, gains as a map, rollouts as trajectories.
+    let n = rt.eval("d1.controller().simulate(5, #{ seed: 3 }).len()").unwrap();
+    assert_eq!(n.as_int().unwrap(), 5);
+    let k: Matrix = rt.eval("p.controller(#{ dt: 0.02 }).gains(0.5).K").unwrap().cast();
+    assert_eq!(k.shape(), (2, 4));
+    let e = script_err(&mut rt, "blend([p, q], [|t| \"x\", 1.0])");
+    assert!(e.contains("activation 0"), "{e}");
+}
+
+#[test]
+fn script_bad_input_errors() {
+    let (mut rt, _) = runtime_with_demos();
+    let _ = rt.eval("let p = promp_fit(demos, #{ basis: 6 });").unwrap();
+    let cases = [
+        ("p.condition(0.5, [1.0, 2.0, 3.0], 1e-4)", "2 positions"),
+        ("p.condition(2.0, [1.0, 2.0], 1e-4)", "within the movement"),
+        ("p.condition(-0.1, #{ pos: [1.0], dofs: [0] })", "within the movement"),
+        ("p.condition(0.5, [1.0, 2.0], -1.0)", "positive"),
+        ("p.condition(0.5, [1.0, 2.0], [[1.0, 2.0], [2.0, 1.0]])", "positive-definite"),
+        ("p.condition(0.5, #{ pos: [1.0], dofs: [5] })", "out of range"),
+        ("p.condition(0.5, #{ pos: [1.0], wrong: 1 })", "accepted options are"),
+        ("promp_fit([])", "at least one demonstration"),
+        ("promp_fit(demos, #{ basis: 6, method: \"magic\" })", "\"lsq\", \"em\""),
+        ("promp_fit([demos[0], p.sample(1)[0], 3])", "must be a Trajectory"),
+        ("coactivate([p, p], [1.0])", "one activation per ProMP"),
+        ("coactivate([p, p], [0.0, 0.0])", "all are zero"),
+        ("p.controller(#{ system: \"pendulum\" })", "double_integrator"),
+    ];
+    for (src, want) in cases {
+        let e = script_err(&mut rt, src);
+        assert!(e.contains(want), "`{src}`: {e}");
+        assert!(e.starts_with("<eval>:1:"), "`{src}` has no position: {e}");
+    }
+    // Demonstrations with different DOF counts.
+    let other = known(3, 4, 32, 0.0).sample(1, &grid(10), &mut from_seed(2)).unwrap();
+    rt.scope_mut().push("other", rhai::Dynamic::from(other[0].clone()));
+    let e = script_err(&mut rt, "promp_fit([demos[0], other])");
+    assert!(e.contains("same number of DOFs"), "{e}");
+}
+
+#[test]
+fn script_plot_and_save() {
+    let (mut rt, _) = runtime_with_demos();
+    let dir = tempfile::tempdir().unwrap();
+    let svg = dir.path().join("p.svg");
+    let png = dir.path().join("p.png");
+    let json = dir.path().join("p.json");
+    rt.scope_mut().push("svg", svg.display().to_string());
+    rt.scope_mut().push("png", png.display().to_string());
+    rt.scope_mut().push("json", json.display().to_string());
+    let _ = rt.eval(
+        r#"
+        let p = promp_fit(demos, #{ basis: 6 });
+        let q = p.condition(0.5, [0.3, 0.3], 1e-4);
+        let d = blend([p, q], [1.0 - sigmoid(0.5, 0.1), sigmoid(0.5, 0.1)]);
+        plot_promp([p, q, d], svg, #{ samples: 3, labels: ["p", "q", "blend"],
+                   via_points: [#{ t: 0.5, pos: [0.3, 0.3] }] });
+        plot_promp(q, png, #{ dofs: [1], samples: 2 });
+        save(q, json);
+        let back = load(json);
+        "#,
+    )
+    .unwrap();
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.contains("<svg") && text.contains("DOF 1") && text.contains("blend"));
+    let img = image::open(&png).unwrap();
+    assert!(img.width() > 100 && img.height() > 100);
+    let q: ProMp = rt.eval("q").unwrap().cast();
+    let back: ProMp = rt.eval("back").unwrap().cast();
+    // JSON keeps every float to the last bit or the one next to it.
+    assert!((q.weights().mean() - back.weights().mean()).amax() < 1e-14);
+    assert!((q.weights().cov() - back.weights().cov()).amax() < 1e-14);
+    assert_eq!(q.basis(), back.basis());
+    let e = script_err(&mut rt, "plot_promp(p, \"x.gif\")");
+    assert!(e.contains(".png or .svg"), "{e}");
+}

@@ -138,12 +138,13 @@ pub fn plot_promp(dists: &[Dist], path: &str, o: &PlotOptions) -> Result<()> {
     let lower = path.to_lowercase();
     let size = (900u32, (260 * dofs.len() as u32).clamp(300, 2400));
     let fail = |e: String| Error::io(path, e);
+    // Text is laid out with the registered font for both backends.
+    crate::plot::font::ensure_registered();
     if lower.ends_with(".svg") {
         let root = SVGBackend::new(path, size).into_drawing_area();
         draw(&root, &series, &dofs, o).map_err(fail)?;
         root.present().map_err(|e| fail(e.to_string()))
     } else if lower.ends_with(".png") {
-        crate::plot::font::ensure_registered();
         let root = BitMapBackend::new(path, size).into_drawing_area();
         draw(&root, &series, &dofs, o).map_err(fail)?;
         root.present().map_err(|e| fail(e.to_string()))
