@@ -1,1 +1,107 @@
-fn main() {}
+//! ProMP speed on the sizes of the issue (7 DOFs, 10 bases, 100 steps), in Rust
+//! and through Rhai: fitting 10 demos (least squares and EM), condition +
+//! mean/std trajectory, sampling 100 trajectories, the controller's gains for
+//! 100 steps. movement_primitives 0.9.1 takes about 90 ms (EM fit), 1.3 ms
+//! (condition + mean/var) and 4.5 ms (100 samples) on this kind of machine.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use modpol::math::gaussian::Gaussian;
+use modpol::math::{Matrix, Vector};
+use modpol::primitives::basis::BasisSet;
+use modpol::primitives::controller::{FeedbackController, System};
+use modpol::primitives::promp::ProMp;
+use modpol::primitives::promp_fit::{fit, FitMethod, FitOptions};
+use modpol::primitives::promp_ops::Accuracy;
+use modpol::rng::from_seed;
+use modpol::Runtime;
+use rhai::{Dynamic, Scope};
+
+const DOF: usize = 7;
+const BASES: usize = 10;
+
+fn truth() -> ProMp {
+    let n = DOF * BASES;
+    let mut rng = from_seed(1);
+    let mean = modpol::math::linalg::randn_vector(n, &mut rng) * 0.5;
+    let a = Matrix::from_fn(n, n, |_, _| {
+        rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, &mut rng)
+    }) * 0.05;
+    let cov = &a * a.transpose() + Matrix::identity(n, n) * 1e-3;
+    ProMp::new(
+        BasisSet::gaussian(BASES, None).unwrap(),
+        DOF,
+        1.0,
+        Gaussian::new(mean, cov).unwrap(),
+        Vector::from_element(DOF, 1e-6),
+    )
+    .unwrap()
+}
+
+fn times() -> Vec<f64> {
+    (0..100).map(|k| k as f64 / 99.0).collect()
+}
+
+fn bench_promp(c: &mut Criterion) {
+    let p = truth();
+    let demos = p.sample(10, &times(), &mut from_seed(2)).unwrap();
+    let lsq = FitOptions::default();
+    let em = FitOptions {
+        method: FitMethod::Em,
+        ..FitOptions::default()
+    };
+    let y = p.mean(0.5).unwrap().add_scalar(0.1);
+    let ts = times();
+
+    let mut g = c.benchmark_group("promp_rust");
+    g.bench_function("fit_lsq_10x7x100", |b| b.iter(|| fit(&demos, &lsq).unwrap()));
+    g.bench_function("fit_em_10x7x100", |b| b.iter(|| fit(&demos, &em).unwrap()));
+    g.bench_function("condition_mean_std_100", |b| {
+        b.iter(|| {
+            let q = p.condition(0.5, &y, &Accuracy::Scalar(1e-4)).unwrap();
+            (q.mean_traj(&ts).unwrap(), q.std_traj(&ts).unwrap())
+        })
+    });
+    g.bench_function("sample_100x100", |b| {
+        let mut rng = from_seed(3);
+        b.iter(|| p.sample(100, &ts, &mut rng).unwrap())
+    });
+    g.bench_function("controller_gains_100", |b| {
+        b.iter(|| FeedbackController::for_promp(&p, 0.01, System::DoubleIntegrator).unwrap())
+    });
+    g.finish();
+
+    // The same operations from a script (AST compiled once).
+    let rt = Runtime::new();
+    let mut scope = Scope::new();
+    let arr: rhai::Array = demos.iter().cloned().map(Dynamic::from).collect();
+    scope.push("demos", arr);
+    scope.push("p", p.clone());
+    scope.push("y", y.clone());
+    scope.push("ts", Vector::from_vec(ts.clone()));
+    let compile = |src: &str| rt.compile(src, "bench").unwrap();
+    let fit_lsq = compile("promp_fit(demos, #{ basis: 10 })");
+    let fit_em = compile("promp_fit(demos, #{ basis: 10, method: \"em\" })");
+    let cond = compile("let q = p.condition(0.5, y, 1e-4); [q.mean_traj(ts), q.std_traj(ts)]");
+    let sample = compile("p.sample(100, #{ seed: 3, times: ts })");
+    let ctrl = compile("p.controller(#{ dt: 0.01 })");
+    let mut g = c.benchmark_group("promp_rhai");
+    for (name, ast) in [
+        ("fit_lsq_10x7x100", &fit_lsq),
+        ("fit_em_10x7x100", &fit_em),
+        ("condition_mean_std_100", &cond),
+        ("sample_100x100", &sample),
+        ("controller_gains_100", &ctrl),
+    ] {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                rt.engine()
+                    .eval_ast_with_scope::<Dynamic>(&mut scope, ast)
+                    .unwrap()
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_promp);
+criterion_main!(benches);
