@@ -53,7 +53,9 @@ fn bench_promp(c: &mut Criterion) {
     let ts = times();
 
     let mut g = c.benchmark_group("promp_rust");
-    g.bench_function("fit_lsq_10x7x100", |b| b.iter(|| fit(&demos, &lsq).unwrap()));
+    g.bench_function("fit_lsq_10x7x100", |b| {
+        b.iter(|| fit(&demos, &lsq).unwrap())
+    });
     g.bench_function("fit_em_10x7x100", |b| b.iter(|| fit(&demos, &em).unwrap()));
     g.bench_function("condition_mean_std_100", |b| {
         b.iter(|| {

@@ -17,7 +17,8 @@ use modpol::Runtime;
 fn known(dof: usize, b: usize, seed: u64, shift: f64) -> ProMp {
     let n = dof * b;
     let mut rng = from_seed(seed);
-    let mean = modpol::math::linalg::randn_vector(n, &mut rng) * 0.5 + Vector::from_element(n, shift);
+    let mean =
+        modpol::math::linalg::randn_vector(n, &mut rng) * 0.5 + Vector::from_element(n, shift);
     let a = Matrix::from_fn(n, n, |_, _| {
         rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, &mut rng)
     }) * 0.15;
@@ -85,7 +86,11 @@ fn coactivate_matches_brute_force_in_weight_space() {
     let (a1, a2) = (0.6, 1.5);
     let r = ProMp::coactivate(&[p.clone(), q.clone()], &[a1, a2]).unwrap();
     let (m, s) = grid_product_2d(&[(p.weights(), a1), (q.weights(), a2)]);
-    assert!((r.weights().mean() - &m).amax() < 1e-4, "{} vs {m}", r.weights().mean());
+    assert!(
+        (r.weights().mean() - &m).amax() < 1e-4,
+        "{} vs {m}",
+        r.weights().mean()
+    );
     assert!((r.weights().cov() - &s).amax() < 1e-4 * s.amax().max(1.0));
 }
 
@@ -109,7 +114,10 @@ fn blend_matches_brute_force_on_the_state() {
         let gq = Gaussian::new(mq, cq).unwrap();
         let (m, s) = grid_product_2d(&[(&gp, a1), (&gq, a2)]);
         let (bm, bs) = d.state(t).unwrap();
-        assert!((&bm - &m).amax() < 1e-3 * (1.0 + m.amax()), "t={t}: {bm} vs {m}");
+        assert!(
+            (&bm - &m).amax() < 1e-3 * (1.0 + m.amax()),
+            "t={t}: {bm} vs {m}"
+        );
         assert!((&bs - &s).amax() < 1e-3 * s.amax(), "t={t}: {bs} vs {s}");
     }
 }
@@ -150,23 +158,48 @@ fn conditioning_pins_the_via_point() {
     let y = Vector::from_vec(vec![0.4, -0.2, 1.0]);
     for sigma in [1e-6, 1e-8, 1e-10] {
         let c = p.condition(0.3, &y, &Accuracy::Scalar(sigma)).unwrap();
-        assert!((c.mean(0.3).unwrap() - &y).amax() < 1e-6 + 10.0 * sigma, "sigma={sigma}");
+        assert!(
+            (c.mean(0.3).unwrap() - &y).amax() < 1e-6 + 10.0 * sigma,
+            "sigma={sigma}"
+        );
         let s = c.std(0.3).unwrap();
         for d in 0..3 {
             // σ_post² = σ Σ_t (Σ_t + σ I)⁻¹ ≈ σ for σ ≪ Σ_t.
-            assert!((s[d] / sigma.sqrt() - 1.0).abs() < 0.02, "sigma={sigma} std={s}");
+            assert!(
+                (s[d] / sigma.sqrt() - 1.0).abs() < 0.02,
+                "sigma={sigma} std={s}"
+            );
         }
     }
-    assert!((p.condition(0.3, &y, &Accuracy::Scalar(1e-12)).unwrap().mean(0.3).unwrap() - &y).amax() < 1e-6);
+    assert!(
+        (p.condition(0.3, &y, &Accuracy::Scalar(1e-12))
+            .unwrap()
+            .mean(0.3)
+            .unwrap()
+            - &y)
+            .amax()
+            < 1e-6
+    );
 }
 
 #[test]
 fn two_via_points_in_either_order_agree() {
     let p = known(2, 8, 9, 0.0);
-    let (ya, yb) = (Vector::from_vec(vec![0.5, 0.1]), Vector::from_vec(vec![-0.3, 0.7]));
+    let (ya, yb) = (
+        Vector::from_vec(vec![0.5, 0.1]),
+        Vector::from_vec(vec![-0.3, 0.7]),
+    );
     let s = Accuracy::Scalar(1e-4);
-    let ab = p.condition(0.25, &ya, &s).unwrap().condition(0.75, &yb, &s).unwrap();
-    let ba = p.condition(0.75, &yb, &s).unwrap().condition(0.25, &ya, &s).unwrap();
+    let ab = p
+        .condition(0.25, &ya, &s)
+        .unwrap()
+        .condition(0.75, &yb, &s)
+        .unwrap();
+    let ba = p
+        .condition(0.75, &yb, &s)
+        .unwrap()
+        .condition(0.25, &ya, &s)
+        .unwrap();
     assert!((ab.weights().mean() - ba.weights().mean()).amax() < 1e-7);
     assert!((ab.weights().cov() - ba.weights().cov()).amax() < 1e-9);
     // And the two-point result is not the one-point result (the test can fail).
@@ -199,7 +232,10 @@ fn subset_conditioning_moves_other_dofs_by_their_correlation() {
     let t = 0.4;
     let m = p.mean(t).unwrap();
     let s = p.cov(t).unwrap();
-    assert!(s[(0, 1)].abs() > 1e-3, "the DOFs must be correlated for this test");
+    assert!(
+        s[(0, 1)].abs() > 1e-3,
+        "the DOFs must be correlated for this test"
+    );
     let (y0, sig) = (m[0] + 0.3, 1e-6);
     let via = ViaPoint {
         dofs: Some(vec![0]),
@@ -233,15 +269,24 @@ fn fit_recovers_the_generating_promp() {
     };
     let f = fit(&demos, &opts).unwrap();
     let times = grid(50);
-    let (mt, st) = (truth.mean_traj(&times).unwrap(), truth.std_traj(&times).unwrap());
+    let (mt, st) = (
+        truth.mean_traj(&times).unwrap(),
+        truth.std_traj(&times).unwrap(),
+    );
     let (mf, sf) = (f.mean_traj(&times).unwrap(), f.std_traj(&times).unwrap());
     // Mean within 4 standard errors; std within 10 % (its standard error is
     // std/√(2N) ≈ 3.5 %).
     for r in 0..times.len() {
         for d in 0..2 {
             let se = st[(r, d)] / (n as f64).sqrt();
-            assert!((mf[(r, d)] - mt[(r, d)]).abs() < 4.0 * se + 1e-6, "mean r={r} d={d}");
-            assert!((sf[(r, d)] / st[(r, d)] - 1.0).abs() < 0.1, "std r={r} d={d}");
+            assert!(
+                (mf[(r, d)] - mt[(r, d)]).abs() < 4.0 * se + 1e-6,
+                "mean r={r} d={d}"
+            );
+            assert!(
+                (sf[(r, d)] / st[(r, d)] - 1.0).abs() < 0.1,
+                "std r={r} d={d}"
+            );
         }
     }
     assert!((f.duration() - 1.0).abs() < 1e-12);
@@ -257,12 +302,26 @@ fn em_and_least_squares_agree_with_many_demos() {
         .into_iter()
         .map(|d| {
             let noise = Matrix::from_fn(d.len(), d.dof(), |_, _| {
-                1e-3 * rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, &mut rng)
+                1e-3 * rand_distr::Distribution::<f64>::sample(
+                    &rand_distr::StandardNormal,
+                    &mut rng,
+                )
             });
-            modpol::primitives::trajectory::Trajectory::new(d.times().to_vec(), d.positions() + noise).unwrap()
+            modpol::primitives::trajectory::Trajectory::new(
+                d.times().to_vec(),
+                d.positions() + noise,
+            )
+            .unwrap()
         })
         .collect();
-    let lsq = fit(&demos, &FitOptions { basis: 6, ..FitOptions::default() }).unwrap();
+    let lsq = fit(
+        &demos,
+        &FitOptions {
+            basis: 6,
+            ..FitOptions::default()
+        },
+    )
+    .unwrap();
     let em = fit(
         &demos,
         &FitOptions {
@@ -291,8 +350,18 @@ fn em_and_least_squares_agree_with_many_demos() {
 fn em_with_few_demos_stays_positive_definite_and_scores_demos_higher() {
     let truth = known(2, 6, 17, 0.0);
     let demos = demos_from(&truth, 4, 18);
-    let em = fit(&demos, &FitOptions { basis: 6, method: FitMethod::Em, ..FitOptions::default() }).unwrap();
-    assert!(modpol::math::linalg::is_positive_definite(em.weights().cov()));
+    let em = fit(
+        &demos,
+        &FitOptions {
+            basis: 6,
+            method: FitMethod::Em,
+            ..FitOptions::default()
+        },
+    )
+    .unwrap();
+    assert!(modpol::math::linalg::is_positive_definite(
+        em.weights().cov()
+    ));
     // A demonstration is more likely than the same one shifted away.
     let d = &demos[0];
     let shifted = modpol::primitives::trajectory::Trajectory::new(
@@ -320,8 +389,22 @@ fn demos_of_different_durations_share_the_phase() {
             .unwrap()
         })
         .collect();
-    let a = fit(&demos, &FitOptions { basis: 5, ..FitOptions::default() }).unwrap();
-    let b = fit(&stretched, &FitOptions { basis: 5, ..FitOptions::default() }).unwrap();
+    let a = fit(
+        &demos,
+        &FitOptions {
+            basis: 5,
+            ..FitOptions::default()
+        },
+    )
+    .unwrap();
+    let b = fit(
+        &stretched,
+        &FitOptions {
+            basis: 5,
+            ..FitOptions::default()
+        },
+    )
+    .unwrap();
     assert!((b.duration() - 1.5).abs() < 1e-12);
     assert!((a.weights().mean() - b.weights().mean()).amax() < 1e-9);
     // ψ̇ carries ż = 1/T: velocities scale with the duration.
@@ -402,17 +485,29 @@ fn bad_input_is_a_clear_error() {
     let p = known(2, 5, 25, 0.0);
     let y = Vector::from_vec(vec![0.1, 0.2]);
     let msg = |r: modpol::Result<ProMp>| r.unwrap_err().to_string();
-    assert!(msg(p.condition(0.5, &Vector::zeros(3), &Accuracy::Scalar(1e-4))).contains("2 positions"));
+    assert!(
+        msg(p.condition(0.5, &Vector::zeros(3), &Accuracy::Scalar(1e-4))).contains("2 positions")
+    );
     assert!(msg(p.condition(1.5, &y, &Accuracy::Scalar(1e-4))).contains("within the movement"));
     assert!(msg(p.condition(0.5, &y, &Accuracy::Scalar(-1.0))).contains("positive"));
     let bad = Matrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
     assert!(msg(p.condition(0.5, &y, &Accuracy::Matrix(bad))).contains("positive-definite"));
-    assert!(fit(&[], &FitOptions::default()).unwrap_err().to_string().contains("at least one demonstration"));
+    assert!(fit(&[], &FitOptions::default())
+        .unwrap_err()
+        .to_string()
+        .contains("at least one demonstration"));
     let mut demos = demos_from(&p, 2, 26);
-    demos.push(known(3, 5, 27, 0.0).sample(1, &grid(10), &mut from_seed(1)).unwrap().remove(0));
-    assert!(fit(&demos, &FitOptions::default()).unwrap_err().to_string().contains("same number of DOFs"));
+    demos.push(
+        known(3, 5, 27, 0.0)
+            .sample(1, &grid(10), &mut from_seed(1))
+            .unwrap()
+            .remove(0),
+    );
+    assert!(fit(&demos, &FitOptions::default())
+        .unwrap_err()
+        .to_string()
+        .contains("same number of DOFs"));
 }
-
 
 // -------------------------------------------------------------- scripts ----
 
@@ -436,7 +531,9 @@ fn script_err(rt: &mut Runtime, src: &str) -> String {
 #[test]
 fn script_fit_query_condition_and_products() {
     let (mut rt, _) = runtime_with_demos();
-    let _ = rt.eval(r#"let p = promp_fit(demos, #{ basis: 6, method: "em" });"#).unwrap();
+    let _ = rt
+        .eval(r#"let p = promp_fit(demos, #{ basis: 6, method: "em" });"#)
+        .unwrap();
     assert_eq!(rt.eval("p.dof()").unwrap().as_int().unwrap(), 2);
     let m: Vector = rt.eval("p.mean(0.5)").unwrap().cast();
     let p: ProMp = rt.eval("p").unwrap().cast();
@@ -445,7 +542,10 @@ fn script_fit_query_condition_and_products() {
     let mt: Matrix = rt.eval("p.mean_traj([0, 0.5, 1])").unwrap().cast();
     assert_eq!(mt.shape(), (3, 2));
     // Conditioning by positions and by a map agree.
-    let a: Vector = rt.eval("p.condition(0.3, [0.2, -0.1], 1e-8).mean(0.3)").unwrap().cast();
+    let a: Vector = rt
+        .eval("p.condition(0.3, [0.2, -0.1], 1e-8).mean(0.3)")
+        .unwrap()
+        .cast();
     let b: Vector = rt
         .eval("p.condition(0.3, #{ pos: [0.2, -0.1], sigma: 1e-8 }).mean(0.3)")
         .unwrap()
@@ -453,29 +553,42 @@ fn script_fit_query_condition_and_products() {
     assert!((a.clone() - Vector::from_vec(vec![0.2, -0.1])).amax() < 1e-6);
     assert!((a - b).amax() < 1e-12);
     // p * p halves the covariance.
-    let c: Matrix = rt.eval("(p * p).cov(0.5) * 2.0 - p.cov(0.5)").unwrap().cast();
+    let c: Matrix = rt
+        .eval("(p * p).cov(0.5) * 2.0 - p.cov(0.5)")
+        .unwrap()
+        .cast();
     assert!(c.amax() < 1e-9);
-    let c: ProMp = rt.eval("coactivate([p, p.condition(0.5, [0.0, 0.0], 1e-4)], [1, 0])").unwrap().cast();
+    let c: ProMp = rt
+        .eval("coactivate([p, p.condition(0.5, [0.0, 0.0], 1e-4)], [1, 0])")
+        .unwrap()
+        .cast();
     assert!((c.weights().mean() - p.weights().mean()).amax() < 1e-12);
-    let n = rt.eval("p.sample(3, #{ seed: 1, times: [0.0, 0.5, 1.0] }).len()").unwrap();
+    let n = rt
+        .eval("p.sample(3, #{ seed: 1, times: [0.0, 0.5, 1.0] }).len()")
+        .unwrap();
     assert_eq!(n.as_int().unwrap(), 3);
-    let ll = rt.eval("p.log_likelihood(demos[0])").unwrap().as_float().unwrap();
+    let ll = rt
+        .eval("p.log_likelihood(demos[0])")
+        .unwrap()
+        .as_float()
+        .unwrap();
     assert!(ll.is_finite());
 }
 
 #[test]
 fn script_blend_with_closures_and_sigmoids() {
     let (mut rt, _) = runtime_with_demos();
-    let _ = rt.eval(
-        r#"
+    let _ = rt
+        .eval(
+            r#"
         let p = promp_fit(demos, #{ basis: 6 });
         let q = p.condition(0.8, [0.5, 0.5], 1e-4);
         let s = sigmoid(0.5, 0.1);
         let d1 = blend([p, q], [|t| 1.0 - 1.0 / (1.0 + exp(-(t - 0.5) / 0.1)), s], #{ steps: 50 });
         let d2 = blend([p, q], [1.0 - s, s], #{ steps: 50 });
         "#,
-    )
-    .unwrap();
+        )
+        .unwrap();
     let d1: TrajDist = rt.eval("d1").unwrap().cast();
     let d2: TrajDist = rt.eval("d2").unwrap().cast();
     for k in 0..d1.times().len() {
@@ -488,7 +601,10 @@ fn script_blend_with_closures_and_sigmoids() {
     let sig = |t: f64| 1.0 / (1.0 + (-(t - 0.5) / 0.1f64).exp());
     let rust = blend(
         &[p, q],
-        &[times.iter().map(|&t| 1.0 - sig(t)).collect(), times.iter().map(|&t| sig(t)).collect()],
+        &[
+            times.iter().map(|&t| 1.0 - sig(t)).collect(),
+            times.iter().map(|&t| sig(t)).collect(),
+        ],
         &times,
     )
     .unwrap();
@@ -496,9 +612,14 @@ fn script_blend_with_closures_and_sigmoids() {
     let s: Vector = rt.eval("d1.std(0.7)").unwrap().cast();
     assert!((s - rust.std(0.7).unwrap()).amax() < 1e-9);
     // Controller on the blend, gains as a map, rollouts as trajectories.
-    let n = rt.eval("d1.controller().simulate(5, #{ seed: 3 }).len()").unwrap();
+    let n = rt
+        .eval("d1.controller().simulate(5, #{ seed: 3 }).len()")
+        .unwrap();
     assert_eq!(n.as_int().unwrap(), 5);
-    let k: Matrix = rt.eval("p.controller(#{ dt: 0.02 }).gains(0.5).K").unwrap().cast();
+    let k: Matrix = rt
+        .eval("p.controller(#{ dt: 0.02 }).gains(0.5).K")
+        .unwrap()
+        .cast();
     assert_eq!(k.shape(), (2, 4));
     let e = script_err(&mut rt, "blend([p, q], [|t| \"x\", 1.0])");
     assert!(e.contains("activation 0"), "{e}");
@@ -511,17 +632,38 @@ fn script_bad_input_errors() {
     let cases = [
         ("p.condition(0.5, [1.0, 2.0, 3.0], 1e-4)", "2 positions"),
         ("p.condition(2.0, [1.0, 2.0], 1e-4)", "within the movement"),
-        ("p.condition(-0.1, #{ pos: [1.0], dofs: [0] })", "within the movement"),
+        (
+            "p.condition(-0.1, #{ pos: [1.0], dofs: [0] })",
+            "within the movement",
+        ),
         ("p.condition(0.5, [1.0, 2.0], -1.0)", "positive"),
-        ("p.condition(0.5, [1.0, 2.0], [[1.0, 2.0], [2.0, 1.0]])", "positive-definite"),
-        ("p.condition(0.5, #{ pos: [1.0], dofs: [5] })", "out of range"),
-        ("p.condition(0.5, #{ pos: [1.0], wrong: 1 })", "accepted options are"),
+        (
+            "p.condition(0.5, [1.0, 2.0], [[1.0, 2.0], [2.0, 1.0]])",
+            "positive-definite",
+        ),
+        (
+            "p.condition(0.5, #{ pos: [1.0], dofs: [5] })",
+            "out of range",
+        ),
+        (
+            "p.condition(0.5, #{ pos: [1.0], wrong: 1 })",
+            "accepted options are",
+        ),
         ("promp_fit([])", "at least one demonstration"),
-        ("promp_fit(demos, #{ basis: 6, method: \"magic\" })", "\"lsq\", \"em\""),
-        ("promp_fit([demos[0], p.sample(1)[0], 3])", "must be a Trajectory"),
+        (
+            "promp_fit(demos, #{ basis: 6, method: \"magic\" })",
+            "\"lsq\", \"em\"",
+        ),
+        (
+            "promp_fit([demos[0], p.sample(1)[0], 3])",
+            "must be a Trajectory",
+        ),
         ("coactivate([p, p], [1.0])", "one activation per ProMP"),
         ("coactivate([p, p], [0.0, 0.0])", "all are zero"),
-        ("p.controller(#{ system: \"pendulum\" })", "double_integrator"),
+        (
+            "p.controller(#{ system: \"pendulum\" })",
+            "double_integrator",
+        ),
     ];
     for (src, want) in cases {
         let e = script_err(&mut rt, src);
@@ -529,8 +671,11 @@ fn script_bad_input_errors() {
         assert!(e.starts_with("<eval>:1:"), "`{src}` has no position: {e}");
     }
     // Demonstrations with different DOF counts.
-    let other = known(3, 4, 32, 0.0).sample(1, &grid(10), &mut from_seed(2)).unwrap();
-    rt.scope_mut().push("other", rhai::Dynamic::from(other[0].clone()));
+    let other = known(3, 4, 32, 0.0)
+        .sample(1, &grid(10), &mut from_seed(2))
+        .unwrap();
+    rt.scope_mut()
+        .push("other", rhai::Dynamic::from(other[0].clone()));
     let e = script_err(&mut rt, "promp_fit([demos[0], other])");
     assert!(e.contains("same number of DOFs"), "{e}");
 }
@@ -545,8 +690,9 @@ fn script_plot_and_save() {
     rt.scope_mut().push("svg", svg.display().to_string());
     rt.scope_mut().push("png", png.display().to_string());
     rt.scope_mut().push("json", json.display().to_string());
-    let _ = rt.eval(
-        r#"
+    let _ = rt
+        .eval(
+            r#"
         let p = promp_fit(demos, #{ basis: 6 });
         let q = p.condition(0.5, [0.3, 0.3], 1e-4);
         let d = blend([p, q], [1.0 - sigmoid(0.5, 0.1), sigmoid(0.5, 0.1)]);
@@ -556,8 +702,8 @@ fn script_plot_and_save() {
         save(q, json);
         let back = load(json);
         "#,
-    )
-    .unwrap();
+        )
+        .unwrap();
     let text = std::fs::read_to_string(&svg).unwrap();
     assert!(text.contains("<svg") && text.contains("DOF 1") && text.contains("blend"));
     let img = image::open(&png).unwrap();

@@ -80,7 +80,9 @@ impl Gaussian {
             )));
         }
         if mean.iter().any(|x| !x.is_finite()) {
-            return Err(Error::numerical("a Gaussian's mean contains NaN or infinity"));
+            return Err(Error::numerical(
+                "a Gaussian's mean contains NaN or infinity",
+            ));
         }
         Ok(Gaussian {
             mean,
@@ -335,7 +337,11 @@ mod tests {
         .unwrap();
         let h = Matrix::from_row_slice(1, 2, &[1.0, 0.0]);
         let c = g
-            .condition(&h, &Vector::from_element(1, 1.0), &Matrix::from_element(1, 1, 1e-12))
+            .condition(
+                &h,
+                &Vector::from_element(1, 1.0),
+                &Matrix::from_element(1, 1, 1e-12),
+            )
             .unwrap();
         assert!((c.mean()[0] - 1.0).abs() < 1e-9);
         assert!((c.mean()[1] - 0.8).abs() < 1e-9);

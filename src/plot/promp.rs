@@ -87,7 +87,9 @@ struct Series {
 /// Draw `dists` into `path` (.png or .svg).
 pub fn plot_promp(dists: &[Dist], path: &str, o: &PlotOptions) -> Result<()> {
     if dists.is_empty() {
-        return Err(Error::invalid("plot_promp needs at least one ProMP or distribution"));
+        return Err(Error::invalid(
+            "plot_promp needs at least one ProMP or distribution",
+        ));
     }
     let dof = dists[0].dof();
     if let Some((i, d)) = dists.iter().enumerate().find(|(_, d)| d.dof() != dof) {
@@ -98,7 +100,9 @@ pub fn plot_promp(dists: &[Dist], path: &str, o: &PlotOptions) -> Result<()> {
     }
     let dofs: Vec<usize> = o.dofs.clone().unwrap_or_else(|| (0..dof).collect());
     if dofs.is_empty() {
-        return Err(Error::invalid("plot_promp: dofs must name at least one DOF"));
+        return Err(Error::invalid(
+            "plot_promp: dofs must name at least one DOF",
+        ));
     }
     if let Some(&d) = dofs.iter().find(|&&d| d >= dof) {
         return Err(Error::invalid(format!(
@@ -118,10 +122,11 @@ pub fn plot_promp(dists: &[Dist], path: &str, o: &PlotOptions) -> Result<()> {
     let mut series = Vec::with_capacity(dists.len());
     for d in dists {
         let (t0, t1) = d.span();
-        let times = o
-            .times
-            .clone()
-            .unwrap_or_else(|| (0..=100).map(|k| t0 + (t1 - t0) * k as f64 / 100.0).collect());
+        let times = o.times.clone().unwrap_or_else(|| {
+            (0..=100)
+                .map(|k| t0 + (t1 - t0) * k as f64 / 100.0)
+                .collect()
+        });
         let mut mean = Vec::with_capacity(times.len());
         let mut std = Vec::with_capacity(times.len());
         for &t in &times {
@@ -133,7 +138,12 @@ pub fn plot_promp(dists: &[Dist], path: &str, o: &PlotOptions) -> Result<()> {
             Dist::ProMp(p) if o.samples > 0 => p.sample(o.samples, &times, &mut rng)?,
             _ => Vec::new(),
         };
-        series.push(Series { times, mean, std, samples });
+        series.push(Series {
+            times,
+            mean,
+            std,
+            samples,
+        });
     }
     let lower = path.to_lowercase();
     let size = (900u32, (260 * dofs.len() as u32).clamp(300, 2400));
@@ -231,7 +241,12 @@ fn draw<DB: DrawingBackend>(
                     .draw_series(LineSeries::new(pts, c.mix(0.5).stroke_width(1)))
                     .map_err(e)?;
             }
-            let mean: Vec<(f64, f64)> = s.times.iter().zip(&s.mean).map(|(&t, m)| (t, m[d])).collect();
+            let mean: Vec<(f64, f64)> = s
+                .times
+                .iter()
+                .zip(&s.mean)
+                .map(|(&t, m)| (t, m[d]))
+                .collect();
             let line = chart
                 .draw_series(LineSeries::new(mean, c.stroke_width(2)))
                 .map_err(e)?;
@@ -253,7 +268,11 @@ fn draw<DB: DrawingBackend>(
             })
             .collect();
         chart
-            .draw_series(marks.into_iter().map(|p| Cross::new(p, 7, BLACK.stroke_width(2))))
+            .draw_series(
+                marks
+                    .into_iter()
+                    .map(|p| Cross::new(p, 7, BLACK.stroke_width(2))),
+            )
             .map_err(e)?;
         if o.labels.is_some() {
             chart

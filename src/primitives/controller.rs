@@ -66,7 +66,13 @@ pub struct FeedbackController {
 /// A square root V √Λ of a positive semi-definite matrix (negative eigenvalues floored at 0).
 fn psd_root(m: &Matrix) -> Matrix {
     let eig = nalgebra::SymmetricEigen::new(symmetrize(m));
-    let s = eig.eigenvalues.map(|l| if l.is_finite() { l.max(0.0).sqrt() } else { 0.0 });
+    let s = eig.eigenvalues.map(|l| {
+        if l.is_finite() {
+            l.max(0.0).sqrt()
+        } else {
+            0.0
+        }
+    });
     &eig.eigenvectors * Matrix::from_diagonal(&s)
 }
 

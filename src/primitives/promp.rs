@@ -59,7 +59,9 @@ impl ProMp {
         noise: Vector,
     ) -> Result<Self> {
         if dof == 0 {
-            return Err(Error::invalid("a ProMP needs at least one degree of freedom"));
+            return Err(Error::invalid(
+                "a ProMP needs at least one degree of freedom",
+            ));
         }
         if weights.dim() != dof * basis.len() {
             return Err(Error::invalid(format!(
@@ -171,9 +173,7 @@ impl ProMp {
         let mu = self.weights.mean();
         let cov = self.weights.cov();
         let m = rows.len();
-        let hmu = Vector::from_fn(m, |r, _| {
-            rows[r].coef.dot(&mu.rows(rows[r].dof * b, b))
-        });
+        let hmu = Vector::from_fn(m, |r, _| rows[r].coef.dot(&mu.rows(rows[r].dof * b, b)));
         let mut sh = Matrix::zeros(cov.nrows(), m);
         for (r, row) in rows.iter().enumerate() {
             sh.set_column(r, &(cov.columns(row.dof * b, b) * &row.coef));
@@ -190,9 +190,7 @@ impl ProMp {
         let mu = self.weights.mean();
         let cov = self.weights.cov();
         let m = rows.len();
-        let hmu = Vector::from_fn(m, |r, _| {
-            rows[r].coef.dot(&mu.rows(rows[r].dof * b, b))
-        });
+        let hmu = Vector::from_fn(m, |r, _| rows[r].coef.dot(&mu.rows(rows[r].dof * b, b)));
         let hsh = Matrix::from_fn(m, m, |r, s| {
             let block = cov.view((rows[r].dof * b, rows[s].dof * b), (b, b));
             rows[r].coef.dot(&(block * &rows[s].coef))

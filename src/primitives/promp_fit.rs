@@ -74,7 +74,7 @@ struct Design {
 
 fn normalised_phase(tr: &Trajectory, what: &str) -> Result<Vec<f64>> {
     let d = tr.duration();
-    if !(d > 0.0) || tr.len() < 2 {
+    if d.is_nan() || d <= 0.0 || tr.len() < 2 {
         return Err(Error::invalid(format!(
             "{what} needs at least two time steps and a positive duration, got {} steps over {d} s",
             tr.len()

@@ -99,7 +99,10 @@ impl ProMp {
 
     /// Condition on a via-point of any subset of DOFs, positions and/or velocities.
     pub fn condition_on(&self, t: f64, via: &ViaPoint) -> Result<ProMp> {
-        let dofs: Vec<usize> = via.dofs.clone().unwrap_or_else(|| (0..self.dof()).collect());
+        let dofs: Vec<usize> = via
+            .dofs
+            .clone()
+            .unwrap_or_else(|| (0..self.dof()).collect());
         if dofs.is_empty() {
             return Err(Error::invalid("condition needs at least one DOF"));
         }
@@ -133,7 +136,9 @@ impl ProMp {
         let r = via.sigma.matrix(y.len())?;
         let rows = self.rows(t, &items)?;
         let (hmu, sh, hsh) = self.project(&rows);
-        let w = self.weights().condition_projected(&sh, &hsh, &hmu, &y, &r)?;
+        let w = self
+            .weights()
+            .condition_projected(&sh, &hsh, &hmu, &y, &r)?;
         self.with_weights(w, self.noise().clone())
     }
 
@@ -147,7 +152,11 @@ impl ProMp {
     /// combines in information form too.
     pub fn coactivate(ps: &[ProMp], acts: &[f64]) -> Result<ProMp> {
         check_compatible(ps, acts.len(), true)?;
-        let factors: Vec<(&Gaussian, f64)> = ps.iter().map(|p| p.weights()).zip(acts.iter().copied()).collect();
+        let factors: Vec<(&Gaussian, f64)> = ps
+            .iter()
+            .map(|p| p.weights())
+            .zip(acts.iter().copied())
+            .collect();
         let w = Gaussian::product(&factors)?;
         let mut info = Vector::zeros(ps[0].dof());
         for (p, &a) in ps.iter().zip(acts) {
@@ -160,7 +169,9 @@ impl ProMp {
 
 fn check_compatible(ps: &[ProMp], n_acts: usize, same_basis: bool) -> Result<()> {
     if ps.is_empty() {
-        return Err(Error::invalid("a product needs at least one ProMP, got none"));
+        return Err(Error::invalid(
+            "a product needs at least one ProMP, got none",
+        ));
     }
     if n_acts != ps.len() {
         return Err(Error::invalid(format!(
@@ -203,7 +214,11 @@ pub fn blend(ps: &[ProMp], acts: &[Vec<f64>], times: &[f64]) -> Result<TrajDist>
     if times.len() < 2 {
         return Err(Error::invalid("blend needs at least two times"));
     }
-    if let Some((i, a)) = acts.iter().enumerate().find(|(_, a)| a.len() != times.len()) {
+    if let Some((i, a)) = acts
+        .iter()
+        .enumerate()
+        .find(|(_, a)| a.len() != times.len())
+    {
         return Err(Error::invalid(format!(
             "activation {i} has {} values but there are {} times",
             a.len(),
@@ -269,8 +284,16 @@ fn follow_process(
         } else {
             s0.push(reference.state(times[k])?.1);
         }
-        let l0 = cholesky_jitter(&s0[k].view((0, 0), (dof, dof)).into_owned(), "the reference position covariance")?.l();
-        let lp = cholesky_jitter(&covs[k].view((0, 0), (dof, dof)).into_owned(), "the blended position covariance")?.l();
+        let l0 = cholesky_jitter(
+            &s0[k].view((0, 0), (dof, dof)).into_owned(),
+            "the reference position covariance",
+        )?
+        .l();
+        let lp = cholesky_jitter(
+            &covs[k].view((0, 0), (dof, dof)).into_owned(),
+            "the blended position covariance",
+        )?
+        .l();
         // T = L_P L₀⁻¹  ⇔  L₀ᵀ Tᵀ = L_Pᵀ.
         let tt = l0
             .tr_solve_lower_triangular(&lp.transpose())

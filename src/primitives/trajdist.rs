@@ -148,7 +148,12 @@ impl TrajDist {
             )));
         }
         let k = match self.times.iter().position(|&s| s > t) {
-            None => return Ok((self.means[self.times.len() - 1].clone(), self.covs[self.times.len() - 1].clone())),
+            None => {
+                return Ok((
+                    self.means[self.times.len() - 1].clone(),
+                    self.covs[self.times.len() - 1].clone(),
+                ))
+            }
             Some(0) => return Ok((self.means[0].clone(), self.covs[0].clone())),
             Some(k) => k,
         };

@@ -1,20 +1,23 @@
 //! Script bindings for ProMPs (`promp_fit`, queries, `condition`, `*`,
-//! `coactivate`, `blend`, `sigmoid`), trajectory distributions, the stochastic
-//! feedback controller, and `plot_promp`. Thin adapters: arguments are checked
-//! and converted here, the work happens in `primitives::promp*`.
+//! `coactivate`, `blend`, `sigmoid`) and trajectory distributions; the
+//! stochastic feedback controller's bindings are in `promp/controller.rs`,
+//! `plot_promp` in `promp/plot.rs`. Thin adapters: arguments are checked and
+//! converted here, the work happens in `primitives::promp*`.
+
+mod controller;
+mod plot;
 
 use super::core::{
-    array_of, count, err, guard, matrix_or_scalar, num, type_name, vector, Opts, RResult,
-    Registrar,
+    array_of, count, err, guard, matrix_or_scalar, num, type_name, vector, Opts, RResult, Registrar,
 };
 use crate::math::{Matrix, Vector};
-use crate::primitives::controller::{FeedbackController, System};
+use crate::primitives::controller::FeedbackController;
 use crate::primitives::promp::ProMp;
 use crate::primitives::promp_fit::{fit, FitMethod, FitOptions};
 use crate::primitives::promp_ops::{blend, Accuracy, ViaPoint};
 use crate::primitives::trajdist::TrajDist;
 use crate::primitives::trajectory::Trajectory;
-use rhai::{Array, Dynamic, FnPtr, ImmutableString, Map, NativeCallContext};
+use rhai::{Array, Dynamic, FnPtr, Map, NativeCallContext};
 
 /// A time-varying activation α(t) = offset + Σ_j s_j σ((t − t0_j)/w_j), built
 /// from `sigmoid(t0, width)` with `+`, `-` and `*` by numbers.
@@ -37,7 +40,11 @@ impl Activation {
     fn scaled(&self, c: f64) -> Self {
         Activation {
             offset: self.offset * c,
-            terms: self.terms.iter().map(|(s, t0, w)| (s * c, *t0, *w)).collect(),
+            terms: self
+                .terms
+                .iter()
+                .map(|(s, t0, w)| (s * c, *t0, *w))
+                .collect(),
         }
     }
     fn plus(&self, other: &Activation) -> Self {
@@ -78,10 +85,18 @@ fn fit_opts(o: &Opts) -> RResult<FitOptions> {
     }
     Ok(FitOptions {
         basis: o.usize("basis", d.basis)?,
-        width: if o.has("width") { Some(o.positive("width", 1.0)?) } else { None },
+        width: if o.has("width") {
+            Some(o.positive("width", 1.0)?)
+        } else {
+            None
+        },
         ridge,
         method,
-        noise: if o.has("noise") { Some(o.positive("noise", 1.0)?) } else { None },
+        noise: if o.has("noise") {
+            Some(o.positive("noise", 1.0)?)
+        } else {
+            None
+        },
         prior: o.f64("prior", d.prior)?,
         iterations: o.usize("iterations", d.iterations)?,
     })
@@ -130,13 +145,13 @@ fn via_point(p: &ProMp, map: &Map) -> RResult<ViaPoint> {
     })
 }
 
-fn controller_opts(o: &Opts) -> RResult<System> {
-    o.choice("system", &["double_integrator"], "double_integrator")?;
-    Ok(System::DoubleIntegrator)
-}
-
 /// Evaluate one activation (closure, `sigmoid(...)` expression or number) at every time.
-fn activation_values(ctx: &NativeCallContext, a: &Dynamic, times: &[f64], i: usize) -> RResult<Vec<f64>> {
+fn activation_values(
+    ctx: &NativeCallContext,
+    a: &Dynamic,
+    times: &[f64],
+    i: usize,
+) -> RResult<Vec<f64>> {
     if let Some(f) = a.clone().try_cast::<FnPtr>() {
         times
             .iter()
@@ -162,17 +177,6 @@ fn promps(d: &Dynamic, what: &str) -> RResult<Vec<ProMp>> {
     array_of::<ProMp>(d, what, "ProMP")
 }
 
-fn gains_map(c: &FeedbackController, t: f64) -> RResult<Map> {
-    let g = c.gains(t)?;
-    let mut m = Map::new();
-    m.insert("t".into(), Dynamic::from_float(g.t));
-    m.insert("dt".into(), Dynamic::from_float(g.dt));
-    m.insert("K".into(), Dynamic::from(g.k_mat.clone()));
-    m.insert("k".into(), Dynamic::from(g.k_vec.clone()));
-    m.insert("sigma_u".into(), Dynamic::from(g.sigma_u.clone()));
-    Ok(m)
-}
-
 /// Register the ProMP domain.
 pub fn register(r: &mut Registrar) {
     r.domain("ProMP");
@@ -196,62 +200,214 @@ pub fn register(r: &mut Registrar) {
             })
         },
     );
-    r.func("promp_fit", "promp_fit(demos) -> ProMP", "promp_fit with 10 bases, least squares", |demos: Dynamic| -> RResult<ProMp> {
-        guard(|| {
-            let demos = array_of::<Trajectory>(&demos, "promp_fit: demos", "Trajectory")?;
-            Ok(fit(&demos, &FitOptions::default())?)
-        })
-    });
+    r.func(
+        "promp_fit",
+        "promp_fit(demos) -> ProMP",
+        "promp_fit with 10 bases, least squares",
+        |demos: Dynamic| -> RResult<ProMp> {
+            guard(|| {
+                let demos = array_of::<Trajectory>(&demos, "promp_fit: demos", "Trajectory")?;
+                Ok(fit(&demos, &FitOptions::default())?)
+            })
+        },
+    );
 
-    r.func("dof", "p.dof() -> int", "number of degrees of freedom", |p: &mut ProMp| p.dof() as i64);
-    r.func("duration", "p.duration() -> float", "the movement's duration T", |p: &mut ProMp| p.duration());
-    r.func("n_basis", "p.n_basis() -> int", "bases per DOF", |p: &mut ProMp| p.basis().len() as i64);
-    r.func("weights_mean", "p.weights_mean() -> Vector", "μ_w", |p: &mut ProMp| p.weights().mean().clone());
-    r.func("weights_cov", "p.weights_cov() -> Matrix", "Σ_w", |p: &mut ProMp| p.weights().cov().clone());
-    r.func("noise", "p.noise() -> Vector", "observation noise variance per DOF (diagonal of Σ_y)", |p: &mut ProMp| p.noise().clone());
+    r.func(
+        "dof",
+        "p.dof() -> int",
+        "number of degrees of freedom",
+        |p: &mut ProMp| p.dof() as i64,
+    );
+    r.func(
+        "duration",
+        "p.duration() -> float",
+        "the movement's duration T",
+        |p: &mut ProMp| p.duration(),
+    );
+    r.func(
+        "n_basis",
+        "p.n_basis() -> int",
+        "bases per DOF",
+        |p: &mut ProMp| p.basis().len() as i64,
+    );
+    r.func(
+        "weights_mean",
+        "p.weights_mean() -> Vector",
+        "μ_w",
+        |p: &mut ProMp| p.weights().mean().clone(),
+    );
+    r.func(
+        "weights_cov",
+        "p.weights_cov() -> Matrix",
+        "Σ_w",
+        |p: &mut ProMp| p.weights().cov().clone(),
+    );
+    r.func(
+        "noise",
+        "p.noise() -> Vector",
+        "observation noise variance per DOF (diagonal of Σ_y)",
+        |p: &mut ProMp| p.noise().clone(),
+    );
 
     macro_rules! at_t {
         ($name:expr, $sig:expr, $help:expr, $ty:ty, $ret:ty, $f:expr) => {
-            r.func($name, $sig, $help, |p: &mut $ty, t: Dynamic| -> RResult<$ret> {
-                guard(|| {
-                    let t = num(&t, "t")?;
-                    let f: fn(&$ty, f64) -> crate::Result<$ret> = $f;
-                    Ok(f(p, t)?)
-                })
-            });
+            r.func(
+                $name,
+                $sig,
+                $help,
+                |p: &mut $ty, t: Dynamic| -> RResult<$ret> {
+                    guard(|| {
+                        let t = num(&t, "t")?;
+                        let f: fn(&$ty, f64) -> crate::Result<$ret> = $f;
+                        Ok(f(p, t)?)
+                    })
+                },
+            );
         };
     }
-    at_t!("mean", "p.mean(t) -> Vector", "mean positions at time t", ProMp, Vector, |p, t| p.mean(t));
-    at_t!("mean_vel", "p.mean_vel(t) -> Vector", "mean velocities at time t", ProMp, Vector, |p, t| p.mean_vel(t));
-    at_t!("cov", "p.cov(t) -> Matrix", "covariance of the positions at time t", ProMp, Matrix, |p, t| p.cov(t));
-    at_t!("std", "p.std(t) -> Vector", "standard deviation of each position at time t", ProMp, Vector, |p, t| p.std(t));
-    at_t!("std_vel", "p.std_vel(t) -> Vector", "standard deviation of each velocity at time t", ProMp, Vector, |p, t| p.std_vel(t));
-    at_t!("mean", "d.mean(t) -> Vector", "mean positions at time t", TrajDist, Vector, |p, t| p.mean(t));
-    at_t!("mean_vel", "d.mean_vel(t) -> Vector", "mean velocities at time t", TrajDist, Vector, |p, t| p.mean_vel(t));
-    at_t!("cov", "d.cov(t) -> Matrix", "covariance of the positions at time t", TrajDist, Matrix, |p, t| p.cov(t));
-    at_t!("std", "d.std(t) -> Vector", "standard deviation of each position at time t", TrajDist, Vector, |p, t| p.std(t));
-    at_t!("std_vel", "d.std_vel(t) -> Vector", "standard deviation of each velocity at time t", TrajDist, Vector, |p, t| p.std_vel(t));
+    at_t!(
+        "mean",
+        "p.mean(t) -> Vector",
+        "mean positions at time t",
+        ProMp,
+        Vector,
+        |p, t| p.mean(t)
+    );
+    at_t!(
+        "mean_vel",
+        "p.mean_vel(t) -> Vector",
+        "mean velocities at time t",
+        ProMp,
+        Vector,
+        |p, t| p.mean_vel(t)
+    );
+    at_t!(
+        "cov",
+        "p.cov(t) -> Matrix",
+        "covariance of the positions at time t",
+        ProMp,
+        Matrix,
+        |p, t| p.cov(t)
+    );
+    at_t!(
+        "std",
+        "p.std(t) -> Vector",
+        "standard deviation of each position at time t",
+        ProMp,
+        Vector,
+        |p, t| p.std(t)
+    );
+    at_t!(
+        "std_vel",
+        "p.std_vel(t) -> Vector",
+        "standard deviation of each velocity at time t",
+        ProMp,
+        Vector,
+        |p, t| p.std_vel(t)
+    );
+    at_t!(
+        "mean",
+        "d.mean(t) -> Vector",
+        "mean positions at time t",
+        TrajDist,
+        Vector,
+        |p, t| p.mean(t)
+    );
+    at_t!(
+        "mean_vel",
+        "d.mean_vel(t) -> Vector",
+        "mean velocities at time t",
+        TrajDist,
+        Vector,
+        |p, t| p.mean_vel(t)
+    );
+    at_t!(
+        "cov",
+        "d.cov(t) -> Matrix",
+        "covariance of the positions at time t",
+        TrajDist,
+        Matrix,
+        |p, t| p.cov(t)
+    );
+    at_t!(
+        "std",
+        "d.std(t) -> Vector",
+        "standard deviation of each position at time t",
+        TrajDist,
+        Vector,
+        |p, t| p.std(t)
+    );
+    at_t!(
+        "std_vel",
+        "d.std_vel(t) -> Vector",
+        "standard deviation of each velocity at time t",
+        TrajDist,
+        Vector,
+        |p, t| p.std_vel(t)
+    );
 
     macro_rules! over_times {
         ($name:expr, $sig:expr, $help:expr, $ty:ty, $f:expr) => {
-            r.func($name, $sig, $help, |p: &mut $ty, times: Dynamic| -> RResult<Matrix> {
-                guard(|| {
-                    let times = times_of(&times, "times")?;
-                    let f: fn(&$ty, &[f64]) -> crate::Result<Matrix> = $f;
-                    Ok(f(p, &times)?)
-                })
-            });
+            r.func(
+                $name,
+                $sig,
+                $help,
+                |p: &mut $ty, times: Dynamic| -> RResult<Matrix> {
+                    guard(|| {
+                        let times = times_of(&times, "times")?;
+                        let f: fn(&$ty, &[f64]) -> crate::Result<Matrix> = $f;
+                        Ok(f(p, &times)?)
+                    })
+                },
+            );
         };
     }
-    over_times!("mean_traj", "p.mean_traj(times) -> Matrix", "mean positions, rows = times", ProMp, |p, t| p.mean_traj(t));
-    over_times!("std_traj", "p.std_traj(times) -> Matrix", "position stds, rows = times", ProMp, |p, t| p.std_traj(t));
-    over_times!("mean_traj", "d.mean_traj(times) -> Matrix", "mean positions, rows = times", TrajDist, |p, t| p.mean_traj(t));
-    over_times!("std_traj", "d.std_traj(times) -> Matrix", "position stds, rows = times", TrajDist, |p, t| p.std_traj(t));
-    r.func("dof", "d.dof() -> int", "number of degrees of freedom", |d: &mut TrajDist| d.dof() as i64);
-    r.func("times", "d.times() -> array", "the distribution's time grid", |d: &mut TrajDist| -> Array {
-        d.times().iter().map(|&t| Dynamic::from_float(t)).collect()
-    });
-    r.func("duration", "d.duration() -> float", "last minus first time of the grid", |d: &mut TrajDist| d.end() - d.start());
+    over_times!(
+        "mean_traj",
+        "p.mean_traj(times) -> Matrix",
+        "mean positions, rows = times",
+        ProMp,
+        |p, t| p.mean_traj(t)
+    );
+    over_times!(
+        "std_traj",
+        "p.std_traj(times) -> Matrix",
+        "position stds, rows = times",
+        ProMp,
+        |p, t| p.std_traj(t)
+    );
+    over_times!(
+        "mean_traj",
+        "d.mean_traj(times) -> Matrix",
+        "mean positions, rows = times",
+        TrajDist,
+        |p, t| p.mean_traj(t)
+    );
+    over_times!(
+        "std_traj",
+        "d.std_traj(times) -> Matrix",
+        "position stds, rows = times",
+        TrajDist,
+        |p, t| p.std_traj(t)
+    );
+    r.func(
+        "dof",
+        "d.dof() -> int",
+        "number of degrees of freedom",
+        |d: &mut TrajDist| d.dof() as i64,
+    );
+    r.func(
+        "times",
+        "d.times() -> array",
+        "the distribution's time grid",
+        |d: &mut TrajDist| -> Array { d.times().iter().map(|&t| Dynamic::from_float(t)).collect() },
+    );
+    r.func(
+        "duration",
+        "d.duration() -> float",
+        "last minus first time of the grid",
+        |d: &mut TrajDist| d.end() - d.start(),
+    );
 
     let env = r.env();
     r.func(
@@ -315,10 +471,15 @@ pub fn register(r: &mut Registrar) {
             })
         },
     );
-    r.engine.register_fn("*", |a: ProMp, b: ProMp| -> RResult<ProMp> {
-        guard(|| Ok(a.product(&b)?))
-    });
-    r.doc("*", "p * q -> ProMP", "co-activation in weight space (product of the weight Gaussians)");
+    r.engine
+        .register_fn("*", |a: ProMp, b: ProMp| -> RResult<ProMp> {
+            guard(|| Ok(a.product(&b)?))
+        });
+    r.doc(
+        "*",
+        "p * q -> ProMP",
+        "co-activation in weight space (product of the weight Gaussians)",
+    );
     r.func(
         "coactivate",
         "coactivate([p, q, ...], [a1, a2, ...]) -> ProMP",
@@ -332,16 +493,25 @@ pub fn register(r: &mut Registrar) {
         },
     );
 
-    fn blend_impl(ctx: &NativeCallContext, ps: &Dynamic, acts: &Dynamic, o: &Opts) -> RResult<TrajDist> {
+    fn blend_impl(
+        ctx: &NativeCallContext,
+        ps: &Dynamic,
+        acts: &Dynamic,
+        o: &Opts,
+    ) -> RResult<TrajDist> {
         let ps = promps(ps, "blend: ProMPs")?;
-        let acts = acts
-            .clone()
-            .try_cast::<Array>()
-            .ok_or_else(|| err(format!("blend: activations must be an array, got {}", type_name(acts))))?;
+        let acts = acts.clone().try_cast::<Array>().ok_or_else(|| {
+            err(format!(
+                "blend: activations must be an array, got {}",
+                type_name(acts)
+            ))
+        })?;
         let times = match o.get("times") {
             Some(d) => times_of(d, "blend: option `times`")?,
             None => {
-                let p0 = ps.first().ok_or_else(|| err("blend needs at least one ProMP, got none"))?;
+                let p0 = ps
+                    .first()
+                    .ok_or_else(|| err("blend needs at least one ProMP, got none"))?;
                 p0.default_times(o.usize("steps", 100)?)
             }
         };
@@ -383,172 +553,52 @@ pub fn register(r: &mut Registrar) {
                 if !(w.is_finite() && w > 0.0) {
                     return Err(err(format!("sigmoid: width must be positive, got {w}")));
                 }
-                Ok(Activation { offset: 0.0, terms: vec![(1.0, t0, w)] })
+                Ok(Activation {
+                    offset: 0.0,
+                    terms: vec![(1.0, t0, w)],
+                })
             })
         },
     );
-    r.func("at", "a.at(t) -> float", "an activation's value at time t", |a: &mut Activation, t: Dynamic| -> RResult<f64> {
-        guard(|| Ok(a.at(num(&t, "t")?)))
+    r.func(
+        "at",
+        "a.at(t) -> float",
+        "an activation's value at time t",
+        |a: &mut Activation, t: Dynamic| -> RResult<f64> { guard(|| Ok(a.at(num(&t, "t")?))) },
+    );
+    r.engine.register_fn("-", |c: f64, a: Activation| {
+        Activation::constant(c).plus(&a.scaled(-1.0))
     });
-    r.engine.register_fn("-", |c: f64, a: Activation| Activation::constant(c).plus(&a.scaled(-1.0)));
-    r.engine.register_fn("-", |c: i64, a: Activation| Activation::constant(c as f64).plus(&a.scaled(-1.0)));
-    r.engine.register_fn("-", |a: Activation, c: f64| a.plus(&Activation::constant(-c)));
-    r.engine.register_fn("-", |a: Activation, b: Activation| a.plus(&b.scaled(-1.0)));
-    r.engine.register_fn("+", |a: Activation, b: Activation| a.plus(&b));
-    r.engine.register_fn("+", |a: Activation, c: f64| a.plus(&Activation::constant(c)));
-    r.engine.register_fn("+", |c: f64, a: Activation| a.plus(&Activation::constant(c)));
-    r.engine.register_fn("*", |a: Activation, c: f64| a.scaled(c));
-    r.engine.register_fn("*", |c: f64, a: Activation| a.scaled(c));
-    r.engine.register_fn("*", |a: Activation, c: i64| a.scaled(c as f64));
-    r.engine.register_fn("*", |c: i64, a: Activation| a.scaled(c as f64));
-    r.doc("-", "1.0 - s, s - s, s - c", "activations combine with numbers and each other (+, -, * by numbers)");
-
-    r.func(
-        "controller",
-        "p.controller(#{ dt, system: \"double_integrator\" }) -> Controller",
-        "the stochastic linear feedback controller u = K_t y + k_t + ε that reproduces the ProMP",
-        |p: &mut ProMp, opts: Map| -> RResult<FeedbackController> {
-            guard(|| {
-                let o = Opts::new(&opts, "controller", &["dt", "system"])?;
-                let system = controller_opts(&o)?;
-                Ok(FeedbackController::for_promp(p, o.positive("dt", 0.01)?, system)?)
-            })
-        },
-    );
-    r.func("controller", "p.controller() -> Controller", "the controller with dt = 0.01", |p: &mut ProMp| -> RResult<FeedbackController> {
-        guard(|| Ok(FeedbackController::for_promp(p, 0.01, System::DoubleIntegrator)?))
+    r.engine.register_fn("-", |c: i64, a: Activation| {
+        Activation::constant(c as f64).plus(&a.scaled(-1.0))
     });
-    r.func(
-        "controller",
-        "d.controller(#{ system }) -> Controller",
-        "the controller that follows a trajectory distribution on its time grid",
-        |d: &mut TrajDist, opts: Map| -> RResult<FeedbackController> {
-            guard(|| {
-                let o = Opts::new(&opts, "controller", &["system"])?;
-                Ok(FeedbackController::new(d, controller_opts(&o)?)?)
-            })
-        },
-    );
-    r.func("controller", "d.controller() -> Controller", "the controller for a trajectory distribution", |d: &mut TrajDist| -> RResult<FeedbackController> {
-        guard(|| Ok(FeedbackController::new(d, System::DoubleIntegrator)?))
+    r.engine.register_fn("-", |a: Activation, c: f64| {
+        a.plus(&Activation::constant(-c))
     });
-    r.func(
-        "gains",
-        "ctrl.gains(t) -> #{ t, dt, K, k, sigma_u }",
-        "the feedback gain, feed-forward term and control noise in force at time t",
-        |c: &mut FeedbackController, t: Dynamic| -> RResult<Map> { guard(|| gains_map(c, num(&t, "t")?)) },
-    );
-    r.func("dof", "ctrl.dof() -> int", "number of degrees of freedom", |c: &mut FeedbackController| c.dof() as i64);
-    let env = r.env();
-    r.func(
-        "simulate",
-        "ctrl.simulate(n, #{ seed, y0 }) -> array of Trajectory",
-        "roll out the closed loop n times (y0 = [q; q̇], default drawn from the start distribution)",
-        move |c: &mut FeedbackController, n: Dynamic, opts: Map| -> RResult<Array> {
-            guard(|| {
-                let o = Opts::new(&opts, "simulate", &["seed", "y0"])?;
-                let n = count(&n, "simulate: n")?;
-                let y0 = o.vector_opt("y0")?;
-                Ok(to_array(c.simulate(n, y0.as_ref(), env.seed_from(&o, "seed")?)?))
-            })
-        },
-    );
-    let env = r.env();
-    r.func(
-        "simulate",
-        "ctrl.simulate(n) -> array of Trajectory",
-        "roll out the closed loop n times from the start distribution",
-        move |c: &mut FeedbackController, n: Dynamic| -> RResult<Array> {
-            guard(|| {
-                let n = count(&n, "simulate: n")?;
-                Ok(to_array(c.simulate(n, None, env.next_seed())?))
-            })
-        },
+    r.engine
+        .register_fn("-", |a: Activation, b: Activation| a.plus(&b.scaled(-1.0)));
+    r.engine
+        .register_fn("+", |a: Activation, b: Activation| a.plus(&b));
+    r.engine.register_fn("+", |a: Activation, c: f64| {
+        a.plus(&Activation::constant(c))
+    });
+    r.engine.register_fn("+", |c: f64, a: Activation| {
+        a.plus(&Activation::constant(c))
+    });
+    r.engine
+        .register_fn("*", |a: Activation, c: f64| a.scaled(c));
+    r.engine
+        .register_fn("*", |c: f64, a: Activation| a.scaled(c));
+    r.engine
+        .register_fn("*", |a: Activation, c: i64| a.scaled(c as f64));
+    r.engine
+        .register_fn("*", |c: i64, a: Activation| a.scaled(c as f64));
+    r.doc(
+        "-",
+        "1.0 - s, s - s, s - c",
+        "activations combine with numbers and each other (+, -, * by numbers)",
     );
 
-    register_plot(r);
-}
-
-/// `plot_promp(ps, path, #{ times, samples, dofs, via_points, labels, seed })`.
-fn register_plot(r: &mut Registrar) {
-    use crate::plot::promp::{plot_promp, Dist, PlotOptions, Via};
-    fn dists(d: &Dynamic) -> RResult<Vec<Dist>> {
-        let items: Array = match d.clone().try_cast::<Array>() {
-            Some(a) => a,
-            None => vec![d.clone()],
-        };
-        items
-            .into_iter()
-            .enumerate()
-            .map(|(i, x)| {
-                if let Some(p) = x.clone().try_cast::<ProMp>() {
-                    Ok(Dist::ProMp(p))
-                } else if let Some(t) = x.clone().try_cast::<TrajDist>() {
-                    Ok(Dist::Traj(t))
-                } else {
-                    Err(err(format!(
-                        "plot_promp: item {i} must be a ProMP or a TrajDist, got {}",
-                        type_name(&x)
-                    )))
-                }
-            })
-            .collect()
-    }
-    fn vias(d: &Dynamic) -> RResult<Vec<Via>> {
-        let a = d
-            .clone()
-            .try_cast::<Array>()
-            .ok_or_else(|| err("plot_promp: via_points must be an array of #{ t, pos, dofs }"))?;
-        a.iter()
-            .enumerate()
-            .map(|(i, v)| {
-                let m = v.clone().try_cast::<Map>().ok_or_else(|| {
-                    err(format!("plot_promp: via_points[{i}] must be a map #{{ t, pos, dofs }}"))
-                })?;
-                let o = Opts::new(&m, "plot_promp via point", &["t", "pos", "dofs"])?;
-                let t = o.f64_opt("t")?.ok_or_else(|| err(format!("plot_promp: via_points[{i}] needs t")))?;
-                let pos = o.vector_opt("pos")?.ok_or_else(|| err(format!("plot_promp: via_points[{i}] needs pos")))?;
-                let dofs = o
-                    .floats_opt("dofs")?
-                    .map(|v| v.into_iter().map(|x| x.max(0.0) as usize).collect());
-                Ok(Via { t, pos, dofs })
-            })
-            .collect()
-    }
-    let env = r.env();
-    r.func(
-        "plot_promp",
-        "plot_promp(ps, path, #{ times, samples, dofs, via_points, labels, seed })",
-        "mean ± 2 std bands per DOF (one panel each), a few samples, via-points marked; PNG or SVG",
-        move |ps: Dynamic, path: ImmutableString, opts: Map| -> RResult<()> {
-            guard(|| {
-                let o = Opts::new(&opts, "plot_promp", &["times", "samples", "dofs", "via_points", "labels", "seed"])?;
-                let ds = dists(&ps)?;
-                let po = PlotOptions {
-                    times: o.floats_opt("times")?,
-                    samples: o.usize("samples", 0)?,
-                    dofs: o.floats_opt("dofs")?.map(|v| v.into_iter().map(|x| x.max(0.0) as usize).collect()),
-                    via_points: match o.get("via_points") {
-                        Some(d) => vias(d)?,
-                        None => Vec::new(),
-                    },
-                    labels: o.strings_opt("labels")?,
-                    seed: env.seed_from(&o, "seed")?,
-                };
-                Ok(plot_promp(&ds, path.as_str(), &po)?)
-            })
-        },
-    );
-    let env = r.env();
-    r.func(
-        "plot_promp",
-        "plot_promp(ps, path)",
-        "plot ProMPs / trajectory distributions with default options",
-        move |ps: Dynamic, path: ImmutableString| -> RResult<()> {
-            guard(|| {
-                let po = PlotOptions { seed: env.next_seed(), ..PlotOptions::default() };
-                Ok(plot_promp(&dists(&ps)?, path.as_str(), &po)?)
-            })
-        },
-    );
+    controller::register(r);
+    plot::register(r);
 }
