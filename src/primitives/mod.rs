@@ -13,3 +13,4 @@ pub mod trajectory;
 pub mod promp_fit;
 pub mod promp_ops;
 pub mod demos;
+pub mod dmp_rhythmic;
