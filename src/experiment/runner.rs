@@ -162,7 +162,9 @@ pub fn evaluate(task: &dyn Task, policy: &dyn Policy, episodes: usize, seed: u64
         .into_par_iter()
         .map(|e| {
             let mut rng = stream(seed, 0, e as u64);
-            let s = task.sample_context(&mut rng);
+            let s = task
+                .try_sample_context(&mut rng)
+                .map_err(|err| Error::invalid(format!("evaluation episode {e}: {err}")))?;
             let theta = policy.mean(&s)?;
             let out = task
                 .rollout(&s, &theta, &mut rng)
@@ -221,7 +223,9 @@ fn collect_samples(
         .map(|e| {
             let what = format!("trial {trial}, iteration {iteration}, episode {e}");
             let mut rng = stream(seed, trial as u64, ((iteration as u64) << 32) | e as u64);
-            let s = task.sample_context(&mut rng);
+            let s = task
+                .try_sample_context(&mut rng)
+                .map_err(|err| Error::invalid(format!("{what}: {err}")))?;
             let theta = policy.sample(&s, &mut rng)?;
             let out = task
                 .rollout(&s, &theta, &mut rng)
@@ -260,7 +264,10 @@ pub fn learn(
     if o.eval_episodes == 0 {
         return Err(Error::invalid("learn needs eval_episodes ≥ 1"));
     }
-    let episodes = o.episodes.or(learner.episodes_hint()).unwrap_or(20);
+    let episodes = o
+        .episodes
+        .or(learner.episodes_hint(task.param_dim()))
+        .unwrap_or(20);
     if episodes == 0 {
         return Err(Error::invalid(
             "learn needs at least one episode per iteration",

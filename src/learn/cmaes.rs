@@ -208,8 +208,11 @@ impl Learner for Cmaes {
         self.last.clone()
     }
 
-    fn episodes_hint(&self) -> Option<usize> {
-        self.popsize
+    fn episodes_hint(&self, param_dim: usize) -> Option<usize> {
+        Some(
+            self.popsize
+                .unwrap_or_else(|| Self::default_popsize(param_dim)),
+        )
     }
 
     fn state(&self) -> Result<serde_json::Value> {

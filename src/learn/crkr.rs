@@ -74,9 +74,9 @@ pub struct CrkrParams {
 impl Default for CrkrParams {
     fn default() -> Self {
         CrkrParams {
-            lambda: 0.5,
+            lambda: 1.0,
             kernel: Kernel::Gaussian,
-            bandwidth: 0.5,
+            bandwidth: 1.0,
             cost_scale: 1.0,
             max_samples: 300,
         }

@@ -132,8 +132,8 @@ pub trait Learner: Send + Sync {
     }
 
     /// The number of episodes per update the learner asks for when the caller
-    /// does not say (CMA-ES: its population size).
-    fn episodes_hint(&self) -> Option<usize> {
+    /// does not say, for θ of dimension `param_dim` (CMA-ES: its population size).
+    fn episodes_hint(&self, _param_dim: usize) -> Option<usize> {
         None
     }
 

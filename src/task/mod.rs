@@ -66,6 +66,12 @@ pub trait Task: Send + Sync {
     }
     /// Draw a context from μ(s).
     fn sample_context(&self, rng: &mut Rng) -> Vector;
+    /// Draw a context, or say why none could be drawn (a script-defined
+    /// context closure can fail). The learning loop calls this; the default
+    /// forwards to [`Task::sample_context`].
+    fn try_sample_context(&self, rng: &mut Rng) -> Result<Vector> {
+        Ok(self.sample_context(rng))
+    }
     /// Run one episode with context `s` and parameters `theta`.
     fn rollout(&self, s: &Vector, theta: &Vector, rng: &mut Rng) -> Result<Outcome>;
 }
