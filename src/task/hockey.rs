@@ -23,7 +23,9 @@
 
 use super::{Outcome, SequentialTask, StepOutcome, Task};
 use crate::error::{Error, Result};
+use crate::math::features::Features;
 use crate::math::{Matrix, Vector};
+use crate::policy::linear_gaussian::LinearGaussian;
 use crate::primitives::dmp::{Dmp, DmpKind, DmpOptions, DmpParam, RolloutSpec};
 use crate::primitives::trajectory::Trajectory;
 use crate::rng::Rng;
@@ -32,6 +34,7 @@ use crate::sim::physics::{Part, Shape, Tool};
 use crate::sim::robot::Robot;
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector2, Vector3};
 use rand::Rng as _;
+use std::sync::Arc;
 
 // ------------------------------------------- arm driving (shared with tetherball) ----
 
@@ -498,15 +501,56 @@ fn check_context(s: &Vector, support: &[(f64, f64)], names: &[&str], task: &str)
     Ok(())
 }
 
+/// N(mean, diag(std²)) with A = 0; `std` has one entry (for all) or one per θ entry.
+pub fn initial_policy(
+    mean: Vector,
+    std: &[f64],
+    context_dim: usize,
+    features: Features,
+) -> Result<LinearGaussian> {
+    let n = mean.len();
+    let sd: Vec<f64> = match std.len() {
+        1 => vec![std[0]; n],
+        m if m == n => std.to_vec(),
+        m => {
+            return Err(Error::invalid(format!(
+                "initial_policy: std must be one number or {n} numbers (one per θ entry), got {m}"
+            )))
+        }
+    };
+    if let Some(x) = sd.iter().find(|x| !(x.is_finite() && **x > 0.0)) {
+        return Err(Error::invalid(format!(
+            "initial_policy: std must be positive and finite, got {x}"
+        )));
+    }
+    let cov = Matrix::from_diagonal(&Vector::from_iterator(n, sd.iter().map(|x| x * x)));
+    LinearGaussian::from_mean(mean, cov, context_dim, features)
+}
+
+/// One game of the sequential task, as [`HockeySequential::play`] returns it.
+#[derive(Clone, Debug, Default)]
+pub struct Game {
+    /// Contexts s_1 .. s_{K+1} (the target puck's positions).
+    pub contexts: Vec<Vector>,
+    /// The θ_k used.
+    pub thetas: Vec<Vector>,
+    /// Step rewards r_k.
+    pub rewards: Vec<f64>,
+    /// The final (zone) reward.
+    pub final_reward: f64,
+    /// Each strike's outcome (paths for plotting).
+    pub outcomes: Vec<Outcome>,
+}
+
 // -------------------------------------------------------- target shooting ----
 
 /// The θ layout of target shooting.
 const TARGET_SELECT: [DmpParam; 3] = [DmpParam::Goal, DmpParam::GoalVel, DmpParam::Tau];
 
-/// Robot hockey, target shooting.
+/// Robot hockey, target shooting (cheap to clone: the rig is shared).
 #[derive(Clone, Debug)]
 pub struct HockeyTarget {
-    rig: HockeyRig,
+    rig: Arc<HockeyRig>,
 }
 
 impl HockeyTarget {
@@ -517,7 +561,7 @@ impl HockeyTarget {
             0.5 * (TARGET_SUPPORT[1].0 + TARGET_SUPPORT[1].1),
         );
         Ok(HockeyTarget {
-            rig: HockeyRig::new(opts, aim)?,
+            rig: Arc::new(HockeyRig::new(opts, aim)?),
         })
     }
 
@@ -529,6 +573,11 @@ impl HockeyTarget {
     /// θ of the demonstration (the initial policy's mean).
     pub fn demo_theta(&self) -> Vector {
         self.rig.demo.params(&TARGET_SELECT)
+    }
+
+    /// The initial policy N(θ_demo, std² I) with linear context features (A = 0).
+    pub fn initial_policy(&self, std: &[f64]) -> Result<LinearGaussian> {
+        initial_policy(self.demo_theta(), std, 3, Features::Linear)
     }
 
     /// The mean context [2.0, 0.75, 0.5].
@@ -583,10 +632,10 @@ impl Task for HockeyTarget {
 
 // -------------------------------------------------------------- sequential ----
 
-/// Robot hockey, the sequential three-strike game.
+/// Robot hockey, the sequential three-strike game (cheap to clone).
 #[derive(Clone, Debug)]
 pub struct HockeySequential {
-    rig: HockeyRig,
+    rig: Arc<HockeyRig>,
 }
 
 /// Number of strikes per episode.
@@ -601,7 +650,7 @@ impl HockeySequential {
             0.5 * (SEQUENTIAL_START[1].0 + SEQUENTIAL_START[1].1),
         );
         Ok(HockeySequential {
-            rig: HockeyRig::new(opts, aim)?,
+            rig: Arc::new(HockeyRig::new(opts, aim)?),
         })
     }
 
@@ -613,6 +662,45 @@ impl HockeySequential {
     /// One step's θ of the demonstration (its joint goals).
     pub fn demo_step_theta(&self) -> Vector {
         self.rig.demo.params(&[DmpParam::Goal])
+    }
+
+    /// The episodic initial policy N(θ_demo ×3, std² I), linear features of the
+    /// target puck's start.
+    pub fn initial_policy(&self, std: &[f64]) -> Result<LinearGaussian> {
+        initial_policy(self.demo_theta(), std, 2, Features::Linear)
+    }
+
+    /// The per-step initial policy N(g_demo, std² I), linear features of the
+    /// target puck's position (for `play` and sequential learners).
+    pub fn initial_step_policy(&self, std: &[f64]) -> Result<LinearGaussian> {
+        initial_policy(self.demo_step_theta(), std, 2, Features::Linear)
+    }
+
+    /// Play one game: at each step draw θ_k ~ π(θ|s_k) and strike. Returns the
+    /// contexts s_1..s_K, s_{K+1}, the θ_k, the step rewards and the final reward.
+    pub fn play(&self, policy: &LinearGaussian, rng: &mut Rng) -> Result<Game> {
+        if policy.dim() != self.step_param_dim() || policy.context_dim() != 2 {
+            return Err(Error::invalid(format!(
+                "hockey_sequential.play needs a per-step policy over {} joint goals with a 2-D context, got one over {} parameters with a {}-D context",
+                self.step_param_dim(),
+                policy.dim(),
+                policy.context_dim()
+            )));
+        }
+        let mut s = self.initial_context(rng);
+        let mut game = Game::default();
+        for k in 0..STRIKES {
+            let theta = policy.sample(&s, rng)?;
+            let st = self.step(k, &s, &theta, rng)?;
+            game.contexts.push(s);
+            game.thetas.push(theta);
+            game.rewards.push(st.reward);
+            game.outcomes.push(st.outcome);
+            s = st.next_context;
+        }
+        game.final_reward = self.final_reward(&s);
+        game.contexts.push(s);
+        Ok(game)
     }
 
     /// The episodic θ of the demonstration (three copies stacked).

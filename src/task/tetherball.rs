@@ -21,7 +21,9 @@
 use super::hockey::{check_theta, min_jerk, tool_from_world, Arm, ArmPath};
 use super::{Outcome, Task};
 use crate::error::{Error, Result};
+use crate::math::features::Features;
 use crate::math::{Matrix, Vector};
+use crate::policy::linear_gaussian::LinearGaussian;
 use crate::primitives::dmp::{Dmp, DmpKind, DmpOptions, DmpParam, RolloutSpec};
 use crate::primitives::trajectory::Trajectory;
 use crate::rng::Rng;
@@ -29,6 +31,7 @@ use crate::sim::physics::{Part, Shape, Tool};
 use crate::sim::robot::Robot;
 use crate::sim::tetherball::{simulate, TetherRun, TetherScene};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use std::sync::Arc;
 
 /// Options of the tetherball task (scene and demonstration), with defaults.
 #[derive(Clone, Debug, PartialEq)]
@@ -100,9 +103,14 @@ const HOME_LIFT: f64 = 0.6;
 const SELECT_GOAL: [DmpParam; 1] = [DmpParam::Goal];
 const SELECT_HIT: [DmpParam; 2] = [DmpParam::Goal, DmpParam::Tau];
 
-/// The tetherball task.
+/// The tetherball task (cheap to clone: the parts are shared).
 #[derive(Clone, Debug)]
 pub struct Tetherball {
+    inner: Arc<Inner>,
+}
+
+#[derive(Debug)]
+struct Inner {
     opts: TetherOptions,
     arm: Arm,
     racket: Tool,
@@ -153,11 +161,13 @@ impl Tetherball {
         let arm = Arm { robot, base };
         let (swing, hit) = Self::demo(&arm, &opts)?;
         Ok(Tetherball {
-            opts,
-            arm,
-            racket,
-            swing,
-            hit,
+            inner: Arc::new(Inner {
+                opts,
+                arm,
+                racket,
+                swing,
+                hit,
+            }),
         })
     }
 
@@ -198,8 +208,8 @@ impl Tetherball {
 
     /// θ of the demonstration (hits from the left: anticlockwise winding).
     pub fn demo_theta(&self) -> Vector {
-        let a = self.swing.params(&SELECT_GOAL);
-        let b = self.hit.params(&SELECT_HIT);
+        let a = self.inner.swing.params(&SELECT_GOAL);
+        let b = self.inner.hit.params(&SELECT_HIT);
         Vector::from_iterator(a.len() + b.len(), a.iter().chain(b.iter()).copied())
     }
 
@@ -207,34 +217,41 @@ impl Tetherball {
     /// goals negated, so the racket hits from the other side (clockwise).
     pub fn mirrored_theta(&self) -> Vector {
         let mut th = self.demo_theta();
-        let dof = self.arm.robot.dof();
+        let dof = self.inner.arm.robot.dof();
         th[0] = -th[0];
         th[dof] = -th[dof];
         th
     }
 
+    /// The initial policy N(θ_demo, std² I) (no context: constant features).
+    pub fn initial_policy(&self, std: &[f64]) -> Result<LinearGaussian> {
+        super::hockey::initial_policy(self.demo_theta(), std, 0, Features::Constant)
+    }
+
     /// The options the task was built with.
     pub fn options(&self) -> &TetherOptions {
-        &self.opts
+        &self.inner.opts
     }
 
     /// Where the robot's base stands (pole frame).
     pub fn base(&self) -> Isometry3<f64> {
-        self.arm.base
+        self.inner.arm.base
     }
 
     /// Roll out both DMPs for θ, drive the racket, lift it, and simulate.
     pub fn strike(&self, theta: &Vector) -> Result<TetherStrike> {
         check_theta(theta, self.param_dim(), "tetherball")?;
-        let dof = self.arm.robot.dof();
-        let dt = self.opts.scene.dt;
+        let dof = self.inner.arm.robot.dof();
+        let dt = self.inner.opts.scene.dt;
         let swing = self
+            .inner
             .swing
             .with_params(&theta.rows(0, dof).into_owned(), &SELECT_GOAL)?;
         let hit = self
+            .inner
             .hit
             .with_params(&theta.rows(dof, dof + 1).into_owned(), &SELECT_HIT)?;
-        let limit = self.opts.scene.duration;
+        let limit = self.inner.opts.scene.duration;
         let t_swing = swing.duration().min(limit);
         let a = swing.rollout(&RolloutSpec {
             dt: Some(dt),
@@ -263,7 +280,7 @@ impl Tetherball {
         });
         let traj = Trajectory::new(times, q)?;
         let moving = traj.duration().min(limit);
-        let mut path = self.arm.follow(&traj, dt, moving)?;
+        let mut path = self.inner.arm.follow(&traj, dt, moving)?;
         // Lift the racket 0.8 m over 0.4 s (minimum jerk) out of the ball's way.
         if let Some(last) = path.poses.last().copied() {
             let n = (0.4 / dt).round() as usize;
@@ -273,8 +290,8 @@ impl Tetherball {
             }
         }
         let run = simulate(
-            &self.opts.scene,
-            Some((&self.racket, &path.poses)),
+            &self.inner.opts.scene,
+            Some((&self.inner.racket, &path.poses)),
             &Vector3::zeros(),
         )?;
         Ok(TetherStrike { run, arm: path })
@@ -289,10 +306,10 @@ impl Task for Tetherball {
         0
     }
     fn param_dim(&self) -> usize {
-        2 * self.arm.robot.dof() + 1
+        2 * self.inner.arm.robot.dof() + 1
     }
     fn param_names(&self) -> Vec<String> {
-        let names = self.arm.robot.joint_names();
+        let names = self.inner.arm.robot.joint_names();
         let mut out: Vec<String> = names.iter().map(|n| format!("swing.goal[{n}]")).collect();
         out.extend(names.iter().map(|n| format!("hit.goal[{n}]")));
         out.push("hit.tau".into());
@@ -331,7 +348,7 @@ impl Task for Tetherball {
                 r.racket[i][j - 1]
             }
         });
-        let (note, worst) = self.arm.clamp_report(&st.arm);
+        let (note, worst) = self.inner.arm.clamp_report(&st.arm);
         let mut out = Outcome {
             reward: speed.abs(),
             terms: vec![
