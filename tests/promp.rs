@@ -717,3 +717,31 @@ fn script_plot_and_save() {
     let e = script_err(&mut rt, "plot_promp(p, \"x.gif\")");
     assert!(e.contains(".png or .svg"), "{e}");
 }
+
+// ------------------------------------------------------ via-point script ----
+
+const VIA_SCRIPT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/promp_via_points.rhai");
+
+#[test]
+fn via_point_script_compiles() {
+    let src = std::fs::read_to_string(VIA_SCRIPT).unwrap();
+    let errors = Runtime::new().check(&src, VIA_SCRIPT);
+    assert!(errors.is_empty(), "{errors:?}");
+}
+
+/// Item 7: the co-activated ProMP passes both via-points within 1 cm.
+#[test]
+#[ignore = "needs part A's robot / via_point_demos / plot_arm script bindings"]
+fn via_point_script_quick() {
+    let mut rt = Runtime::new();
+    rt.set_args(&["--quick".to_string()]);
+    let out = rt
+        .run_file(std::path::Path::new(VIA_SCRIPT))
+        .unwrap_or_else(|e| panic!("{}", e.message));
+    let m: rhai::Map = out.cast();
+    let get = |k: &str| m[k].as_float().unwrap();
+    assert!(get("err_a") < 0.01, "via-point A error {} m", get("err_a"));
+    assert!(get("err_b") < 0.01, "via-point B error {} m", get("err_b"));
+    // Joint coupling: the end effector varies much less than the joints.
+    assert!(get("ee_std_a") < 0.2 * get("joint_std_a"));
+}
