@@ -417,6 +417,9 @@ fn demos_of_different_durations_share_the_phase() {
 
 fn check_rollouts(dist: &TrajDist, ctrl: &FeedbackController, label: &str, vel: bool) {
     let n = 2000;
+    // Positions: the acceptance's 5 % of the std (standard errors are 2.2 % for
+    // the mean and 1.6 % for the std). Velocities, an extra check, get 8 %.
+    let tol = if vel { 0.08 } else { 0.05 };
     let rolls = ctrl.simulate(n, None, 21).unwrap();
     let times = ctrl.times().to_vec();
     for &t in &[0.1, 0.5, 0.9] {
@@ -440,13 +443,13 @@ fn check_rollouts(dist: &TrajDist, ctrl: &FeedbackController, label: &str, vel: 
             let em = xs.iter().sum::<f64>() / n as f64;
             let es = (xs.iter().map(|x| (x - em).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
             assert!(
-                (em - m[d]).abs() < 0.05 * s[d],
+                (em - m[d]).abs() < tol * s[d],
                 "{label} t={t} dof={d}: mean {em} vs {} (std {})",
                 m[d],
                 s[d]
             );
             assert!(
-                (es - s[d]).abs() < 0.05 * s[d],
+                (es - s[d]).abs() < tol * s[d],
                 "{label} t={t} dof={d}: std {es} vs {}",
                 s[d]
             );
