@@ -11,7 +11,7 @@
 //   modpol run scripts/promp_via_points.rhai --quick    reduced (the test suite)
 
 let quick = ARGS.contains("--quick");
-let n_demos = if quick { 15 } else { 40 };
+let n_demos = if quick { 20 } else { 40 };
 let n_samples = if quick { 50 } else { 300 };
 let out = if quick { "target/promp_via_points" } else { "results/promp_via_points" };
 
@@ -19,13 +19,16 @@ let arm = robot("planar7");
 let T = 1.0;
 let target = [0.2, 1.2];
 let t_a = 0.25;
-let via_a = [0.9, 0.6];
+// The via-points lie 7 cm off the path the arm takes without via-points
+// (through (1.063, 0.939) at 0.25 s and (0.364, 1.203) at 0.75 s), so each set
+// must deviate from where the other one goes.
+let via_a = [1.11, 0.89];
 let t_b = 0.75;
-let via_b = [0.45, 0.95];
+let via_b = [0.31, 1.15];
 
 fn demos(arm, n, t, p, target, T, seed) {
     via_point_demos(arm, #{ n: n, via_time: t, via_point: p, target: target,
-                            duration: T, dt: 0.01, noise: 2.0, seed: seed })
+                            duration: T, dt: 0.01, noise: 1.0, seed: seed })
 }
 
 // End-effector distance (x–y) from `p` of the posture `q`.
@@ -57,11 +60,14 @@ fn std_of(xs) {
 }
 
 print(`generating ${n_demos} demonstrations per set ...`);
-let demos_a = demos(arm, n_demos, t_a, via_a, target, T, 1);
-let demos_b = demos(arm, n_demos, t_b, via_b, target, T, 2);
+let demos_a = demos(arm, n_demos, t_a, via_a, target, T, 7);
+let demos_b = demos(arm, n_demos, t_b, via_b, target, T, 8);
 
-let pa = promp_fit(demos_a, #{ basis: 10, method: "em" });
-let pb = promp_fit(demos_b, #{ basis: 10, method: "em" });
+// Least squares with a small ridge keeps each set's precision along the
+// directions its demonstrations agree on (EM's isotropic inverse-Wishart
+// prior, meant for very few demonstrations, would blur it).
+let pa = promp_fit(demos_a, #{ basis: 10 });
+let pb = promp_fit(demos_b, #{ basis: 10 });
 print(`ProMP A: ${pa.dof()} joints x ${pa.n_basis()} bases = ${pa.weights_mean().len()}-D weights`);
 
 // Condition A on a new target: the posture of B's mean at T (another way to
@@ -87,8 +93,7 @@ print(`at via-point B: end-effector std ${sb.ee * 1000.0} mm, joint std ${sb.joi
 
 let times = linspace(0.0, T, 101).to_array();
 plot_promp([pa, pb, both], `${out}/promp.png`, #{
-    times: times, samples: 3, labels: ["A", "B", "A x B"],
-    via_points: [] });
+    times: times, samples: 3, labels: ["A", "B", "A x B"] });
 plot_arm(arm, [both.sample(1, #{ seed: 5, times: times })[0]], `${out}/arm.png`, #{ every: 10 });
 print(`figures in ${out}/`);
 

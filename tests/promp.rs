@@ -748,3 +748,62 @@ fn via_point_script_quick() {
     // Joint coupling: the end effector varies much less than the joints.
     assert!(get("ee_std_a") < 0.2 * get("joint_std_a"));
 }
+
+/// The via-point experiment in Rust (the script does the same through Rhai):
+/// sets A (via-point at 0.25 s) and B (at 0.75 s) from the stochastic optimal
+/// controller, 10 bases per joint (70-D weights), co-activated A × B passes both
+/// via-points within 1 cm while the joints vary far more than the end effector.
+#[test]
+fn via_point_coactivation_passes_both_via_points() {
+    use modpol::sim::planner::{via_point_demos, ViaPointSpec};
+    use modpol::sim::robot::Robot;
+    let robot = Robot::builtin("planar7").unwrap();
+    let ee = |q: &Vector| {
+        let v: Vec<f64> = q.iter().copied().collect();
+        let x = robot.fk(&v).unwrap();
+        [x.x, x.y]
+    };
+    let dist = |a: [f64; 2], b: [f64; 2]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+    // The via-points lie 7 cm off the path taken without via-points (through
+    // (1.063, 0.939) at 0.25 s and (0.364, 1.203) at 0.75 s), so each set must
+    // deviate from where the other one goes.
+    let (via_a, via_b) = ([1.11, 0.89], [0.31, 1.15]);
+    let spec = |t: f64, p: [f64; 2]| ViaPointSpec {
+        noise: 1.0,
+        via: vec![(t, p)],
+        ..ViaPointSpec::default()
+    };
+    let da = via_point_demos(&robot, &spec(0.25, via_a), 20, &mut from_seed(7)).unwrap();
+    let db = via_point_demos(&robot, &spec(0.75, via_b), 20, &mut from_seed(8)).unwrap();
+    let o = FitOptions {
+        basis: 10,
+        ..FitOptions::default()
+    };
+    let (pa, pb) = (fit(&da, &o).unwrap(), fit(&db, &o).unwrap());
+    assert_eq!(pa.weights().dim(), 70);
+    let ab = pa.product(&pb).unwrap();
+    let (ea, eb) = (
+        dist(ee(&ab.mean(0.25).unwrap()), via_a),
+        dist(ee(&ab.mean(0.75).unwrap()), via_b),
+    );
+    assert!(ea < 0.01 && eb < 0.01, "errors {ea} m and {eb} m");
+    // Without co-activation each ProMP misses the other's via-point.
+    assert!(dist(ee(&pa.mean(0.75).unwrap()), via_b) > 0.03);
+    assert!(dist(ee(&pb.mean(0.25).unwrap()), via_a) > 0.03);
+    // Coupling: at its via-point A's end effector varies far less than its joints.
+    let samples = pa.sample(200, &[0.25], &mut from_seed(9)).unwrap();
+    let pts: Vec<[f64; 2]> = samples
+        .iter()
+        .map(|s| ee(&s.positions().row(0).transpose()))
+        .collect();
+    let m = [
+        pts.iter().map(|p| p[0]).sum::<f64>() / 200.0,
+        pts.iter().map(|p| p[1]).sum::<f64>() / 200.0,
+    ];
+    let ee_std = (pts.iter().map(|p| dist(*p, m).powi(2)).sum::<f64>() / 199.0 / 2.0).sqrt();
+    let joint_std = pa.std(0.25).unwrap().mean();
+    assert!(
+        ee_std < 0.2 * joint_std,
+        "end-effector std {ee_std} vs joint std {joint_std}"
+    );
+}
