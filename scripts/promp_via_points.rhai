@@ -94,7 +94,8 @@ print(`at via-point B: end-effector std ${sb.ee * 1000.0} mm, joint std ${sb.joi
 let times = linspace(0.0, T, 101).to_array();
 plot_promp([pa, pb, both], `${out}/promp.png`, #{
     times: times, samples: 3, labels: ["A", "B", "A x B"] });
-plot_arm(arm, [both.sample(1, #{ seed: 5, times: times })[0]], `${out}/arm.png`, #{ every: 10 });
+plot_arm(arm, [both.sample(1, #{ seed: 5, times: times })[0]], `${out}/arm.png`,
+         #{ every: 10, points: [via_a, via_b, target], title: "A x B" });
 print(`figures in ${out}/`);
 
 #{ err_a: err_a, err_b: err_b, err_target: err_t,

@@ -734,7 +734,6 @@ fn via_point_script_compiles() {
 
 /// Item 7: the co-activated ProMP passes both via-points within 1 cm.
 #[test]
-#[ignore = "needs part A's robot / via_point_demos / plot_arm script bindings"]
 fn via_point_script_quick() {
     let mut rt = Runtime::new();
     rt.set_args(&["--quick".to_string()]);

@@ -145,6 +145,11 @@ pub fn plot_promp(dists: &[Dist], path: &str, o: &PlotOptions) -> Result<()> {
             samples,
         });
     }
+    if let Some(dir) = std::path::Path::new(path).parent() {
+        if !dir.as_os_str().is_empty() && !dir.exists() {
+            std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        }
+    }
     let lower = path.to_lowercase();
     let size = (900u32, (260 * dofs.len() as u32).clamp(300, 2400));
     let fail = |e: String| Error::io(path, e);
