@@ -176,8 +176,8 @@ impl CrkrPolicy {
                 }
                 let chol = cholesky_jitter(&k, "the CrKR matrix K + λC")?;
                 let mut gamma = s.params.clone();
-                for i in 0..n {
-                    let m0 = prior.mean(&ctx[i])?;
+                for (i, si) in ctx.iter().enumerate() {
+                    let m0 = prior.mean(si)?;
                     gamma.row_mut(i).copy_from(&(s.param(i) - m0).transpose());
                 }
                 let alpha = chol.solve(&gamma);

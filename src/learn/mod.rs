@@ -52,6 +52,9 @@ impl Policy for LinearGaussian {
 }
 
 /// Either kind of upper-level policy a learner can produce.
+// The CrKR variant is larger, but a policy is moved once per iteration: boxing
+// it would buy nothing measurable.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum UpperPolicy {
     /// π(θ|s) = N(a + Aφ(s), Σ).

@@ -51,7 +51,7 @@ impl Learner for Rwr {
         let rn = r / scale;
         let m = rn.mean();
         let sd = (rn.map(|x| (x - m) * (x - m)).sum() / n).sqrt();
-        if !(sd > 1e-12) {
+        if sd <= 1e-12 {
             self.last = vec![
                 ("degenerate".into(), 1.0),
                 ("ess".into(), n),

@@ -271,7 +271,7 @@ impl Dual {
         let sd_n = (rn.map(|x| (x - mean_n) * (x - mean_n)).sum() / n).sqrt();
         let mean = mean_n * scale;
         let sd = sd_n * scale;
-        if !(sd_n > 1e-12) {
+        if sd_n <= 1e-12 {
             let w = Vector::from_element(self.r.len(), 1.0 / n);
             let fe = if k > 0 {
                 (self.d.transpose() * &w).norm()
@@ -476,8 +476,8 @@ mod tests {
             let m = logits.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             let z: Vec<f64> = logits.iter().map(|l| (l - m).exp()).collect();
             let sz: f64 = z.iter().sum();
-            for i in 0..r.len() {
-                assert!((z[i] / sz - s.weights[i]).abs() < 1e-12);
+            for (zi, wi) in z.iter().zip(s.weights.iter()) {
+                assert!((zi / sz - wi).abs() < 1e-12);
             }
         }
     }
