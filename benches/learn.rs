@@ -1,1 +1,116 @@
-fn main() {}
+//! Policy-search costs: one REPS update (dual + weighted ML) for N = 100 and
+//! 1000 samples with 10-D θ and quadratic features of a 3-D context (target:
+//! < 1 ms for N = 1000); a 100-iteration `learn` on the contextual quadratic;
+//! and the per-episode cost of a script-defined reward against the same task
+//! built in (1000 evaluation episodes per measurement, single-threaded).
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use modpol::experiment::runner::{learn, LearnOptions};
+use modpol::learn::reps::Reps;
+use modpol::learn::samples::Samples;
+use modpol::learn::{Learner, UpperPolicy};
+use modpol::math::features::Features;
+use modpol::math::{Matrix, Vector};
+use modpol::policy::linear_gaussian::{LinearGaussian, WeightedMl};
+use modpol::rng::from_seed;
+use modpol::task::benchmarks::Benchmark;
+use modpol::task::Task;
+use modpol::Runtime;
+use std::hint::black_box;
+
+fn reps_update(c: &mut Criterion) {
+    let task = Benchmark::contextual_quadratic(3, 10, 1, 0.0).unwrap();
+    let policy = LinearGaussian::from_mean(
+        Vector::zeros(10),
+        Matrix::identity(10, 10),
+        3,
+        Features::Quadratic,
+    )
+    .unwrap();
+    let mut g = c.benchmark_group("reps_update");
+    for n in [100usize, 1000] {
+        let mut rng = from_seed(n as u64);
+        let ctx: Vec<Vector> = (0..n).map(|_| task.sample_context(&mut rng)).collect();
+        let th: Vec<Vector> = ctx
+            .iter()
+            .map(|s| policy.sample(s, &mut rng).unwrap())
+            .collect();
+        let r: Vec<f64> = ctx
+            .iter()
+            .zip(&th)
+            .map(|(s, t)| task.rollout(s, t, &mut rng).unwrap().reward)
+            .collect();
+        let samples = Samples::from_rows(&ctx, &th, &r).unwrap();
+        g.bench_with_input(BenchmarkId::from_parameter(n), &samples, |b, s| {
+            let mut reps = Reps::new(1.0, None, WeightedMl::default()).unwrap();
+            b.iter(|| black_box(reps.update(&policy, s).unwrap()))
+        });
+    }
+    g.finish();
+}
+
+fn learn_loop(c: &mut Criterion) {
+    let task = Benchmark::contextual_quadratic(3, 10, 1, 0.0).unwrap();
+    let p0 = UpperPolicy::Linear(
+        LinearGaussian::from_mean(
+            Vector::zeros(10),
+            Matrix::identity(10, 10),
+            3,
+            Features::Linear,
+        )
+        .unwrap(),
+    );
+    let reps = Reps::new(0.5, None, WeightedMl::default()).unwrap();
+    let o = LearnOptions {
+        iterations: 100,
+        episodes: Some(100),
+        trials: 1,
+        seed: 1,
+        eval_episodes: 20,
+        ..Default::default()
+    };
+    let mut g = c.benchmark_group("learn");
+    g.sample_size(10);
+    g.bench_function("contextual_quadratic_100_iterations_x100_episodes", |b| {
+        b.iter(|| black_box(learn(&task, &p0, &reps, &o).unwrap()))
+    });
+    g.finish();
+}
+
+fn script_reward(c: &mut Criterion) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let mut rt = Runtime::new();
+    let _ = rt.eval(
+        r#"
+        let builtin = sphere(#{ dim: 10, seed: 3 });
+        let centre = builtin.optimal_params(());
+        let scripted = task(#{ param_dim: 10, reward: |s, theta| { let d = theta - centre; -d.dot(d) } });
+        let p = linear_gaussian(#{ mean: zeros(10) });
+        "#,
+    )
+    .unwrap();
+    let mut g = c.benchmark_group("reward_1000_episodes");
+    g.bench_function("builtin_sphere", |b| {
+        b.iter(|| {
+            pool.install(|| {
+                rt.eval("evaluate(builtin, p, #{ episodes: 1000, seed: 1 })")
+                    .unwrap()
+            })
+        })
+    });
+    g.bench_function("script_closure", |b| {
+        b.iter(|| {
+            pool.install(|| {
+                rt.eval("evaluate(scripted, p, #{ episodes: 1000, seed: 1 })")
+                    .unwrap()
+            })
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, reps_update, learn_loop, script_reward);
+criterion_main!(benches);
