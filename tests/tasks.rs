@@ -193,31 +193,294 @@ fn tetherball_ball_winds_around_the_pole_both_ways() {
 
 // ------------------------------------------------------------ hockey tasks ----
 
-use modpol::task::hockey::{HockeyOptions, HockeyTarget};
-use modpol::task::Task;
+use modpol::math::Vector;
+use modpol::task::hockey::{HockeyOptions, HockeySequential, HockeyTarget};
+use modpol::task::tetherball::{TetherOptions, Tetherball};
+use modpol::task::{SequentialTask, Task};
 
+fn rng() -> modpol::rng::Rng {
+    modpol::rng::from_seed(7)
+}
+
+/// For the mean context the demonstrated strike hits the control puck, which
+/// travels towards b (its path passes within 10 cm of b; heading within 10°)
+/// and knocks the target puck away.
 #[test]
 fn initial_hockey_strike_hits_the_control_puck_towards_the_target() {
     let task = HockeyTarget::new(HockeyOptions::default()).unwrap();
     let s = task.mean_context();
-    let theta = task.demo_theta();
-    let mut rng = modpol::rng::from_seed(1);
-    let out = task.rollout(&s, &theta, &mut rng).unwrap();
+    let out = task.rollout(&s, &task.demo_theta(), &mut rng()).unwrap();
+    let note = |n: &str| {
+        out.notes
+            .iter()
+            .find(|(k, _)| k == n)
+            .map(|(_, v)| v.as_str())
+    };
+    assert_eq!(note("stick_hit"), Some("yes"));
+    assert!(out.term("min_distance").unwrap() < 0.1, "{:?}", out.terms);
+    assert!(
+        out.term("target_displacement").unwrap() > 0.1,
+        "{:?}",
+        out.terms
+    );
     let c = out.path("control_puck").unwrap();
-    let last = c.row(c.nrows() - 1);
-    eprintln!(
-        "start {:?} reward {:.3} terms {:?} notes {:?} control end ({:.2}, {:.2}) steps {}",
-        task.rig().control_start(),
-        out.reward,
-        out.terms,
-        out.notes,
-        last[1],
-        last[2],
-        c.nrows()
+    let start = nalgebra::Vector2::new(c[(0, 1)], c[(0, 2)]);
+    let k = (0..c.nrows())
+        .find(|&i| (nalgebra::Vector2::new(c[(i, 1)], c[(i, 2)]) - start).norm() > 0.3)
+        .expect("the control puck never left");
+    let heading = nalgebra::Vector2::new(c[(k, 1)], c[(k, 2)]) - start;
+    let to_b = nalgebra::Vector2::new(s[0], s[1]) - start;
+    let angle = (heading.dot(&to_b) / heading.norm() / to_b.norm()).acos();
+    assert!(angle < 10f64.to_radians(), "heading off by {angle} rad");
+    assert_eq!(out.term("clamped_steps"), Some(0.0));
+}
+
+/// θ drawn from the initial policy (std 0.05) in random contexts gives finite rewards.
+#[test]
+fn hockey_rewards_are_finite_for_sampled_theta() {
+    let task = HockeyTarget::new(HockeyOptions::default()).unwrap();
+    let pol = task.initial_policy(&[0.05]).unwrap();
+    let mut r = rng();
+    let mut hits = 0;
+    for _ in 0..8 {
+        let s = task.sample_context(&mut r);
+        let th = pol.sample(&s, &mut r).unwrap();
+        let o = task.rollout(&s, &th, &mut r).unwrap();
+        assert!(o.reward.is_finite() && o.reward <= 0.0, "{}", o.reward);
+        hits += o.notes.iter().any(|(k, v)| k == "stick_hit" && v == "yes") as usize;
+    }
+    assert!(hits >= 6, "only {hits}/8 sampled strikes hit the puck");
+}
+
+#[test]
+fn hockey_sequential_game_and_its_episodic_face() {
+    let task = HockeySequential::new(HockeyOptions::default()).unwrap();
+    assert_eq!(task.horizon(), 3);
+    assert_eq!(task.step_param_dim(), 7);
+    assert_eq!(Task::param_dim(&task), 21);
+    let mut r = rng();
+    let s = task.initial_context(&mut r);
+    let st = task.step(0, &s, &task.demo_step_theta(), &mut r).unwrap();
+    // The demonstrated strike aims at the start box's centre: it reaches the target puck.
+    assert!(st.reward > -0.5, "step reward {}", st.reward);
+    assert!(
+        (&st.next_context - &s).norm() > 0.05,
+        "the target puck did not move"
     );
+    let ep = task.rollout(&s, &task.demo_theta(), &mut r).unwrap();
+    let steps: f64 = (1..=3)
+        .map(|k| ep.term(&format!("step_reward{k}")).unwrap())
+        .sum();
+    assert!((ep.reward - steps - ep.term("zone").unwrap()).abs() < 1e-12);
+    assert!(ep.path("target_puck3").is_some());
+    let pol = task.initial_step_policy(&[0.02]).unwrap();
+    let g = task.play(&pol, &mut r).unwrap();
+    assert_eq!(g.contexts.len(), 4);
+    assert_eq!(g.rewards.len(), 3);
+    assert!(g.rewards.iter().all(|x| x.is_finite()));
+    assert!([0.0, 1.0, 2.0, 3.0].contains(&g.final_reward));
+    let opts = task.rig().options();
+    assert_eq!(opts.zone_of(&nalgebra::Vector2::new(2.5, 0.5)), 1);
+    assert_eq!(opts.zone_of(&nalgebra::Vector2::new(3.2, 0.3)), 3);
+    assert_eq!(opts.zone_of(&nalgebra::Vector2::new(3.2, -0.3)), 0);
+}
+
+/// The demonstration hits from one side and its hand-set mirror image from
+/// the other: the ball winds both ways; the reward is the winding speed, so
+/// the faster wind of several θ earns the higher reward.
+#[test]
+fn tetherball_winds_both_ways_and_rewards_speed() {
+    let task = Tetherball::new(TetherOptions::default()).unwrap();
+    let s = Vector::zeros(0);
+    let a = task.rollout(&s, &task.demo_theta(), &mut rng()).unwrap();
+    let b = task
+        .rollout(&s, &task.mirrored_theta(), &mut rng())
+        .unwrap();
+    let dir = |o: &modpol::task::Outcome| {
+        o.notes
+            .iter()
+            .find(|(k, _)| k == "direction")
+            .unwrap()
+            .1
+            .clone()
+    };
+    assert_eq!(dir(&a), "anticlockwise");
+    assert_eq!(dir(&b), "clockwise");
+    assert!(a.term("winding").unwrap() > std::f64::consts::PI);
+    assert!(b.term("winding").unwrap() < -std::f64::consts::PI);
+    let mut slow = task.demo_theta();
+    let n = slow.len();
+    slow[n - 1] = 1.6; // a slower hit
+    let c = task.rollout(&s, &slow, &mut rng()).unwrap();
+    let mut all = [a, b, c];
+    all.sort_by(|x, y| x.reward.partial_cmp(&y.reward).unwrap());
+    for w in all.windows(2) {
+        let (s0, s1) = (
+            w[0].term("winding_speed").unwrap().abs(),
+            w[1].term("winding_speed").unwrap().abs(),
+        );
+        assert!(
+            s0 < s1,
+            "reward order disagrees with winding speed: {s0} vs {s1}"
+        );
+    }
+    assert!(all.iter().all(|o| o.reward > 0.5));
+}
+
+#[test]
+fn same_theta_and_seed_give_bit_identical_outcomes() {
+    let h = HockeyTarget::new(HockeyOptions::default()).unwrap();
+    let s = h.mean_context();
+    let mut th = h.demo_theta();
+    th[0] += 0.01;
     assert_eq!(
-        out.notes.iter().find(|(n, _)| n == "stick_hit").unwrap().1,
-        "yes"
+        h.rollout(&s, &th, &mut rng()).unwrap(),
+        h.rollout(&s, &th, &mut rng()).unwrap()
     );
-    assert!(out.term("min_distance").unwrap() < 0.3);
+    let t = Tetherball::new(TetherOptions::default()).unwrap();
+    let e = Vector::zeros(0);
+    assert_eq!(
+        t.rollout(&e, &t.demo_theta(), &mut rng()).unwrap(),
+        t.rollout(&e, &t.demo_theta(), &mut rng()).unwrap()
+    );
+    let q = HockeySequential::new(HockeyOptions::default()).unwrap();
+    let pol = q.initial_step_policy(&[0.05]).unwrap();
+    let g1 = q.play(&pol, &mut modpol::rng::from_seed(3)).unwrap();
+    let g2 = q.play(&pol, &mut modpol::rng::from_seed(3)).unwrap();
+    assert_eq!(g1.outcomes, g2.outcomes);
+    assert_eq!(g1.final_reward, g2.final_reward);
+}
+
+#[test]
+fn bad_input_is_a_clear_error_and_limits_are_clamped_and_reported() {
+    let h = HockeyTarget::new(HockeyOptions::default()).unwrap();
+    let s = h.mean_context();
+    let mut r = rng();
+    let e = h
+        .rollout(&s, &Vector::zeros(3), &mut r)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("15 entries"), "{e}");
+    let mut th = h.demo_theta();
+    th[2] = f64::NAN;
+    let e = h.rollout(&s, &th, &mut r).unwrap_err().to_string();
+    assert!(e.contains("theta[2]"), "{e}");
+    let e = h
+        .rollout(
+            &Vector::from_vec(vec![3.0, 0.7, 0.5]),
+            &h.demo_theta(),
+            &mut r,
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("b_x") && e.contains("outside"), "{e}");
+    let e = h
+        .rollout(&Vector::zeros(2), &h.demo_theta(), &mut r)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("3 entries"), "{e}");
+    // a2's goal far beyond its ±2.094 rad limit: clamped and reported.
+    let mut th = h.demo_theta();
+    th[1] = 3.5;
+    let o = h.rollout(&s, &th, &mut r).unwrap();
+    assert!(o.term("clamped_steps").unwrap() > 0.0);
+    let note = &o.notes.iter().find(|(k, _)| k == "clamped").unwrap().1;
+    assert!(note.contains("a2"), "{note}");
+    let t = Tetherball::new(TetherOptions::default()).unwrap();
+    let e = t
+        .rollout(&Vector::from_vec(vec![1.0]), &t.demo_theta(), &mut r)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("no context"), "{e}");
+    let mut th = t.demo_theta();
+    let n = th.len();
+    th[n - 1] = -1.0;
+    assert!(t.rollout(&Vector::zeros(0), &th, &mut r).is_err());
+    let q = HockeySequential::new(HockeyOptions::default()).unwrap();
+    let e = q
+        .step(
+            0,
+            &Vector::from_vec(vec![f64::NAN, 0.0]),
+            &q.demo_step_theta(),
+            &mut r,
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("step context"), "{e}");
+    assert!(q
+        .step(3, &Vector::zeros(2), &q.demo_step_theta(), &mut r)
+        .is_err());
+    let bad = HockeyOptions {
+        zones: [2.0, 1.0, 3.0],
+        ..Default::default()
+    };
+    assert!(HockeyTarget::new(bad).is_err());
+}
+
+// ------------------------------------------------------------ bindings ----
+
+use modpol::Runtime;
+
+#[test]
+fn script_bindings_roll_out_render_and_reject_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("h.png");
+    let gif = dir.path().join("h.gif");
+    let svg = dir.path().join("t.svg");
+    let mut rt = Runtime::new();
+    let src = format!(
+        r#"
+        let t = hockey_target(#{{ friction: 0.05 }});
+        let s = t.sample_context(#{{ seed: 1 }});
+        let o = t.rollout([2, 0.75, 0.5], t.demo_theta());
+        t.render(o, "{png}");
+        t.animate(o, "{gif}", #{{ frames: 5 }});
+        let b = tetherball();
+        let ob = b.rollout([], b.mirrored_theta());
+        b.render(ob, "{svg}");
+        let q = hockey_sequential();
+        let g = q.play(q.initial_step_policy(#{{ std: 0.01 }}), #{{ seed: 2 }});
+        [t.param_dim(), t.context_dim(), s.len(), o.reward, o.min_distance, ob.direction,
+         q.horizon(), g.rewards.len(), t.param_names()[14], b.context_dim()]
+    "#,
+        png = png.display(),
+        gif = gif.display(),
+        svg = svg.display()
+    );
+    let v = rt.eval(&src).unwrap_or_else(|e| panic!("{e}"));
+    let a = v.cast::<rhai::Array>();
+    assert_eq!(a[0].as_int().unwrap(), 15);
+    assert_eq!(a[1].as_int().unwrap(), 3);
+    assert_eq!(a[2].as_int().unwrap(), 3);
+    assert!(a[3].as_float().unwrap() < 0.0 && a[3].as_float().unwrap() > -0.5);
+    assert!(a[4].as_float().unwrap() < 0.1);
+    assert_eq!(a[5].clone().into_string().unwrap(), "clockwise");
+    assert_eq!(a[6].as_int().unwrap(), 3);
+    assert_eq!(a[7].as_int().unwrap(), 3);
+    assert_eq!(a[8].clone().into_string().unwrap(), "tau");
+    assert_eq!(a[9].as_int().unwrap(), 0);
+    for p in [&png, &gif, &svg] {
+        assert!(
+            std::fs::metadata(p).unwrap().len() > 1000,
+            "{}",
+            p.display()
+        );
+    }
+    let frames = image::codecs::gif::GifDecoder::new(std::fs::File::open(&gif).unwrap()).unwrap();
+    use image::AnimationDecoder;
+    assert_eq!(frames.into_frames().count(), 5);
+    for (code, want) in [
+        ("hockey_target().rollout([2, 0.75, 0.5], [1, 2])", "15 entries"),
+        ("hockey_target().rollout([9, 0.75, 0.5], hockey_target().demo_theta())", "outside"),
+        ("hockey_target(#{ frction: 0.1 })", "accepted options"),
+        ("hockey_target(#{ friction: -1 })", "positive"),
+        ("let t = hockey_target(); let th = t.demo_theta(); th[0] = 0.0 / 0.0; t.rollout([2, 0.75, 0.5], th)", "finite"),
+        ("tetherball().initial_policy(#{ std: -1 })", "positive"),
+        ("hockey_target().render(#{ reward: 1 }, \"x.png\")", "outcome map"),
+        ("let q = hockey_sequential(); q.play(q.initial_policy(), #{ seed: 1 })", "per-step policy"),
+    ] {
+        let e = rt.eval(code).unwrap_err();
+        assert!(e.message.contains(want), "{code}: {}", e.message);
+        assert!(!e.message.contains("internal error"), "{code}: {}", e.message);
+    }
 }
