@@ -484,3 +484,38 @@ fn script_bindings_roll_out_render_and_reject_bad_input() {
         assert!(!e.message.contains("internal error"), "{code}: {}", e.message);
     }
 }
+
+// ------------------------------------------------------------- scripts ----
+
+fn run_script(name: &str) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    let mut rt = Runtime::new();
+    rt.set_args(&[
+        "--quick".to_string(),
+        format!("--out={}", dir.path().display()),
+    ]);
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    rt.run_file(&root.join("scripts").join(name))
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
+    dir
+}
+
+#[test]
+fn the_hockey_target_script_runs_in_reduced_mode() {
+    let d = run_script("hockey_target.rhai");
+    assert!(d.path().join("hockey_target_best.png").exists());
+    assert!(d.path().join("hockey_target_sample.png").exists());
+}
+
+#[test]
+fn the_hockey_sequential_script_runs_in_reduced_mode() {
+    let d = run_script("hockey_sequential.rhai");
+    assert!(d.path().join("hockey_sequential.png").exists());
+}
+
+#[test]
+fn the_tetherball_script_runs_in_reduced_mode() {
+    let d = run_script("tetherball.rhai");
+    assert!(d.path().join("tetherball_demo.png").exists());
+    assert!(d.path().join("tetherball_mirrored.png").exists());
+}

@@ -372,6 +372,10 @@ pub fn register(r: &mut Registrar) {
     r.ty::<HockeyTarget>("HockeyTarget")
         .ty::<HockeySequential>("HockeySequential")
         .ty::<Tetherball>("Tetherball");
+    // learn(), evaluate() and the other policy-search functions accept them too.
+    super::learn::register_task_type::<HockeyTarget>();
+    super::learn::register_task_type::<HockeySequential>();
+    super::learn::register_task_type::<Tetherball>();
     let env = r.env();
     register_common::<HockeyTarget>(r, &env);
     register_common::<HockeySequential>(r, &env);
@@ -565,7 +569,7 @@ pub fn register(r: &mut Registrar) {
                     .into(),
             );
             out.insert("final_reward".into(), Dynamic::from_float(g.final_reward));
-            out.insert("return".into(), Dynamic::from_float(ret));
+            out.insert("total".into(), Dynamic::from_float(ret));
             out.insert(
                 "outcomes".into(),
                 g.outcomes
@@ -584,7 +588,7 @@ pub fn register(r: &mut Registrar) {
     );
     r.doc(
         "play",
-        "t.play(step_policy, #{ seed }) -> #{ contexts, thetas, rewards, final_reward, return, outcomes }",
+        "t.play(step_policy, #{ seed }) -> #{ contexts, thetas, rewards, final_reward, total, outcomes }",
         "one game of three strikes with theta_k drawn from the per-step policy at context s_k",
     );
 

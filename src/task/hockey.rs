@@ -304,7 +304,8 @@ impl HockeyRig {
         // The blade: on the field straight out from the flange, thin along the
         // sweep direction (+y at yaw 0), just above the ice.
         let blade_radius = Vector2::new(f.x, f.y).norm() + 0.1;
-        let blade_h = 0.012;
+        // 8 cm tall, like a real blade: a few cm of vertical error still hits the puck.
+        let blade_h = 0.04;
         let blade_c = Vector3::new(blade_radius, 0.0, blade_h + 0.002);
         let parts = vec![
             Part::new(Shape::Cuboid {

@@ -1,0 +1,49 @@
+// Robot hockey, target shooting (Kupcsik et al.; tasks.md): the KUKA LWR strikes
+// the control puck towards a target puck at b = [b_x, b_y]; the target puck must
+// then travel d*. Here the initial policy (centred on the demonstrated strike) is
+// rolled out over a spread of contexts; learning comes with the learning issue.
+//
+//   modpol run scripts/hockey_target.rhai                  9 contexts + 20 policy samples
+//   modpol run scripts/hockey_target.rhai -- --quick       reduced mode (used by the tests)
+//   ... -- --out=DIR                                       where the pictures go (default results/)
+
+let quick = ARGS.contains("--quick");
+let out = "results";
+for a in ARGS {
+    if a.starts_with("--out=") { out = a.sub_string(6); }
+}
+
+let task = hockey_target();
+let policy = task.initial_policy(#{ std: 0.05 });
+print(`hockey_target: context [b_x, b_y, d*], θ has ${task.param_dim()} entries`);
+
+// The policy's mean over a grid of target positions (d* = 0.5).
+let xs = if quick { [2.0] } else { [1.5, 2.0, 2.5] };
+let ys = if quick { [0.75] } else { [0.5, 0.75, 1.0] };
+let best = ();
+for bx in xs {
+    for by in ys {
+        let s = [bx, by, 0.5];
+        let o = task.rollout(s, policy.mean(s));
+        print(`  b = (${bx}, ${by}): reward ${o.reward}  (min distance ${o.min_distance}, displacement error ${o.displacement_error}, stick hit ${o.stick_hit})`);
+        if best == () || o.reward > best.reward { best = o; }
+    }
+}
+task.render(best, `${out}/hockey_target_best.png`);
+
+// Exploration: θ drawn from the initial policy in random contexts.
+let n = if quick { 2 } else { 20 };
+let total = 0.0;
+let hits = 0;
+seed(5);
+for i in 0..n {
+    let s = task.sample_context();
+    let o = task.rollout(s, policy.sample(s));
+    total += o.reward;
+    if o.stick_hit == "yes" { hits += 1; }
+    if i == 0 {
+        task.render(o, `${out}/hockey_target_sample.png`);
+        if !quick { task.animate(o, `${out}/hockey_target_sample.gif`); }
+    }
+}
+print(`  ${n} sampled strikes: mean reward ${total / n}, ${hits} hit the puck`);

@@ -1,0 +1,39 @@
+// Tetherball (Daniel et al. 2012; tasks.md): the Barrett WAM swings in and hits a
+// ball on a string so that it winds around the pole. θ = swing-in joint goals,
+// hitting joint goals and the hit's temporal scaling; reward = mean winding speed
+// (rad/s). Two solutions: hitting from either side. This script rolls out the
+// demonstration, its mirror image and samples of the initial policy around each.
+//
+//   modpol run scripts/tetherball.rhai                     demo, mirror + 10 samples each
+//   modpol run scripts/tetherball.rhai -- --quick          reduced mode (used by the tests)
+//   ... -- --out=DIR                                       where the pictures go (default results/)
+
+let quick = ARGS.contains("--quick");
+let out = "results";
+for a in ARGS {
+    if a.starts_with("--out=") { out = a.sub_string(6); }
+}
+
+let task = tetherball();
+print(`tetherball: θ has ${task.param_dim()} entries, no context`);
+let sides = [["demo", task.demo_theta()], ["mirrored", task.mirrored_theta()]];
+for side in sides {
+    let o = task.rollout([], side[1]);
+    print(`  ${side[0]}: reward ${o.reward} rad/s, wound ${o.direction} (${o.winding} rad), first hit at ${o.hit_time} s`);
+    task.render(o, `${out}/tetherball_${side[0]}.png`);
+    if !quick && side[0] == "demo" { task.animate(o, `${out}/tetherball_demo.gif`); }
+}
+
+let n = if quick { 1 } else { 10 };
+seed(3);
+for side in sides {
+    let policy = linear_gaussian(#{ mean: side[1], std: 0.03, context_dim: 0, features: "constant" });
+    let total = 0.0;
+    let dirs = #{};
+    for i in 0..n {
+        let o = task.rollout([], policy.sample());
+        total += o.reward;
+        dirs[o.direction] = (dirs[o.direction] ?? 0) + 1;
+    }
+    print(`  ${n} samples around the ${side[0]} θ: mean reward ${total / n}, directions ${dirs}`);
+}
