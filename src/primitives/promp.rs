@@ -167,35 +167,53 @@ impl ProMp {
         self.rows(t, &items)
     }
 
-    /// H μ_w, Σ_w Hᵀ and H Σ_w Hᵀ for the observation operator H given by `rows`.
-    pub(crate) fn project(&self, rows: &[ObsRow]) -> (Vector, Matrix, Matrix) {
+    /// H Σ_w (m × n) for the observation operator H of `rows`: each row of H
+    /// has B non-zeros (its DOF's block), so row r is coef_rᵀ Σ_w[block, :],
+    /// read down contiguous columns of the column-major Σ_w.
+    fn h_sigma(&self, rows: &[ObsRow]) -> Matrix {
         let b = self.basis.len();
-        let mu = self.weights.mean();
         let cov = self.weights.cov();
-        let m = rows.len();
-        let hmu = Vector::from_fn(m, |r, _| rows[r].coef.dot(&mu.rows(rows[r].dof * b, b)));
-        let mut sh = Matrix::zeros(cov.nrows(), m);
-        for (r, row) in rows.iter().enumerate() {
-            sh.set_column(r, &(cov.columns(row.dof * b, b) * &row.coef));
+        let n = cov.nrows();
+        let data = cov.as_slice();
+        let mut hs = Matrix::zeros(rows.len(), n);
+        for j in 0..n {
+            let col = &data[j * n..(j + 1) * n];
+            for (r, row) in rows.iter().enumerate() {
+                let blk = &col[row.dof * b..(row.dof + 1) * b];
+                hs[(r, j)] = row.coef.iter().zip(blk).map(|(c, x)| c * x).sum();
+            }
         }
-        let hsh = Matrix::from_fn(m, m, |r, s| {
-            rows[r].coef.dot(&sh.view((rows[r].dof * b, s), (b, 1)))
-        });
-        (hmu, sh, crate::math::linalg::symmetrize(&hsh))
+        hs
     }
 
-    /// Mean and covariance of H w for the rows (cheaper than `project` when Σ_w Hᵀ is not needed).
-    fn marginal(&self, rows: &[ObsRow]) -> (Vector, Matrix) {
+    /// H μ_w and H Σ_w Hᵀ from H Σ_w.
+    fn finish(&self, rows: &[ObsRow], hs: &Matrix) -> (Vector, Matrix) {
         let b = self.basis.len();
         let mu = self.weights.mean();
-        let cov = self.weights.cov();
         let m = rows.len();
-        let hmu = Vector::from_fn(m, |r, _| rows[r].coef.dot(&mu.rows(rows[r].dof * b, b)));
-        let hsh = Matrix::from_fn(m, m, |r, s| {
-            let block = cov.view((rows[r].dof * b, rows[s].dof * b), (b, b));
-            rows[r].coef.dot(&(block * &rows[s].coef))
+        let hmu = Vector::from_fn(m, |r, _| {
+            let blk = &mu.as_slice()[rows[r].dof * b..(rows[r].dof + 1) * b];
+            rows[r].coef.iter().zip(blk).map(|(c, x)| c * x).sum()
         });
-        (hmu, hsh)
+        let hsh = Matrix::from_fn(m, m, |r, s| {
+            let d = rows[s].dof * b;
+            (0..b).map(|k| rows[s].coef[k] * hs[(r, d + k)]).sum()
+        });
+        (hmu, crate::math::linalg::symmetrize(&hsh))
+    }
+
+    /// H μ_w, Σ_w Hᵀ and H Σ_w Hᵀ for the observation operator H given by `rows`.
+    pub(crate) fn project(&self, rows: &[ObsRow]) -> (Vector, Matrix, Matrix) {
+        let hs = self.h_sigma(rows);
+        let (hmu, hsh) = self.finish(rows, &hs);
+        // Σ_w Hᵀ = (H Σ_w)ᵀ because Σ_w is symmetric.
+        (hmu, hs.transpose(), hsh)
+    }
+
+    /// Mean and covariance of H w for the rows.
+    fn marginal(&self, rows: &[ObsRow]) -> (Vector, Matrix) {
+        let hs = self.h_sigma(rows);
+        self.finish(rows, &hs)
     }
 
     /// Mean positions at time t.
@@ -258,20 +276,30 @@ impl ProMp {
         Ok(self.marginal(&rows))
     }
 
-    /// Mean positions at each time (rows = times, columns = DOFs).
+    /// Mean positions at each time (rows = times, columns = DOFs): Φ μ_d per DOF.
     pub fn mean_traj(&self, times: &[f64]) -> Result<Matrix> {
+        let (phi, _) = self.design(times)?;
+        let b = self.basis.len();
+        let mu = self.weights.mean();
         let mut out = Matrix::zeros(times.len(), self.dof);
-        for (i, &t) in times.iter().enumerate() {
-            out.set_row(i, &self.mean(t)?.transpose());
+        for d in 0..self.dof {
+            out.set_column(d, &(&phi * mu.rows(d * b, b)));
         }
         Ok(out)
     }
 
-    /// Position standard deviations at each time (rows = times, columns = DOFs).
+    /// Position standard deviations at each time (rows = times, columns =
+    /// DOFs): the row sums of (Φ Σ_dd) ∘ Φ, one product per DOF.
     pub fn std_traj(&self, times: &[f64]) -> Result<Matrix> {
+        let (phi, _) = self.design(times)?;
+        let b = self.basis.len();
+        let cov = self.weights.cov();
         let mut out = Matrix::zeros(times.len(), self.dof);
-        for (i, &t) in times.iter().enumerate() {
-            out.set_row(i, &self.std(t)?.transpose());
+        for d in 0..self.dof {
+            let ps = &phi * cov.view((d * b, d * b), (b, b));
+            for k in 0..times.len() {
+                out[(k, d)] = ps.row(k).dot(&phi.row(k)).max(0.0).sqrt();
+            }
         }
         Ok(out)
     }
