@@ -62,6 +62,8 @@ impl Learner for Reps {
             Dual::reps(&samples.returns, &phi, self.epsilon)?.solve(&DualOptions::default())?;
         let new = if sol.degenerate {
             policy.clone()
+        } else if features == policy.features() {
+            policy.fit_weighted_phi(&phi, &samples.params, &sol.weights, &self.ml)?
         } else {
             policy.fit_weighted(&samples.contexts, &samples.params, &sol.weights, &self.ml)?
         };

@@ -226,21 +226,20 @@ impl Dual {
         grad[0] = g_eta;
         hess[(0, 0)] = var_a / (eta * eta * eta);
         if k > 0 {
-            let dbar = self.d.transpose() * w; // Σ w d
+            let dbar = self.d.tr_mul(w); // Σ w d
             grad.rows_mut(1, k).copy_from(&dbar);
-            // Cov_w(d) = Σ w (d − d̄)(d − d̄)ᵀ and Σ w (A − Ā)(d − d̄).
-            let mut dc = self.d.clone();
-            for mut row in dc.row_iter_mut() {
-                row -= &dbar.transpose();
+            // Cov_w(d) = DᵀWD − d̄d̄ᵀ (column scaling: contiguous in memory), and
+            // Σ w (A − Ā)(d − d̄) = Dᵀ(w ∘ (A − Ā)) because Σ w (A − Ā) = 0.
+            let mut dw = self.d.clone();
+            for mut col in dw.column_iter_mut() {
+                col.component_mul_assign(w);
             }
-            let mut dw = dc.clone();
-            for (i, mut row) in dw.row_iter_mut().enumerate() {
-                row *= w[i];
-            }
-            let cov = dw.transpose() * &dc / eta;
+            let mut cov = dw.tr_mul(&self.d);
+            cov.ger(-1.0, &dbar, &dbar, 1.0);
+            cov /= eta;
             hess.view_mut((1, 1), (k, k)).copy_from(&cov);
-            let ac = a.map(|ai| ai - abar);
-            let cross = -(dw.transpose() * ac) / (eta * eta);
+            let wac = a.zip_map(w, |ai, wi| wi * (ai - abar));
+            let cross = -self.d.tr_mul(&wac) / (eta * eta);
             hess.view_mut((1, 0), (k, 1)).copy_from(&cross);
             hess.view_mut((0, 1), (1, k)).copy_from(&cross.transpose());
         }
@@ -327,14 +326,30 @@ impl Dual {
                 converged = gmax <= opts.tol.sqrt();
                 break;
             }
+            if -slope <= 1e-13 {
+                // Newton decrement below the round-off of g (≈ 1 in these units).
+                converged = true;
+                break;
+            }
+            // Backtracking (Armijo). The first, usually accepted, trial is a full
+            // evaluation so that an accepted step costs one pass over the samples.
             let mut accepted = false;
-            for _ in 0..60 {
+            for trial in 0..60 {
                 let e2 = (eta + t * step[0]).max(min_eta);
                 let v2 = &v + step.rows(1, k) * t;
-                let g2 = scaled.value(e2, &v2);
+                let (g2, full) = if trial == 0 {
+                    let e = scaled.eval(e2, &v2);
+                    (e.value, Some(e))
+                } else {
+                    (scaled.value(e2, &v2), None)
+                };
                 if g2.is_finite() && g2 <= ev.value + 1e-4 * t * slope {
                     eta = e2;
                     v = v2;
+                    ev = match full {
+                        Some(e) => e,
+                        None => scaled.eval(eta, &v),
+                    };
                     accepted = true;
                     break;
                 }
@@ -344,7 +359,6 @@ impl Dual {
                 converged = gmax <= opts.tol.sqrt();
                 break;
             }
-            ev = scaled.eval(eta, &v);
         }
         let w = ev.weights.clone();
         if w.iter().any(|x| !x.is_finite()) {

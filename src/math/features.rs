@@ -144,12 +144,33 @@ impl Features {
         let d = contexts.ncols();
         self.check(d)?;
         let k = self.dim(d);
-        let mut out = Matrix::zeros(contexts.nrows(), k);
-        for i in 0..contexts.nrows() {
-            let s = contexts.row(i).transpose();
-            out.row_mut(i).copy_from(&self.phi(&s).transpose());
-        }
-        Ok(out)
+        let n = contexts.nrows();
+        // Filled column by column (contiguous) rather than through one φ(s) per row.
+        Ok(match self {
+            Features::Constant => Matrix::zeros(n, 0),
+            Features::Linear => contexts.clone(),
+            Features::Quadratic => {
+                let mut out = Matrix::zeros(n, k);
+                out.columns_mut(0, d).copy_from(contexts);
+                let mut j = d;
+                for a in 0..d {
+                    for b in a..d {
+                        let col = contexts.column(a).component_mul(&contexts.column(b));
+                        out.column_mut(j).copy_from(&col);
+                        j += 1;
+                    }
+                }
+                out
+            }
+            Features::Rbf { .. } => {
+                let mut out = Matrix::zeros(n, k);
+                for i in 0..n {
+                    let s = contexts.row(i).transpose();
+                    out.row_mut(i).copy_from(&self.phi(&s).transpose());
+                }
+                out
+            }
+        })
     }
 }
 

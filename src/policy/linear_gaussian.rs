@@ -292,6 +292,28 @@ impl LinearGaussian {
         weights: &Vector,
         ml: &WeightedMl,
     ) -> Result<Self> {
+        if contexts.nrows() != params.nrows() || contexts.ncols() != self.context_dim {
+            return Err(Error::invalid(format!(
+                "expected {} contexts of dimension {}, got {}x{}",
+                params.nrows(),
+                self.context_dim,
+                contexts.nrows(),
+                contexts.ncols()
+            )));
+        }
+        let phi = self.features.matrix(contexts)?;
+        self.fit_weighted_phi(&phi, params, weights, ml)
+    }
+
+    /// [`LinearGaussian::fit_weighted`] with the feature matrix Φ (N × dim φ,
+    /// rows φ(s_i) of this policy's features) already computed.
+    pub fn fit_weighted_phi(
+        &self,
+        phi: &Matrix,
+        params: &Matrix,
+        weights: &Vector,
+        ml: &WeightedMl,
+    ) -> Result<Self> {
         ml.validate()?;
         let n_s = params.nrows();
         let n = self.dim();
@@ -301,12 +323,12 @@ impl LinearGaussian {
                 params.ncols()
             )));
         }
-        if contexts.nrows() != n_s || contexts.ncols() != self.context_dim {
+        let k = self.big_a.ncols();
+        if phi.nrows() != n_s || phi.ncols() != k {
             return Err(Error::invalid(format!(
-                "expected {n_s} contexts of dimension {}, got {}x{}",
-                self.context_dim,
-                contexts.nrows(),
-                contexts.ncols()
+                "expected a {n_s}x{k} feature matrix, got {}x{}",
+                phi.nrows(),
+                phi.ncols()
             )));
         }
         if weights.len() != n_s {
@@ -326,19 +348,22 @@ impl LinearGaussian {
         }
         // Normalised weights: the fit is invariant to their scale.
         let p = weights / sum_p;
-        let phi = self.features.matrix(contexts)?;
-        let k = phi.ncols();
         // X = [1, φ] (N × (1+k)); normal equations (XᵀPX + λ R) β = XᵀPΘ.
         let mut x = Matrix::zeros(n_s, 1 + k);
         x.column_mut(0).fill(1.0);
         if k > 0 {
             x.view_mut((0, 1), (n_s, k)).copy_from(&phi);
         }
-        let mut xp = x.clone();
-        for (i, mut row) in xp.row_iter_mut().enumerate() {
-            row *= p[i];
-        }
-        let mut g = xp.transpose() * &x;
+        // Rows scaled by p, done column by column (contiguous).
+        let scale_rows = |m: &Matrix| {
+            let mut out = m.clone();
+            for mut col in out.column_iter_mut() {
+                col.component_mul_assign(&p);
+            }
+            out
+        };
+        let xp = scale_rows(&x);
+        let mut g = xp.tr_mul(&x);
         if k > 0 {
             let mean_diag = (1..=k).map(|j| g[(j, j)]).sum::<f64>() / k as f64;
             let lambda = ml.ridge * mean_diag.max(1e-12);
@@ -346,7 +371,7 @@ impl LinearGaussian {
                 g[(j, j)] += lambda;
             }
         }
-        let rhs = xp.transpose() * params;
+        let rhs = xp.tr_mul(params);
         let beta = spd_solve(&g, &rhs, "the weighted regression matrix")?;
         let a = beta.row(0).transpose();
         let big_a = if k > 0 {
@@ -358,11 +383,7 @@ impl LinearGaussian {
         let resid = params - &x * &beta;
         let z = 1.0 - p.norm_squared();
         let ml_cov = if z > 1e-12 {
-            let mut rp = resid.clone();
-            for (i, mut row) in rp.row_iter_mut().enumerate() {
-                row *= p[i];
-            }
-            symmetrize(&(rp.transpose() * &resid)) / z
+            symmetrize(&scale_rows(&resid).tr_mul(&resid)) / z
         } else {
             self.cov.clone()
         };
