@@ -352,7 +352,7 @@ impl LinearGaussian {
         let mut x = Matrix::zeros(n_s, 1 + k);
         x.column_mut(0).fill(1.0);
         if k > 0 {
-            x.view_mut((0, 1), (n_s, k)).copy_from(&phi);
+            x.view_mut((0, 1), (n_s, k)).copy_from(phi);
         }
         // Rows scaled by p, done column by column (contiguous).
         let scale_rows = |m: &Matrix| {
