@@ -235,6 +235,24 @@ impl BodySpec {
     }
 }
 
+/// A tool carried by a robot's flange (hockey stick, racket): its colliders in
+/// the flange frame and the point whose path is recorded (blade or face centre).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Tool {
+    /// Colliders in the tool's (= flange) frame.
+    pub parts: Vec<Part>,
+    /// The recorded point in the tool frame.
+    pub tip: Vector3<f64>,
+}
+
+/// True when every entry of every pose is finite.
+pub fn poses_finite(poses: &[Isometry3<f64>]) -> bool {
+    poses.iter().all(|p| {
+        p.translation.vector.iter().all(|x| x.is_finite())
+            && p.rotation.coords.iter().all(|x| x.is_finite())
+    })
+}
+
 // ---------------------------------------------------------------- world ----
 
 /// A rapier world seen through nalgebra types: add bodies, drive kinematic ones
@@ -322,6 +340,20 @@ impl World {
     pub fn set_velocity(&mut self, id: BodyId, v: &Vector3<f64>) {
         if let Some(b) = self.w.bodies.get_mut(id.0) {
             b.set_linvel(to_rapier_vec(v), true);
+        }
+    }
+
+    /// Apply a constant force (N) to a body until [`World::clear_force`].
+    pub fn add_force(&mut self, id: BodyId, f: &Vector3<f64>) {
+        if let Some(b) = self.w.bodies.get_mut(id.0) {
+            b.add_force(to_rapier_vec(f), true);
+        }
+    }
+
+    /// Remove the forces added by [`World::add_force`].
+    pub fn clear_force(&mut self, id: BodyId) {
+        if let Some(b) = self.w.bodies.get_mut(id.0) {
+            b.reset_forces(true);
         }
     }
 
