@@ -442,3 +442,19 @@ fn the_benchmark_script_runs_in_reduced_mode() {
     assert!(dir.path().join("reps_benchmark_quadratic.png").exists());
     assert!(dir.path().join("reps_benchmark_sphere.png").exists());
 }
+
+#[test]
+fn learn_accepts_the_tasks_of_other_modules() {
+    // Robot hockey registers itself with register_task_type: learn() and
+    // evaluate() take it like a benchmark (a tiny run; rollouts are physics).
+    let v = eval(
+        r#"
+        let t = hockey_target();
+        let p = t.initial_policy(#{ std: 0.02 });
+        let run = learn(t, p, reps(), #{ iterations: 1, episodes: 4, eval_episodes: 2, seed: 1 });
+        [run.curve.len(), run.curve.x[1], type_of(run.policy)]
+        "#,
+    )
+    .unwrap();
+    assert_eq!(format!("{v:?}"), r#"[2, 4.0, "LinearGaussian"]"#);
+}
