@@ -42,7 +42,8 @@ let curves = [
 plot_curves(curves, out + "/reps_benchmark_quadratic.png",
             #{ title: "Contextual quadratic", xlabel: "interactions", ylabel: "expected return" });
 
-// 2. Non-linear optimum: linear features cannot reach 0, quadratic ones get closer.
+// 2. Non-linear optimum θ*(s) with a sine term: no linear-Gaussian policy reaches 0
+//    (neither linear nor quadratic features capture it; the gap to 0 is the price).
 if !quick {
     let t = contextual_nonlinear(#{ context_dim: 2, param_dim: 5, seed: 2 });
     let lin = linear_gaussian(#{ mean: zeros(5), std: 1.0, context_dim: 2, features: "linear" });

@@ -458,3 +458,25 @@ fn learn_accepts_the_tasks_of_other_modules() {
     .unwrap();
     assert_eq!(format!("{v:?}"), r#"[2, 4.0, "LinearGaussian"]"#);
 }
+
+#[test]
+fn script_update_loop_keeps_the_learner_state() {
+    // A hand-written generation loop: CMA-ES must carry σ and its paths from
+    // one update() to the next (generation counts up, the sphere is solved).
+    let v = eval(
+        r#"
+        let t = sphere(#{ dim: 4, seed: 2 });
+        let p = linear_gaussian(#{ mean: [0, 0, 0, 0], std: 0.5 });
+        let es = cmaes();
+        for g in 0..120 {
+            let th = [];
+            let r = [];
+            for i in 0..8 { let x = p.sample(); th.push(x); r.push(t.reward((), x)); }
+            p = es.update(p, samples(th, r));
+        }
+        [es.stats().generation, evaluate(t, p, #{ episodes: 1 }) > -1e-8]
+        "#,
+    )
+    .unwrap();
+    assert_eq!(format!("{v:?}"), "[120.0, true]");
+}

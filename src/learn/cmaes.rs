@@ -69,7 +69,9 @@ impl Cmaes {
         4 + (3.0 * (n.max(1) as f64).ln()).floor() as usize
     }
 
-    fn init(&self, policy: &LinearGaussian) -> Result<CmaState> {
+    /// A fresh state from `policy`: σ² = mean variance of Σ, C = Σ/σ² — or, with
+    /// `use_sigma0` and a given σ₀, C = Σ/mean variance and σ = σ₀.
+    fn init(&self, policy: &LinearGaussian, use_sigma0: bool) -> Result<CmaState> {
         if policy.gain().ncols() > 0 {
             return Err(Error::invalid(
                 "cmaes searches a context-independent θ: give it a policy with constant features (use reps or crkr for contextual policies)",
@@ -77,10 +79,11 @@ impl Cmaes {
         }
         let n = policy.dim();
         let mean_var = policy.cov().trace() / n as f64;
-        let (sigma, c) = match self.sigma0 {
-            Some(s) => (s, policy.cov() / mean_var),
-            None => (mean_var.sqrt(), policy.cov() / mean_var),
+        let sigma = match self.sigma0 {
+            Some(s) if use_sigma0 => s,
+            _ => mean_var.sqrt(),
         };
+        let c = policy.cov() / mean_var;
         let start = policy.with_cov(&c * (sigma * sigma))?;
         Ok(CmaState {
             sigma,
@@ -102,7 +105,7 @@ impl Learner for Cmaes {
         let p = policy
             .as_linear()
             .ok_or_else(|| Error::invalid("cmaes needs a linear-Gaussian starting policy"))?;
-        let st = self.init(p)?;
+        let st = self.init(p, true)?;
         let out = UpperPolicy::Linear(st.policy.clone());
         self.state = Some(st);
         Ok(out)
@@ -110,12 +113,13 @@ impl Learner for Cmaes {
 
     /// One generation: recombine the best μ of the λ samples, update p_σ, σ, p_c
     /// and C. If `policy` is not the one the last generation produced, the
-    /// strategy restarts from it.
+    /// strategy restarts from it (σ and C taken from its covariance, since the
+    /// samples were drawn from it).
     fn update(&mut self, policy: &LinearGaussian, samples: &Samples) -> Result<LinearGaussian> {
         samples.check_dims(policy.context_dim(), policy.dim())?;
         let mut st = match &self.state {
             Some(s) if &s.policy == policy => s.clone(),
-            _ => self.init(policy)?,
+            _ => self.init(policy, false)?,
         };
         let n = policy.dim();
         let nf = n as f64;

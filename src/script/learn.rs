@@ -535,14 +535,7 @@ fn register_learners(r: &mut Registrar) {
                 let s = s
                     .try_cast::<Samples>()
                     .ok_or_else(|| err("update: the second argument must be samples(...)"))?;
-                let start = l.0.start(&policy)?;
-                let start = match (&policy, &start) {
-                    // A CMA-ES start only rescales Σ; updating from the caller's policy keeps
-                    // the samples consistent with the distribution they were drawn from.
-                    (UpperPolicy::Linear(_), UpperPolicy::Linear(_)) => policy.clone(),
-                    _ => start,
-                };
-                Ok(policy_value(l.0.update_policy(&start, &s)?))
+                Ok(policy_value(l.0.update_policy(&policy, &s)?))
             })
         },
     );
@@ -563,4 +556,3 @@ fn register_learners(r: &mut Registrar) {
     r.engine
         .register_fn("to_debug", |l: &mut LearnerValue| l.0.name());
 }
-
