@@ -44,7 +44,9 @@ fn bench_task(c: &mut Criterion, name: &str, task: &dyn Task, mean: &Vector) {
                         .par_iter()
                         .map(|(s, th)| {
                             let mut rng = modpol::rng::from_seed(0);
-                            task.rollout(s, th, &mut rng).map(|o| o.reward).unwrap_or(f64::NAN)
+                            task.rollout(s, th, &mut rng)
+                                .map(|o| o.reward)
+                                .unwrap_or(f64::NAN)
                         })
                         .collect::<Vec<f64>>()
                 })
