@@ -183,11 +183,8 @@ fn tetherball_ball_winds_around_the_pole_both_ways() {
         speeds.push(run.winding_speed());
     }
     // Mirror symmetry of the scene about the x-z plane: ±v wind at opposite, equal rates.
-    for i in 0..3 {
-        assert!(
-            (speeds[i] + speeds[5 - i]).abs() < 0.05 * speeds[i].abs(),
-            "{speeds:?}"
-        );
+    for (a, b) in speeds.iter().zip(speeds.iter().rev()).take(3) {
+        assert!((a + b).abs() < 0.05 * a.abs(), "{speeds:?}");
     }
 }
 

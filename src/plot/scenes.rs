@@ -186,8 +186,8 @@ impl Scene<'_> {
                 target,
             } => {
                 if let Some(z) = zones {
-                    for k in 0..3 {
-                        let (r0, r1) = (z.radii[k], z.radii[k] + z.depth);
+                    for (k, &r0) in z.radii.iter().enumerate() {
+                        let r1 = r0 + z.depth;
                         let mut poly = circle_pts(0.0, 0.0, r0, z.sector.0, z.sector.1, 30);
                         let mut outer = circle_pts(0.0, 0.0, r1, z.sector.0, z.sector.1, 30);
                         outer.reverse();
@@ -446,23 +446,7 @@ pub fn animate(
         std::process::id()
     ));
     let total = total_time(outcome);
-    let drawn = (|| -> std::result::Result<(), String> {
-        let root = BitMapBackend::gif(&tmp, size_for(kind), delay_ms)
-            .map_err(draw_err)?
-            .into_drawing_area();
-        for f in 0..frames {
-            let until = total * (f + 1) as f64 / frames as f64;
-            root.fill(&WHITE).map_err(draw_err)?;
-            Scene {
-                outcome,
-                kind,
-                until,
-            }
-            .draw(&root)?;
-            root.present().map_err(draw_err)?;
-        }
-        Ok(())
-    })();
+    let drawn = draw_frames(outcome, kind, &tmp, frames, delay_ms, total);
     if let Err(e) = drawn {
         let _ = std::fs::remove_file(&tmp);
         return Err(Error::io(path, format!("drawing failed: {e}")));
@@ -471,4 +455,30 @@ pub fn animate(
         let _ = std::fs::remove_file(&tmp);
         Error::io(path, e)
     })
+}
+
+/// Draw `frames` frames of the growing scene into a GIF at `tmp`.
+fn draw_frames(
+    outcome: &Outcome,
+    kind: &SceneKind,
+    tmp: &Path,
+    frames: usize,
+    delay_ms: u32,
+    total: f64,
+) -> std::result::Result<(), String> {
+    let root = BitMapBackend::gif(tmp, size_for(kind), delay_ms)
+        .map_err(draw_err)?
+        .into_drawing_area();
+    for f in 0..frames {
+        let until = total * (f + 1) as f64 / frames as f64;
+        root.fill(&WHITE).map_err(draw_err)?;
+        Scene {
+            outcome,
+            kind,
+            until,
+        }
+        .draw(&root)?;
+        root.present().map_err(draw_err)?;
+    }
+    Ok(())
 }

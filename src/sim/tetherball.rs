@@ -137,7 +137,7 @@ impl TetherScene {
                 self.ceiling
             )));
         }
-        if !(0.0..=1.0).contains(&self.restitution) || !(self.damping >= 0.0) {
+        if !(0.0..=1.0).contains(&self.restitution) || self.damping.is_nan() || self.damping < 0.0 {
             return Err(Error::invalid(
                 "tetherball scene options: `restitution` must lie in [0, 1] and `damping` be ≥ 0",
             ));
