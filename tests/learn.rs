@@ -336,7 +336,7 @@ fn script_task_learns_and_matches_the_builtin_shape() {
 fn script_task_is_deterministic_across_thread_counts() {
     let src = r#"
         let t = task(#{ context_dim: 1, param_dim: 1, context: || [randn()],
-                        reward: |s, theta| -(theta[0] - 2.0 * s[0]) ** 2 });
+                        reward: |s, theta| -((theta[0] - 2.0 * s[0]) ** 2) });
         let p = linear_gaussian(#{ mean: [0], std: 1, context_dim: 1 });
         learn(t, p, reps(), #{ iterations: 3, episodes: 16, trials: 2, seed: 1, eval_episodes: 8 }).curve.mean
     "#;
@@ -351,6 +351,29 @@ fn script_task_is_deterministic_across_thread_counts() {
     let a = one.install(|| format!("{:?}", eval(src).unwrap()));
     let b = two.install(|| format!("{:?}", eval(src).unwrap()));
     assert_eq!(a, b);
+}
+
+#[test]
+fn noisy_script_reward_is_deterministic_across_thread_counts() {
+    // rand()/randn() inside a reward closure draw from the episode's own
+    // stream, not from a generator shared by the rayon workers.
+    let src = r#"
+        let t = task(#{ context_dim: 1, param_dim: 1, context: || [randn()],
+                        reward: |s, theta| -((theta[0] - 2.0 * s[0]) ** 2) + 0.3 * randn() });
+        let p = linear_gaussian(#{ mean: [0], std: 1, context_dim: 1, features: "linear" });
+        learn(t, p, reps(), #{ iterations: 4, episodes: 32, trials: 2, seed: 5, eval_episodes: 8 }).curve.mean
+    "#;
+    let pool = |n| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .unwrap()
+    };
+    let a = pool(1).install(|| format!("{:?}", eval(src).unwrap()));
+    let b = pool(2).install(|| format!("{:?}", eval(src).unwrap()));
+    let c = pool(2).install(|| format!("{:?}", eval(src).unwrap()));
+    assert_eq!(a, b);
+    assert_eq!(b, c);
 }
 
 #[test]

@@ -13,9 +13,17 @@ fn quickstart_runs_learns_and_draws() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{}\n{}", stdout, String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}\n{}",
+        stdout,
+        String::from_utf8_lossy(&out.stderr)
+    );
     // REPS improves on the initial policy and its KL sits at the bound.
-    let line = stdout.lines().find(|l| l.starts_with("REPS ε = 0.5")).unwrap();
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("REPS ε = 0.5"))
+        .unwrap();
     let nums: Vec<f64> = line
         .split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-' || c == 'e'))
         .filter_map(|w| w.parse().ok())

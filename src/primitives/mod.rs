@@ -6,11 +6,11 @@
 
 pub mod basis;
 pub mod controller;
+pub mod demos;
 pub mod dmp;
+pub mod dmp_rhythmic;
 pub mod promp;
-pub mod trajdist;
-pub mod trajectory;
 pub mod promp_fit;
 pub mod promp_ops;
-pub mod demos;
-pub mod dmp_rhythmic;
+pub mod trajdist;
+pub mod trajectory;

@@ -395,6 +395,27 @@ impl Opts {
 
 // ------------------------------------------------------- shared state ----
 
+thread_local! {
+    static THREAD_RNG: std::cell::RefCell<Option<Rng>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Run `f` with `rng` standing in for the runtime generator on this thread, so
+/// that `rand()`/`randn()` inside script closures called from parallel Rust
+/// code (one episode each) draw from that episode's own stream: reproducible at
+/// any thread count. Restores the previous state afterwards, even on a panic.
+pub fn with_thread_rng<T>(rng: Rng, f: impl FnOnce() -> T) -> T {
+    struct Restore(Option<Rng>);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            let prev = self.0.take();
+            THREAD_RNG.with(|cell| *cell.borrow_mut() = prev);
+        }
+    }
+    let prev = THREAD_RNG.with(|cell| cell.borrow_mut().replace(rng));
+    let _restore = Restore(prev);
+    f()
+}
+
 /// State the bindings share with the runtime: the seeded generator behind
 /// `seed()`, `rand()`, `randn()` and every default seed, the AST being run
 /// (needed to call script closures from Rust, also from rayon threads), and
@@ -420,10 +441,22 @@ impl ScriptEnv {
         *g = crate::rng::from_seed(seed);
     }
 
-    /// Run `f` with the runtime generator.
+    /// Run `f` with the generator in force on this thread: an episode's own
+    /// stream while [`with_thread_rng`] is active (closures called from the
+    /// learning loop), otherwise the runtime generator.
     pub fn with_rng<T>(&self, f: impl FnOnce(&mut Rng) -> T) -> T {
-        let mut g = self.rng.lock().unwrap_or_else(|p| p.into_inner());
-        f(&mut g)
+        let mut f = Some(f);
+        let local = THREAD_RNG.with(|cell| {
+            let mut slot = cell.borrow_mut();
+            slot.as_mut().map(|g| (f.take().expect("taken once"))(g))
+        });
+        match local {
+            Some(out) => out,
+            None => {
+                let mut g = self.rng.lock().unwrap_or_else(|p| p.into_inner());
+                (f.take().expect("not taken above"))(&mut g)
+            }
+        }
     }
 
     /// A seed drawn from the runtime generator: the default for every `seed`

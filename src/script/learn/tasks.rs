@@ -4,15 +4,17 @@
 //! Script-defined tasks hold Rhai closures. `learn`/`evaluate` wrap them into a
 //! [`ScriptTask`] that borrows the calling engine and the running AST for the
 //! duration of the call and implements [`Task`], so the learning loop calls the
-//! closures from rayon threads. Context closures are called one at a time with
-//! the runtime generator temporarily re-seeded from the episode's own stream,
-//! so `rand()`/`randn()` inside them are reproducible at any thread count;
-//! reward closures run in parallel and must be deterministic in (s, θ).
+//! closures from rayon threads. Context and reward closures run with the
+//! episode's own stream standing in for the runtime generator on their thread
+//! (`core::with_thread_rng`), so `rand()`/`randn()` inside them are
+//! reproducible at any thread count.
 //!
 //! Tasks of other modules (robot hockey, tetherball) become usable by `learn`
 //! through [`register_task_type`].
 
-use super::super::core::{err, guard, type_name, vector, Opts, RResult, Registrar, ScriptEnv};
+use super::super::core::{
+    err, guard, type_name, vector, with_thread_rng, Opts, RResult, Registrar, ScriptEnv,
+};
 use super::{policy_arg, policy_value, stats_map, LearnerValue};
 use crate::experiment::runner::{evaluate, learn, LearnOptions, Run};
 use crate::math::Vector;
@@ -21,7 +23,7 @@ use crate::task::benchmarks::Benchmark;
 use crate::task::{Outcome, Task};
 use rand::RngCore;
 use rhai::{Array, Dynamic, Engine, FnPtr, Map, NativeCallContext, Variant, AST};
-use std::sync::{Arc, Mutex, RwLock};
+use std::sync::{Arc, RwLock};
 
 // ---------------------------------------------------------------- tasks ----
 
@@ -51,19 +53,14 @@ pub struct ScriptTask<'e> {
     engine: &'e Engine,
     ast: Arc<AST>,
     spec: ScriptTaskSpec,
-    env: ScriptEnv,
 }
-
-/// Serialises context closures (they run with the runtime generator re-seeded).
-static CONTEXT_LOCK: Mutex<()> = Mutex::new(());
 
 impl<'e> ScriptTask<'e> {
     fn call_context(&self, f: &FnPtr, seed: u64) -> Result<Vector, String> {
-        let _lock = CONTEXT_LOCK.lock().unwrap_or_else(|p| p.into_inner());
-        let saved: Rng = self.env.with_rng(|g| g.clone());
-        self.env.reseed(seed);
-        let out = f.call::<Dynamic>(self.engine, &self.ast, ());
-        self.env.with_rng(|g| *g = saved);
+        // rand()/randn() inside the closure draw from this episode's stream.
+        let out = with_thread_rng(crate::rng::from_seed(seed), || {
+            f.call::<Dynamic>(self.engine, &self.ast, ())
+        });
         let d = out.map_err(|e| format!("the context closure failed: {e}"))?;
         let v = vector(&d, "the context closure's result").map_err(|e| e.to_string())?;
         if v.len() != self.spec.context_dim {
@@ -99,7 +96,7 @@ impl Task for ScriptTask<'_> {
         self.try_sample_context(rng)
             .unwrap_or_else(|_| Vector::from_element(self.spec.context_dim, f64::NAN))
     }
-    fn rollout(&self, s: &Vector, theta: &Vector, _rng: &mut Rng) -> crate::Result<Outcome> {
+    fn rollout(&self, s: &Vector, theta: &Vector, rng: &mut Rng) -> crate::Result<Outcome> {
         if s.len() != self.spec.context_dim || s.iter().any(|x| !x.is_finite()) {
             return Err(crate::Error::invalid(format!(
                 "the context must be {} finite numbers, got {:?}",
@@ -114,11 +111,15 @@ impl Task for ScriptTask<'_> {
                 self.spec.param_dim
             )));
         }
-        let d = self
-            .spec
-            .reward
-            .call::<Dynamic>(self.engine, &self.ast, (s.clone(), theta.clone()))
-            .map_err(|e| crate::Error::invalid(format!("the reward closure failed: {e}")))?;
+        // A noisy reward may use rand()/randn(): they draw from the episode's
+        // own stream, so the run stays reproducible at any thread count.
+        let episode_rng = crate::rng::from_seed(rng.next_u64());
+        let d = with_thread_rng(episode_rng, || {
+            self.spec
+                .reward
+                .call::<Dynamic>(self.engine, &self.ast, (s.clone(), theta.clone()))
+        })
+        .map_err(|e| crate::Error::invalid(format!("the reward closure failed: {e}")))?;
         let r = if let Some(x) = d.clone().try_cast::<f64>() {
             x
         } else if let Some(i) = d.clone().try_cast::<i64>() {
@@ -188,7 +189,6 @@ fn with_task<R>(
                 engine,
                 ast: env.current_ast(),
                 spec: spec.clone(),
-                env: env.clone(),
             };
             f(&st)
         }
