@@ -492,7 +492,8 @@ fn run_script(name: &str) -> tempfile::TempDir {
         format!("--out={}", dir.path().display()),
     ]);
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    rt.run_file(&root.join("scripts").join(name))
+    let _ = rt
+        .run_file(&root.join("scripts").join(name))
         .unwrap_or_else(|e| panic!("{name}: {e}"));
     dir
 }
