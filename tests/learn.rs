@@ -442,3 +442,41 @@ fn the_benchmark_script_runs_in_reduced_mode() {
     assert!(dir.path().join("reps_benchmark_quadratic.png").exists());
     assert!(dir.path().join("reps_benchmark_sphere.png").exists());
 }
+
+#[test]
+fn learn_accepts_the_tasks_of_other_modules() {
+    // Robot hockey registers itself with register_task_type: learn() and
+    // evaluate() take it like a benchmark (a tiny run; rollouts are physics).
+    let v = eval(
+        r#"
+        let t = hockey_target();
+        let p = t.initial_policy(#{ std: 0.02 });
+        let run = learn(t, p, reps(), #{ iterations: 1, episodes: 4, eval_episodes: 2, seed: 1 });
+        [run.curve.len(), run.curve.x[1], type_of(run.policy)]
+        "#,
+    )
+    .unwrap();
+    assert_eq!(format!("{v:?}"), r#"[2, 4.0, "LinearGaussian"]"#);
+}
+
+#[test]
+fn script_update_loop_keeps_the_learner_state() {
+    // A hand-written generation loop: CMA-ES must carry σ and its paths from
+    // one update() to the next (generation counts up, the sphere is solved).
+    let v = eval(
+        r#"
+        let t = sphere(#{ dim: 4, seed: 2 });
+        let p = linear_gaussian(#{ mean: [0, 0, 0, 0], std: 0.5 });
+        let es = cmaes();
+        for g in 0..120 {
+            let th = [];
+            let r = [];
+            for i in 0..8 { let x = p.sample(); th.push(x); r.push(t.reward((), x)); }
+            p = es.update(p, samples(th, r));
+        }
+        [es.stats().generation, evaluate(t, p, #{ episodes: 1 }) > -1e-8]
+        "#,
+    )
+    .unwrap();
+    assert_eq!(format!("{v:?}"), "[120.0, true]");
+}
