@@ -11,7 +11,6 @@ pub mod experiment;
 pub mod io;
 pub mod learn;
 pub mod math;
-pub mod model;
 pub mod plot;
 pub mod policy;
 pub mod primitives;

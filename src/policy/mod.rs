@@ -1,4 +1,3 @@
-//! Upper-level policies π(θ|s): linear-Gaussian and mixtures of them.
+//! Upper-level policies π(θ|s): the linear-Gaussian policy (mixtures arrive with HiREPS).
 
 pub mod linear_gaussian;
-pub mod mixture;

@@ -1,1 +1,0 @@
-//! Learned forward models (Gaussian processes) for model-based policy search.
