@@ -107,6 +107,19 @@ fn shape_errors_and_singular_inverse() {
     assert!(m.contains("vec[1] must be a number"), "{m}");
     let m = err(&mut rt, "vec([1, 2])[5]");
     assert!(m.contains("out of range"), "{m}");
+    for (f, word) in [
+        ("mean", "undefined"),
+        ("max", "no maximum"),
+        ("min", "no minimum"),
+    ] {
+        let m = err(&mut rt, &format!("zeros(0).{f}()"));
+        assert!(m.contains("empty Vector") && m.contains(word), "{m}");
+    }
+    assert_eq!(
+        eval_f(&mut rt, "vec([1, 5, 2]).max() + vec([1, 5, 2]).min()"),
+        6.0
+    );
+    assert_eq!(eval_f(&mut rt, "vec([1, 5, 3]).mean()"), 3.0);
     let m = err(&mut rt, "vec([1, 2]).dot([1])");
     assert!(m.contains("length 2 and a Vector of length 1"), "{m}");
 }

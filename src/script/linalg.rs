@@ -33,6 +33,15 @@ fn same_shape(op: &str, a: &Matrix, b: &Matrix) -> RResult<()> {
     Ok(())
 }
 
+/// `v` itself, or the error `msg` when it has no elements (mean, max, min).
+fn nonempty<'a>(v: &'a Vector, msg: &str) -> RResult<&'a Vector> {
+    if v.is_empty() {
+        Err(err(msg))
+    } else {
+        Ok(v)
+    }
+}
+
 fn index(i: INT, len: usize, what: &str) -> RResult<usize> {
     if i < 0 || i as usize >= len {
         return Err(err(format!(
@@ -470,10 +479,7 @@ pub fn register(r: &mut Registrar) {
         "v.mean() -> float",
         "mean of the elements",
         |v: &mut Vector| -> RResult<f64> {
-            if v.is_empty() {
-                return Err(err("the mean of an empty Vector is undefined"));
-            }
-            Ok(v.mean())
+            Ok(nonempty(v, "the mean of an empty Vector is undefined")?.mean())
         },
     );
     r.func(
@@ -481,10 +487,7 @@ pub fn register(r: &mut Registrar) {
         "v.max() -> float",
         "largest element",
         |v: &mut Vector| -> RResult<f64> {
-            if v.is_empty() {
-                return Err(err("an empty Vector has no maximum"));
-            }
-            Ok(v.max())
+            Ok(nonempty(v, "an empty Vector has no maximum")?.max())
         },
     );
     r.func(
@@ -492,10 +495,7 @@ pub fn register(r: &mut Registrar) {
         "v.min() -> float",
         "smallest element",
         |v: &mut Vector| -> RResult<f64> {
-            if v.is_empty() {
-                return Err(err("an empty Vector has no minimum"));
-            }
-            Ok(v.min())
+            Ok(nonempty(v, "an empty Vector has no minimum")?.min())
         },
     );
     r.func(
