@@ -9,7 +9,7 @@
 //! of each update; μ = ⌊λ/2⌋ with the default log-rank weights.
 
 use super::samples::Samples;
-use super::{from_state, to_state, Learner, Stats, UpperPolicy};
+use super::{from_state, learner_plumbing, to_state, Learner, Stats, UpperPolicy};
 use crate::error::{Error, Result};
 use crate::math::linalg::{floor_eigenvalues, symmetrize};
 use crate::math::{Matrix, Vector};
@@ -208,28 +208,13 @@ impl Learner for Cmaes {
         Ok(new)
     }
 
-    fn stats(&self) -> Stats {
-        self.last.clone()
-    }
+    learner_plumbing!("CMA-ES");
 
     fn episodes_hint(&self, param_dim: usize) -> Option<usize> {
         Some(
             self.popsize
                 .unwrap_or_else(|| Self::default_popsize(param_dim)),
         )
-    }
-
-    fn state(&self) -> Result<serde_json::Value> {
-        to_state(self)
-    }
-
-    fn restore(&mut self, state: &serde_json::Value) -> Result<()> {
-        *self = from_state(state, "CMA-ES")?;
-        Ok(())
-    }
-
-    fn clone_box(&self) -> Box<dyn Learner> {
-        Box::new(self.clone())
     }
 }
 

@@ -18,7 +18,7 @@
 //! update appends the new samples (keeping the most recent `max_samples`).
 
 use super::samples::Samples;
-use super::{from_state, to_state, Learner, Policy, Stats, UpperPolicy};
+use super::{from_state, learner_plumbing, to_state, Learner, Policy, Stats, UpperPolicy};
 use crate::error::{Error, Result};
 use crate::math::linalg::{cholesky_jitter, randn_vector};
 use crate::math::{Matrix, Vector};
@@ -383,22 +383,7 @@ impl Learner for Crkr {
         Ok(UpperPolicy::Kernel(new))
     }
 
-    fn stats(&self) -> Stats {
-        self.last.clone()
-    }
-
-    fn state(&self) -> Result<serde_json::Value> {
-        to_state(self)
-    }
-
-    fn restore(&mut self, state: &serde_json::Value) -> Result<()> {
-        *self = from_state(state, "CrKR")?;
-        Ok(())
-    }
-
-    fn clone_box(&self) -> Box<dyn Learner> {
-        Box::new(self.clone())
-    }
+    learner_plumbing!("CrKR");
 }
 
 #[cfg(test)]

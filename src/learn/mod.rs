@@ -156,6 +156,31 @@ impl Clone for Box<dyn Learner> {
     }
 }
 
+/// The `Learner` methods every serde-able learner with a `last: Stats` field
+/// shares: its statistics, its checkpoint state and boxing. `$label` names the
+/// learner in the error for a checkpoint of another kind.
+macro_rules! learner_plumbing {
+    ($label:expr) => {
+        fn stats(&self) -> Stats {
+            self.last.clone()
+        }
+
+        fn state(&self) -> Result<serde_json::Value> {
+            to_state(self)
+        }
+
+        fn restore(&mut self, state: &serde_json::Value) -> Result<()> {
+            *self = from_state(state, $label)?;
+            Ok(())
+        }
+
+        fn clone_box(&self) -> Box<dyn Learner> {
+            Box::new(self.clone())
+        }
+    };
+}
+pub(crate) use learner_plumbing;
+
 /// `state`/`restore` through serde for a learner that is itself serialisable.
 pub(crate) fn to_state<T: Serialize>(x: &T) -> Result<serde_json::Value> {
     serde_json::to_value(x)

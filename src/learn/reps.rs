@@ -4,7 +4,7 @@
 //! With context_dim 0 (or constant features) it is plain episodic REPS.
 
 use super::samples::Samples;
-use super::{from_state, to_state, Learner, Stats};
+use super::{from_state, learner_plumbing, to_state, Learner, Stats};
 use crate::error::{Error, Result};
 use crate::math::dual::{Dual, DualOptions};
 use crate::math::features::Features;
@@ -82,22 +82,7 @@ impl Learner for Reps {
         Ok(new)
     }
 
-    fn stats(&self) -> Stats {
-        self.last.clone()
-    }
-
-    fn state(&self) -> Result<serde_json::Value> {
-        to_state(self)
-    }
-
-    fn restore(&mut self, state: &serde_json::Value) -> Result<()> {
-        *self = from_state(state, "REPS")?;
-        Ok(())
-    }
-
-    fn clone_box(&self) -> Box<dyn Learner> {
-        Box::new(self.clone())
-    }
+    learner_plumbing!("REPS");
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@
 //! temperature sets it.
 
 use super::samples::Samples;
-use super::{from_state, to_state, Learner, Stats};
+use super::{from_state, learner_plumbing, to_state, Learner, Stats};
 use crate::error::{Error, Result};
 use crate::math::dual::{ess, kl_uniform, lse_weights};
 use crate::policy::linear_gaussian::{LinearGaussian, WeightedMl};
@@ -73,20 +73,5 @@ impl Learner for Rwr {
         Ok(new)
     }
 
-    fn stats(&self) -> Stats {
-        self.last.clone()
-    }
-
-    fn state(&self) -> Result<serde_json::Value> {
-        to_state(self)
-    }
-
-    fn restore(&mut self, state: &serde_json::Value) -> Result<()> {
-        *self = from_state(state, "RWR")?;
-        Ok(())
-    }
-
-    fn clone_box(&self) -> Box<dyn Learner> {
-        Box::new(self.clone())
-    }
+    learner_plumbing!("RWR");
 }
