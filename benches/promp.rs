@@ -2,7 +2,14 @@
 //! and through Rhai: fitting 10 demos (least squares and EM), condition +
 //! mean/std trajectory, sampling 100 trajectories, the controller's gains for
 //! 100 steps. movement_primitives 0.9.1 takes about 90 ms (EM fit), 1.3 ms
-//! (condition + mean/var) and 4.5 ms (100 samples) on this kind of machine.
+//! (condition + mean/var) and 4.5 ms (100 samples, positions only) on this
+//! kind of machine.
+//!
+//! `condition_mean_std_100` queries a grid the ProMP family has seen before
+//! (the basis matrix is cached, as in any loop over via-points);
+//! `condition_mean_std_100_fresh` builds the ProMP anew each time, so Φ is
+//! evaluated too. Each script runs in a block so that its `let` does not pile
+//! up in the shared scope from one iteration to the next.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use modpol::math::gaussian::Gaussian;
@@ -37,6 +44,19 @@ fn truth() -> ProMp {
     .unwrap()
 }
 
+/// The same ProMP with an empty basis-matrix cache (its Cholesky factor is
+/// computed here, outside the timing, as `truth` does).
+fn truth_from(p: &ProMp) -> ProMp {
+    ProMp::new(
+        p.basis().clone(),
+        p.dof(),
+        p.duration(),
+        p.weights().clone(),
+        p.noise().clone(),
+    )
+    .unwrap()
+}
+
 fn times() -> Vec<f64> {
     (0..100).map(|k| k as f64 / 99.0).collect()
 }
@@ -63,9 +83,23 @@ fn bench_promp(c: &mut Criterion) {
             (q.mean_traj(&ts).unwrap(), q.std_traj(&ts).unwrap())
         })
     });
+    g.bench_function("condition_mean_std_100_fresh", |b| {
+        b.iter_batched(
+            || truth_from(&p),
+            |p| {
+                let q = p.condition(0.5, &y, &Accuracy::Scalar(1e-4)).unwrap();
+                (q.mean_traj(&ts).unwrap(), q.std_traj(&ts).unwrap())
+            },
+            criterion::BatchSize::SmallInput,
+        )
+    });
     g.bench_function("sample_100x100", |b| {
         let mut rng = from_seed(3);
         b.iter(|| p.sample(100, &ts, &mut rng).unwrap())
+    });
+    g.bench_function("sample_positions_100x100", |b| {
+        let mut rng = from_seed(3);
+        b.iter(|| p.sample_positions(100, &ts, &mut rng).unwrap())
     });
     g.bench_function("controller_gains_100", |b| {
         b.iter(|| FeedbackController::for_promp(&p, 0.01, System::DoubleIntegrator).unwrap())
@@ -83,8 +117,9 @@ fn bench_promp(c: &mut Criterion) {
     let compile = |src: &str| rt.compile(src, "bench").unwrap();
     let fit_lsq = compile("promp_fit(demos, #{ basis: 10 })");
     let fit_em = compile("promp_fit(demos, #{ basis: 10, method: \"em\" })");
-    let cond = compile("let q = p.condition(0.5, y, 1e-4); [q.mean_traj(ts), q.std_traj(ts)]");
+    let cond = compile("{ let q = p.condition(0.5, y, 1e-4); [q.mean_traj(ts), q.std_traj(ts)] }");
     let sample = compile("p.sample(100, #{ seed: 3, times: ts })");
+    let sample_pos = compile("p.sample(100, #{ seed: 3, times: ts, velocities: false })");
     let ctrl = compile("p.controller(#{ dt: 0.01 })");
     let mut g = c.benchmark_group("promp_rhai");
     for (name, ast) in [
@@ -92,6 +127,7 @@ fn bench_promp(c: &mut Criterion) {
         ("fit_em_10x7x100", &fit_em),
         ("condition_mean_std_100", &cond),
         ("sample_100x100", &sample),
+        ("sample_positions_100x100", &sample_pos),
         ("controller_gains_100", &ctrl),
     ] {
         g.bench_function(name, |b| {

@@ -495,10 +495,12 @@ fn bad_input_is_a_clear_error() {
     assert!(msg(p.condition(0.5, &y, &Accuracy::Scalar(-1.0))).contains("positive"));
     let bad = Matrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
     assert!(msg(p.condition(0.5, &y, &Accuracy::Matrix(bad))).contains("positive-definite"));
-    assert!(fit(&[], &FitOptions::default())
-        .unwrap_err()
-        .to_string()
-        .contains("at least one demonstration"));
+    assert!(
+        fit::<modpol::primitives::trajectory::Trajectory>(&[], &FitOptions::default())
+            .unwrap_err()
+            .to_string()
+            .contains("at least one demonstration")
+    );
     let mut demos = demos_from(&p, 2, 26);
     demos.push(
         known(3, 5, 27, 0.0)

@@ -9,7 +9,7 @@
 //! a (possibly nearly singular) covariance. A tempered factor p(x)^α is the
 //! Gaussian with covariance Σ/α.
 
-use super::linalg::{cholesky_jitter, symmetrize};
+use super::linalg::{cholesky_jitter, symmetric_downdate, symmetrize, symmetrize_in_place};
 use super::{Matrix, Vector};
 use crate::error::{Error, Result};
 use crate::rng::Rng;
@@ -69,6 +69,29 @@ impl Gaussian {
     /// N(mean, cov) whose covariance is positive definite by construction (a
     /// product or a conditioning result); the factor is computed lazily.
     pub(crate) fn unchecked(mean: Vector, cov: Matrix) -> Result<Self> {
+        Self::check_parts(&mean, &cov)?;
+        let mut cov = cov;
+        symmetrize_in_place(&mut cov);
+        Ok(Gaussian {
+            mean,
+            cov,
+            chol: OnceLock::new(),
+        })
+    }
+
+    /// N(mean, cov) for a covariance that is exactly symmetric and positive
+    /// definite by construction (no symmetrising pass); dimensions and a finite
+    /// mean are still checked.
+    pub(crate) fn from_symmetric(mean: Vector, cov: Matrix) -> Result<Self> {
+        Self::check_parts(&mean, &cov)?;
+        Ok(Gaussian {
+            mean,
+            cov,
+            chol: OnceLock::new(),
+        })
+    }
+
+    fn check_parts(mean: &Vector, cov: &Matrix) -> Result<()> {
         if cov.nrows() != mean.len() || cov.ncols() != mean.len() {
             return Err(Error::invalid(format!(
                 "a Gaussian of dimension {} needs a {}x{} covariance, got {}x{}",
@@ -84,11 +107,7 @@ impl Gaussian {
                 "a Gaussian's mean contains NaN or infinity",
             ));
         }
-        Ok(Gaussian {
-            mean,
-            cov: symmetrize(&cov),
-            chol: OnceLock::new(),
-        })
+        Ok(())
     }
 
     /// The dimension.
@@ -236,12 +255,16 @@ impl Gaussian {
             )));
         }
         let s = hsh + r;
-        let chol = cholesky_jitter(&s, "the innovation covariance R + H Σ Hᵀ")?;
-        // Kᵀ = S⁻¹ (Σ Hᵀ)ᵀ
-        let kt = chol.solve(&sh.transpose());
-        let mean = &self.mean + kt.tr_mul(&(y - hmu));
-        let cov = &self.cov - sh * &kt;
-        Gaussian::unchecked(mean, cov)
+        // S = R + H Σ Hᵀ is small (m × m, one row per observed value) and well
+        // conditioned (R ≻ 0), so its inverse from the Cholesky factor is as
+        // accurate as m triangular solves per column of Σ Hᵀ and turns the
+        // gain into one matrix product: K = (Σ Hᵀ) S⁻¹.
+        let s_inv = cholesky_jitter(&s, "the innovation covariance R + H Σ Hᵀ")?.inverse();
+        let gain = sh * s_inv;
+        let mean = &self.mean + &gain * (y - hmu);
+        // Σ' = Σ − K (Σ Hᵀ)ᵀ, a symmetric rank-m update.
+        let cov = symmetric_downdate(&self.cov, &gain, sh);
+        Gaussian::from_symmetric(mean, cov)
     }
 
     /// Condition on y = H x + ν, ν ~ N(0, R).

@@ -14,6 +14,92 @@ pub fn symmetrize(m: &Matrix) -> Matrix {
     (m + m.transpose()) * 0.5
 }
 
+/// (A + Aᵀ)/2 in place, for a square A: removes the round-off asymmetry that a
+/// difference of products leaves, without a temporary.
+pub fn symmetrize_in_place(m: &mut Matrix) {
+    let n = m.nrows();
+    debug_assert_eq!(n, m.ncols());
+    for j in 0..n {
+        for i in (j + 1)..n {
+            let v = 0.5 * (m[(i, j)] + m[(j, i)]);
+            m[(i, j)] = v;
+            m[(j, i)] = v;
+        }
+    }
+}
+
+/// Σ − A Bᵀ for a symmetric Σ (n × n) and a product A Bᵀ (A, B: n × m) that
+/// is symmetric too, such as the conditioning update K (Σ Hᵀ)ᵀ. Only the
+/// lower triangle is computed and then mirrored, so the result is exactly
+/// symmetric.
+///
+/// Written by hand rather than with `gemm`: for the small inner dimension m
+/// of a via-point (a few observed values) a general product spends most of
+/// its time on the edges of its micro-kernel, and it cannot use the symmetry
+/// that halves the work here. It is compiled for AVX2 too and picks that
+/// version at run time (`multiversion`); Rust never fuses a multiply and an
+/// add, so both versions give the same bits.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+pub fn symmetric_downdate(sigma: &Matrix, a: &Matrix, b: &Matrix) -> Matrix {
+    let n = sigma.nrows();
+    let m = a.ncols();
+    debug_assert!(sigma.ncols() == n && a.nrows() == n && b.shape() == (n, m));
+    let mut out = sigma.clone();
+    let data = out.as_mut_slice();
+    let a_cols: Vec<&[f64]> = a.as_slice().chunks_exact(n).collect();
+    let b_data = b.as_slice();
+    let mut coef = vec![0.0; m];
+    for j in 0..n {
+        // x − c·a equals x + (−c)·a bit for bit.
+        for (r, c) in coef.iter_mut().enumerate() {
+            *c = -b_data[r * n + j];
+        }
+        accumulate_weighted(&mut data[j * n + j..(j + 1) * n], &coef, &a_cols, j);
+    }
+    for j in 0..n {
+        for i in (j + 1)..n {
+            data[i * n + j] = data[j * n + i];
+        }
+    }
+    out
+}
+
+/// y[t] += Σ_r c_r · x_r[offset + t] for every t < y.len(), with x_r = `xs[r]`.
+///
+/// The partial sums of a block of times stay in registers while the terms are
+/// added (blocks of 16, then 4, then single times), so each x value is loaded
+/// once and each y value stored once. At every t the terms are added in the
+/// order of r, so the blocking never changes the result. Inlined into the
+/// callers' multiversioned kernels so that it is vectorised for their target.
+#[inline(always)]
+pub(crate) fn accumulate_weighted(y: &mut [f64], coef: &[f64], xs: &[&[f64]], offset: usize) {
+    #[inline(always)]
+    fn block<const L: usize>(y: &mut [f64], coef: &[f64], xs: &[&[f64]], at: usize) {
+        let mut acc: [f64; L] = y.try_into().expect("a block of L values");
+        for (c, x) in coef.iter().zip(xs) {
+            let x: &[f64; L] = x[at..at + L].try_into().expect("a block of L values");
+            for l in 0..L {
+                acc[l] += c * x[l];
+            }
+        }
+        y.copy_from_slice(&acc);
+    }
+    let len = y.len();
+    let mut t = 0;
+    while t + 16 <= len {
+        block::<16>(&mut y[t..t + 16], coef, xs, offset + t);
+        t += 16;
+    }
+    while t + 4 <= len {
+        block::<4>(&mut y[t..t + 4], coef, xs, offset + t);
+        t += 4;
+    }
+    while t < len {
+        block::<1>(&mut y[t..t + 1], coef, xs, offset + t);
+        t += 1;
+    }
+}
+
 /// Cholesky factor of a symmetric positive (semi-)definite matrix.
 ///
 /// Tries the matrix as it is, then adds growing jitter `δ·mean(diag)·I`

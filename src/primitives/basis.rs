@@ -124,7 +124,9 @@ impl BasisSet {
 
     /// The normalised bases ψ(z).
     pub fn eval(&self, z: f64) -> Vector {
-        self.eval_with_derivative(z).0
+        let mut psi = Vector::zeros(self.len());
+        self.eval_into(z, psi.as_mut_slice(), None);
+        psi
     }
 
     /// ψ(z) and dψ/dz.
@@ -133,21 +135,40 @@ impl BasisSet {
     /// from z do not underflow to 0/0. With ψ_i = φ_i/S:
     /// dψ_i/dz = ψ_i (d log φ_i/dz − Σ_j ψ_j d log φ_j/dz).
     pub fn eval_with_derivative(&self, z: f64) -> (Vector, Vector) {
-        let n = self.len();
-        let mut logs = Vector::zeros(n);
-        let mut dlogs = Vector::zeros(n);
-        for i in 0..n {
-            let (l, d) = self.log_raw(z, i);
-            logs[i] = l;
-            dlogs[i] = d;
-        }
-        let m = logs.max();
-        let mut psi = logs.map(|l| (l - m).exp());
-        let s = psi.sum();
-        psi /= s;
-        let mean_d = psi.dot(&dlogs);
-        let dpsi = Vector::from_fn(n, |i, _| psi[i] * (dlogs[i] - mean_d));
+        let mut psi = Vector::zeros(self.len());
+        let mut dpsi = Vector::zeros(self.len());
+        self.eval_into(z, psi.as_mut_slice(), Some(dpsi.as_mut_slice()));
         (psi, dpsi)
+    }
+
+    /// ψ(z) (and dψ/dz when `dpsi` is given) written into caller-owned slices
+    /// of length `len()`, without allocating: design matrices over a time grid
+    /// call this once per time step.
+    pub fn eval_into(&self, z: f64, psi: &mut [f64], dpsi: Option<&mut [f64]>) {
+        let n = self.len();
+        debug_assert!(psi.len() == n && dpsi.as_ref().is_none_or(|d| d.len() == n));
+        // log φ_i first (into psi), then ψ_i = exp(log φ_i − max) / S.
+        let mut m = f64::NEG_INFINITY;
+        for (i, l) in psi.iter_mut().enumerate() {
+            *l = self.log_raw(z, i).0;
+            m = m.max(*l);
+        }
+        let mut s = 0.0;
+        for l in psi.iter_mut() {
+            *l = (*l - m).exp();
+            s += *l;
+        }
+        let inv = 1.0 / s;
+        psi.iter_mut().for_each(|p| *p *= inv);
+        if let Some(dpsi) = dpsi {
+            for (i, d) in dpsi.iter_mut().enumerate() {
+                *d = self.log_raw(z, i).1;
+            }
+            let mean_d: f64 = psi.iter().zip(dpsi.iter()).map(|(p, d)| p * d).sum();
+            for (d, p) in dpsi.iter_mut().zip(psi.iter()) {
+                *d = p * (*d - mean_d);
+            }
+        }
     }
 }
 

@@ -11,6 +11,13 @@
 //!
 //! Ψ_t is never formed: each observed quantity is a row (DOF d, coefficients
 //! over d's block of B weights), so Σ_w Ψ_t costs n·B per row instead of n².
+//!
+//! Queries over a time grid need the basis matrix Φ of that grid. Evaluating
+//! it (K·B exponentials) costs more than the products that use it, and an
+//! experiment asks for the same grid again and again (a via-point loop, a
+//! plot, the samples of every iteration), so the last grid's Φ and Φ̇ are
+//! kept in a [`GridCache`] that ProMPs derived from one another (by
+//! conditioning or co-activation: same bases, same duration) share.
 
 use super::basis::BasisSet;
 use super::trajdist::TrajDist;
@@ -20,6 +27,7 @@ use crate::math::gaussian::Gaussian;
 use crate::math::{Matrix, Vector};
 use crate::rng::Rng;
 use serde::{Deserialize, Serialize};
+use std::sync::{Arc, Mutex};
 
 /// A probabilistic movement primitive over `dof` degrees of freedom.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -29,6 +37,41 @@ pub struct ProMp {
     duration: f64,
     weights: Gaussian,
     noise: Vector,
+    #[serde(skip)]
+    grid: GridCache,
+}
+
+/// The basis matrices of the last time grid a ProMP was queried on, shared
+/// (through an `Arc`) by ProMPs with the same bases and duration. It never
+/// changes a result, only whether Φ is recomputed, so it takes no part in
+/// equality or serialisation.
+#[derive(Clone, Default)]
+pub(crate) struct GridCache(Arc<Mutex<Option<Arc<Design>>>>);
+
+impl PartialEq for GridCache {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl std::fmt::Debug for GridCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("GridCache")
+    }
+}
+
+/// How many draws [`ProMp::sample`] makes from one random stream (and one
+/// matrix product); batches run in parallel.
+pub const SAMPLE_BATCH: usize = 8;
+
+/// Basis matrices over a time grid (rows = times).
+pub(crate) struct Design {
+    /// The grid's times.
+    times: Vec<f64>,
+    /// Φ: ψ(z_k) in row k.
+    pub(crate) phi: Matrix,
+    /// Φ̇: ψ'(z_k) ż in row k, when asked for.
+    pub(crate) dphi: Option<Matrix>,
 }
 
 /// Which derivative of a DOF an observation row reads.
@@ -88,6 +131,7 @@ impl ProMp {
             duration,
             weights,
             noise,
+            grid: GridCache::default(),
         })
     }
 
@@ -118,7 +162,9 @@ impl ProMp {
 
     /// The same ProMP with other weights (same basis, DOFs, duration, noise).
     pub(crate) fn with_weights(&self, weights: Gaussian, noise: Vector) -> Result<Self> {
-        ProMp::new(self.basis.clone(), self.dof, self.duration, weights, noise)
+        let mut p = ProMp::new(self.basis.clone(), self.dof, self.duration, weights, noise)?;
+        p.grid = self.grid.clone();
+        Ok(p)
     }
 
     /// The phase z = t/T, or an error when t lies outside [0, T].
@@ -167,53 +213,43 @@ impl ProMp {
         self.rows(t, &items)
     }
 
-    /// H Σ_w (m × n) for the observation operator H of `rows`: each row of H
-    /// has B non-zeros (its DOF's block), so row r is coef_rᵀ Σ_w[block, :],
-    /// read down contiguous columns of the column-major Σ_w.
-    fn h_sigma(&self, rows: &[ObsRow]) -> Matrix {
+    /// Σ_w Hᵀ (n × m) for the observation operator H of `rows`: each row of H
+    /// has B non-zeros (its DOF's block), so column r is Σ_w[:, block_r] · coef_r,
+    /// a product with B contiguous columns of the column-major Σ_w.
+    fn sigma_ht(&self, rows: &[ObsRow]) -> Matrix {
         let b = self.basis.len();
         let cov = self.weights.cov();
-        let n = cov.nrows();
-        let data = cov.as_slice();
-        let mut hs = Matrix::zeros(rows.len(), n);
-        for j in 0..n {
-            let col = &data[j * n..(j + 1) * n];
-            for (r, row) in rows.iter().enumerate() {
-                let blk = &col[row.dof * b..(row.dof + 1) * b];
-                hs[(r, j)] = row.coef.iter().zip(blk).map(|(c, x)| c * x).sum();
-            }
+        let mut sh = Matrix::zeros(cov.nrows(), rows.len());
+        for (r, row) in rows.iter().enumerate() {
+            sh.column_mut(r)
+                .gemv(1.0, &cov.columns(row.dof * b, b), &row.coef, 0.0);
         }
-        hs
+        sh
     }
 
-    /// H μ_w and H Σ_w Hᵀ from H Σ_w.
-    fn finish(&self, rows: &[ObsRow], hs: &Matrix) -> (Vector, Matrix) {
+    /// H μ_w and H Σ_w Hᵀ from Σ_w Hᵀ.
+    fn finish(&self, rows: &[ObsRow], sh: &Matrix) -> (Vector, Matrix) {
         let b = self.basis.len();
         let mu = self.weights.mean();
         let m = rows.len();
-        let hmu = Vector::from_fn(m, |r, _| {
-            let blk = &mu.as_slice()[rows[r].dof * b..(rows[r].dof + 1) * b];
-            rows[r].coef.iter().zip(blk).map(|(c, x)| c * x).sum()
+        let hmu = Vector::from_fn(m, |r, _| rows[r].coef.dot(&mu.rows(rows[r].dof * b, b)));
+        let mut hsh = Matrix::from_fn(m, m, |r, s| {
+            rows[r].coef.dot(&sh.view((rows[r].dof * b, s), (b, 1)))
         });
-        let hsh = Matrix::from_fn(m, m, |r, s| {
-            let d = rows[s].dof * b;
-            (0..b).map(|k| rows[s].coef[k] * hs[(r, d + k)]).sum()
-        });
-        (hmu, crate::math::linalg::symmetrize(&hsh))
+        crate::math::linalg::symmetrize_in_place(&mut hsh);
+        (hmu, hsh)
     }
 
     /// H μ_w, Σ_w Hᵀ and H Σ_w Hᵀ for the observation operator H given by `rows`.
     pub(crate) fn project(&self, rows: &[ObsRow]) -> (Vector, Matrix, Matrix) {
-        let hs = self.h_sigma(rows);
-        let (hmu, hsh) = self.finish(rows, &hs);
-        // Σ_w Hᵀ = (H Σ_w)ᵀ because Σ_w is symmetric.
-        (hmu, hs.transpose(), hsh)
+        let sh = self.sigma_ht(rows);
+        let (hmu, hsh) = self.finish(rows, &sh);
+        (hmu, sh, hsh)
     }
 
     /// Mean and covariance of H w for the rows.
     fn marginal(&self, rows: &[ObsRow]) -> (Vector, Matrix) {
-        let hs = self.h_sigma(rows);
-        self.finish(rows, &hs)
+        self.finish(rows, &self.sigma_ht(rows))
     }
 
     /// Mean positions at time t.
@@ -276,31 +312,30 @@ impl ProMp {
         Ok(self.marginal(&rows))
     }
 
-    /// Mean positions at each time (rows = times, columns = DOFs): Φ μ_d per DOF.
+    /// Mean positions at each time (rows = times, columns = DOFs): one product
+    /// Φ M with M = [μ_1 … μ_n] (B × n), which is μ_w's storage read as a matrix.
     pub fn mean_traj(&self, times: &[f64]) -> Result<Matrix> {
-        let (phi, _) = self.design(times)?;
+        let grid = self.design(times, false)?;
         let b = self.basis.len();
         let mu = self.weights.mean();
-        let mut out = Matrix::zeros(times.len(), self.dof);
-        for d in 0..self.dof {
-            out.set_column(d, &(&phi * mu.rows(d * b, b)));
-        }
-        Ok(out)
+        let m = nalgebra::DMatrixView::from_slice(mu.as_slice(), b, self.dof);
+        Ok(&grid.phi * m)
     }
 
     /// Position standard deviations at each time (rows = times, columns =
-    /// DOFs): the row sums of (Φ Σ_dd) ∘ Φ, one product per DOF.
+    /// DOFs): var_{k,d} = φ_kᵀ Σ_dd φ_k (see [`grid_variances`]).
     pub fn std_traj(&self, times: &[f64]) -> Result<Matrix> {
-        let (phi, _) = self.design(times)?;
-        let b = self.basis.len();
-        let cov = self.weights.cov();
-        let mut out = Matrix::zeros(times.len(), self.dof);
-        for d in 0..self.dof {
-            let ps = &phi * cov.view((d * b, d * b), (b, b));
-            for k in 0..times.len() {
-                out[(k, d)] = ps.row(k).dot(&phi.row(k)).max(0.0).sqrt();
-            }
-        }
+        let grid = self.design(times, false)?;
+        let k = times.len();
+        let mut out = Matrix::zeros(k, self.dof);
+        grid_variances(
+            grid.phi.as_slice(),
+            k,
+            self.basis.len(),
+            self.weights.cov(),
+            out.as_mut_slice(),
+        );
+        out.iter_mut().for_each(|v| *v = v.max(0.0).sqrt());
         Ok(out)
     }
 
@@ -312,45 +347,124 @@ impl ProMp {
             .collect()
     }
 
-    /// The basis matrices Φ (K×B) and Φ̇ (K×B) at the given times.
-    pub(crate) fn design(&self, times: &[f64]) -> Result<(Matrix, Matrix)> {
-        let b = self.basis.len();
-        let mut phi = Matrix::zeros(times.len(), b);
-        let mut dphi = Matrix::zeros(times.len(), b);
-        let zdot = 1.0 / self.duration;
-        for (k, &t) in times.iter().enumerate() {
-            let (p, dp) = self.basis.eval_with_derivative(self.phase(t)?);
-            phi.set_row(k, &p.transpose());
-            dphi.set_row(k, &(dp * zdot).transpose());
+    /// The basis matrices Φ (K×B) and, when `with_vel`, Φ̇ = Ψ'(z) ż (K×B)
+    /// at the given times: from the grid cache when the times are the cached
+    /// ones (compared exactly), else computed and cached.
+    pub(crate) fn design(&self, times: &[f64], with_vel: bool) -> Result<Arc<Design>> {
+        let mut slot = self.grid.0.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(d) = slot.as_ref() {
+            if d.times == times && (d.dphi.is_some() || !with_vel) {
+                return Ok(d.clone());
+            }
         }
-        Ok((phi, dphi))
+        let d = Arc::new(self.compute_design(times, with_vel)?);
+        *slot = Some(d.clone());
+        Ok(d)
+    }
+
+    /// Φ (and Φ̇) computed afresh. The bases of one time step are written
+    /// contiguously (into Φᵀ) and transposed once.
+    fn compute_design(&self, times: &[f64], with_vel: bool) -> Result<Design> {
+        let b = self.basis.len();
+        let k = times.len();
+        let mut phit = Matrix::zeros(b, k);
+        let mut dphit = Matrix::zeros(if with_vel { b } else { 0 }, k);
+        let zdot = 1.0 / self.duration;
+        for (j, &t) in times.iter().enumerate() {
+            let z = self.phase(t)?;
+            let psi = &mut phit.as_mut_slice()[j * b..(j + 1) * b];
+            if with_vel {
+                let dpsi = &mut dphit.as_mut_slice()[j * b..(j + 1) * b];
+                self.basis.eval_into(z, psi, Some(dpsi));
+                dpsi.iter_mut().for_each(|x| *x *= zdot);
+            } else {
+                self.basis.eval_into(z, psi, None);
+            }
+        }
+        Ok(Design {
+            times: times.to_vec(),
+            phi: phit.transpose(),
+            dphi: with_vel.then(|| dphit.transpose()),
+        })
     }
 
     /// `n` movements drawn from the ProMP (w ~ N(μ_w, Σ_w), y = Ψᵀ w), with
     /// their velocities, at the given times.
+    ///
+    /// Draws are made in batches of [`SAMPLE_BATCH`], each from its own
+    /// ChaCha stream derived from one number drawn from `rng`, so batches run
+    /// in parallel (rayon) and the result does not depend on the thread count;
+    /// the first n draws are the same whatever n is. Within a batch the
+    /// weights come from one product, W = μ_w 1ᵀ + L E (n_w × m). W's storage
+    /// read as a B × (DOFs·m) matrix W' has the weight block of DOF d in draw i
+    /// as column DOFs·i + d, so Φ W' (and Φ̇ W') hold draw i's K × DOFs
+    /// positions (velocities) in DOFs contiguous columns.
     pub fn sample(&self, n: usize, times: &[f64], rng: &mut Rng) -> Result<Vec<Trajectory>> {
+        self.sample_with(n, times, rng, true)
+    }
+
+    /// `n` movements drawn as by [`ProMp::sample`] (the same draws for the same
+    /// generator), positions only: the trajectories' velocities are then
+    /// finite differences. This is half the work, for plots and statistics of
+    /// many draws.
+    pub fn sample_positions(
+        &self,
+        n: usize,
+        times: &[f64],
+        rng: &mut Rng,
+    ) -> Result<Vec<Trajectory>> {
+        self.sample_with(n, times, rng, false)
+    }
+
+    fn sample_with(
+        &self,
+        n: usize,
+        times: &[f64],
+        rng: &mut Rng,
+        with_vel: bool,
+    ) -> Result<Vec<Trajectory>> {
+        use rand::RngCore;
+        use rayon::prelude::*;
         if times.is_empty() {
             return Err(Error::invalid("sampling needs at least one time"));
         }
-        let (phi, dphi) = self.design(times)?;
-        let b = self.basis.len();
-        let w = self.weights.sample_columns(n, rng)?;
-        // One product per DOF for all samples: Y_d = Φ W_d (K × n).
-        let mut pos = Vec::with_capacity(self.dof);
-        let mut vel = Vec::with_capacity(self.dof);
-        for d in 0..self.dof {
-            let wd = w.rows(d * b, b);
-            pos.push(&phi * wd);
-            vel.push(&dphi * wd);
-        }
-        let k = times.len();
-        (0..n)
-            .map(|i| {
-                let p = Matrix::from_fn(k, self.dof, |r, d| pos[d][(r, i)]);
-                let v = Matrix::from_fn(k, self.dof, |r, d| vel[d][(r, i)]);
-                Trajectory::with_velocities(times.to_vec(), p, Some(v))
+        let grid = self.design(times, with_vel)?;
+        let dphi = match (&grid.dphi, with_vel) {
+            (Some(d), true) => Some(d),
+            (None, true) => {
+                return Err(Error::numerical(
+                    "internal: a velocity design was asked for but not built",
+                ))
+            }
+            _ => None,
+        };
+        // Factor Σ_w once, before the batches share it.
+        self.weights.factor()?;
+        let (b, k, dof) = (self.basis.len(), times.len(), self.dof);
+        let block = k * dof;
+        let base = rng.next_u64();
+        let batches: Vec<Vec<Trajectory>> = (0..n.div_ceil(SAMPLE_BATCH))
+            .into_par_iter()
+            .map(|batch| {
+                let first = batch * SAMPLE_BATCH;
+                let m = SAMPLE_BATCH.min(n - first);
+                let mut stream = crate::rng::stream(base, 0, batch as u64);
+                let w = self.weights.sample_columns(m, &mut stream)?;
+                let w = nalgebra::DMatrixView::from_slice(w.as_slice(), b, dof * m);
+                let pos = &grid.phi * w;
+                let vel = dphi.map(|d| d * w);
+                let cut = |y: &Matrix, i: usize| {
+                    Matrix::from_column_slice(k, dof, &y.as_slice()[i * block..(i + 1) * block])
+                };
+                Ok((0..m)
+                    .map(|i| {
+                        let v = vel.as_ref().map(|v| cut(v, i));
+                        Trajectory::trusted(times.to_vec(), cut(&pos, i), v)
+                    })
+                    .collect())
             })
-            .collect()
+            .collect::<Result<_>>()?;
+        Ok(batches.into_iter().flatten().collect())
     }
 
     /// The state distribution on a time grid with the exact transitions between
@@ -385,5 +499,36 @@ impl ProMp {
             transitions: trans,
         };
         TrajDist::new(self.dof, times.to_vec(), means, covs, Some(process))
+    }
+}
+
+/// The position variances φ_kᵀ Σ_dd φ_k of every time k and DOF d, written into
+/// `out` (K × DOFs, column-major) from Φ (`phi`, K × B, column-major) and the
+/// diagonal blocks Σ_dd of Σ_w (`cov`).
+///
+/// With the columns Φ_i of Φ (one basis over all times) and Σ_dd symmetric,
+/// var_d = Σ_i Σ_dd,ii Φ_i∘Φ_i + 2 Σ_{i<j} Σ_dd,ij Φ_i∘Φ_j: the B(B+1)/2
+/// products Φ_i∘Φ_j are formed once for all DOFs, and each DOF is then a sum
+/// of scaled copies of them, contiguous over the times. This halves the work
+/// of (Φ Σ_dd) ∘ Φ and vectorises, where a general matrix product with the
+/// small inner dimension B does not.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+fn grid_variances(phi: &[f64], k: usize, b: usize, cov: &Matrix, out: &mut [f64]) {
+    let pairs: Vec<(usize, usize)> = (0..b).flat_map(|j| (j..b).map(move |i| (i, j))).collect();
+    let mut products = vec![0.0; pairs.len() * k];
+    for (p, &(i, j)) in products.chunks_exact_mut(k).zip(&pairs) {
+        let (ci, cj) = (&phi[i * k..(i + 1) * k], &phi[j * k..(j + 1) * k]);
+        for ((x, a), c) in p.iter_mut().zip(ci).zip(cj) {
+            *x = a * c;
+        }
+    }
+    let product_cols: Vec<&[f64]> = products.chunks_exact(k).collect();
+    let mut coef = vec![0.0; pairs.len()];
+    for (d, var) in out.chunks_exact_mut(k).enumerate() {
+        for (c, &(i, j)) in coef.iter_mut().zip(&pairs) {
+            *c = cov[(d * b + i, d * b + j)] * if i == j { 1.0 } else { 2.0 };
+        }
+        var.iter_mut().for_each(|v| *v = 0.0);
+        crate::math::linalg::accumulate_weighted(var, &coef, &product_cols, 0);
     }
 }

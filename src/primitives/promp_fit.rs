@@ -94,8 +94,11 @@ fn design(basis: &BasisSet, z: Vec<f64>) -> Design {
     Design { z, phi, gram }
 }
 
-/// Learn a ProMP from demonstrations.
-pub fn fit(demos: &[Trajectory], o: &FitOptions) -> Result<ProMp> {
+/// Learn a ProMP from demonstrations (owned trajectories or references to
+/// them, so that a script's array is read in place rather than copied).
+pub fn fit<D: AsRef<Trajectory>>(demos: &[D], o: &FitOptions) -> Result<ProMp> {
+    let demos: Vec<&Trajectory> = demos.iter().map(AsRef::as_ref).collect();
+    let demos = demos.as_slice();
     if demos.is_empty() {
         return Err(Error::invalid(
             "promp_fit needs at least one demonstration, got 0",
@@ -214,7 +217,7 @@ fn posterior_factor(l: &Matrix, g: &Design, noise: &Vector, b: usize) -> Result<
 }
 
 fn em(
-    demos: &[Trajectory],
+    demos: &[&Trajectory],
     designs: &[Design],
     group: &[usize],
     init: ProMp,

@@ -14,10 +14,33 @@ pub struct Trajectory {
     velocities: Option<Matrix>,
 }
 
+impl AsRef<Trajectory> for Trajectory {
+    fn as_ref(&self) -> &Trajectory {
+        self
+    }
+}
+
 impl Trajectory {
     /// A trajectory from times and positions (one row per time).
     pub fn new(times: Vec<f64>, positions: Matrix) -> Result<Self> {
         Self::with_velocities(times, positions, None)
+    }
+
+    /// A trajectory whose parts are consistent by construction (draws from a
+    /// distribution on a checked time grid): the checks of [`with_velocities`]
+    /// run only in debug builds, so that sampling many trajectories does not
+    /// re-scan every value.
+    ///
+    /// [`with_velocities`]: Trajectory::with_velocities
+    pub(crate) fn trusted(times: Vec<f64>, positions: Matrix, velocities: Option<Matrix>) -> Self {
+        debug_assert!(
+            Self::with_velocities(times.clone(), positions.clone(), velocities.clone()).is_ok()
+        );
+        Trajectory {
+            times,
+            positions,
+            velocities,
+        }
     }
 
     /// A trajectory with given velocities (same shape as the positions).

@@ -67,6 +67,24 @@ fn times_of(d: &Dynamic, what: &str) -> RResult<Vec<f64>> {
     Ok(vector(d, what)?.as_slice().to_vec())
 }
 
+/// Run `f` on the trajectories of a script array, borrowed in place.
+fn with_demos<R>(demos: &Array, f: impl FnOnce(&[&Trajectory]) -> RResult<R>) -> RResult<R> {
+    let locks = demos
+        .iter()
+        .enumerate()
+        .map(|(i, x)| {
+            x.read_lock::<Trajectory>().ok_or_else(|| {
+                err(format!(
+                    "promp_fit: demos[{i}] must be a Trajectory, got {}",
+                    type_name(x)
+                ))
+            })
+        })
+        .collect::<RResult<Vec<_>>>()?;
+    let refs: Vec<&Trajectory> = locks.iter().map(|l| &**l).collect();
+    f(&refs)
+}
+
 fn to_array<T: Clone + Send + Sync + 'static>(xs: Vec<T>) -> Array {
     xs.into_iter().map(Dynamic::from).collect()
 }
@@ -200,6 +218,34 @@ pub fn register(r: &mut Registrar) {
             })
         },
     );
+    // The same two, for a variable holding an array: Rhai then passes the
+    // array by reference, and the demonstrations are read in place instead of
+    // being copied twice (once into the argument, once out of the Dynamics).
+    r.engine.register_fn(
+        "promp_fit",
+        |demos: &mut Array, opts: Map| -> RResult<ProMp> {
+            guard(|| {
+                let o = Opts::new(
+                    &opts,
+                    "promp_fit",
+                    &[
+                        "basis",
+                        "width",
+                        "ridge",
+                        "method",
+                        "noise",
+                        "prior",
+                        "iterations",
+                    ],
+                )?;
+                with_demos(demos, |d| Ok(fit(d, &fit_opts(&o)?)?))
+            })
+        },
+    );
+    r.engine
+        .register_fn("promp_fit", |demos: &mut Array| -> RResult<ProMp> {
+            guard(|| with_demos(demos, |d| Ok(fit(d, &FitOptions::default())?)))
+        });
     r.func(
         "promp_fit",
         "promp_fit(demos) -> ProMP",
@@ -412,18 +458,23 @@ pub fn register(r: &mut Registrar) {
     let env = r.env();
     r.func(
         "sample",
-        "p.sample(n, #{ seed, times }) -> array of Trajectory",
-        "draw n movements (w ~ N(μ_w, Σ_w)) with positions and velocities",
+        "p.sample(n, #{ seed, times, velocities }) -> array of Trajectory",
+        "draw n movements (w ~ N(μ_w, Σ_w)) with exact velocities (velocities: false: positions only, half the work)",
         move |p: &mut ProMp, n: Dynamic, opts: Map| -> RResult<Array> {
             guard(|| {
-                let o = Opts::new(&opts, "sample", &["seed", "times"])?;
+                let o = Opts::new(&opts, "sample", &["seed", "times", "velocities"])?;
                 let n = count(&n, "sample: n")?;
                 let times = match o.get("times") {
                     Some(d) => times_of(d, "sample: option `times`")?,
                     None => p.default_times(100),
                 };
                 let mut rng = crate::rng::from_seed(env.seed_from(&o, "seed")?);
-                Ok(to_array(p.sample(n, &times, &mut rng)?))
+                let draws = if o.bool("velocities", true)? {
+                    p.sample(n, &times, &mut rng)?
+                } else {
+                    p.sample_positions(n, &times, &mut rng)?
+                };
+                Ok(to_array(draws))
             })
         },
     );
