@@ -514,6 +514,137 @@ fn bad_input_is_a_clear_error() {
         .contains("same number of DOFs"));
 }
 
+// ------------------------------------------------- fast paths and caches ----
+
+/// The same ProMP with an empty basis-matrix cache.
+fn fresh(p: &ProMp) -> ProMp {
+    ProMp::new(
+        p.basis().clone(),
+        p.dof(),
+        p.duration(),
+        p.weights().clone(),
+        p.noise().clone(),
+    )
+    .unwrap()
+}
+
+#[test]
+fn grid_queries_agree_with_pointwise_ones_and_survive_grid_changes() {
+    let p = known(3, 8, 40, 0.2);
+    let a = grid(25);
+    let b: Vec<f64> = (0..13).map(|k| (k as f64 / 12.0).powi(2)).collect();
+    // Fill the cache with grid a, then condition: q shares p's cache.
+    let _ = p.mean_traj(&a).unwrap();
+    let q = p
+        .condition(
+            0.4,
+            &Vector::from_vec(vec![0.1, -0.2, 0.3]),
+            &Accuracy::Scalar(1e-4),
+        )
+        .unwrap();
+    for times in [&a, &b, &a] {
+        let (m, s) = (q.mean_traj(times).unwrap(), q.std_traj(times).unwrap());
+        let f = fresh(&q);
+        // Cached or not, the same bits.
+        assert_eq!(m, f.mean_traj(times).unwrap());
+        assert_eq!(s, f.std_traj(times).unwrap());
+        // And the same values as the per-time queries (marginals of Ψ_tᵀ w).
+        for (k, &t) in times.iter().enumerate() {
+            let mt = q.mean(t).unwrap();
+            let st = q.std(t).unwrap();
+            let ct = q.cov(t).unwrap();
+            for d in 0..3 {
+                assert!((m[(k, d)] - mt[d]).abs() < 1e-12, "mean t={t} d={d}");
+                assert!((s[(k, d)] - st[d]).abs() < 1e-12, "std t={t} d={d}");
+                assert!((s[(k, d)].powi(2) - ct[(d, d)]).abs() < 1e-12);
+            }
+        }
+    }
+}
+
+#[test]
+fn conditioning_matches_the_dense_observation_model() {
+    // Σ' and μ' from the structured update equal Gaussian::condition with the
+    // dense observation matrix H = Ψ_tᵀ (DOFs × DOFs·B).
+    let (dof, nb) = (4, 7);
+    let p = known(dof, nb, 41, -0.1);
+    let t = 0.37;
+    let psi = p.basis().eval(t / p.duration());
+    let h = Matrix::from_fn(
+        dof,
+        dof * nb,
+        |d, j| {
+            if j / nb == d {
+                psi[j % nb]
+            } else {
+                0.0
+            }
+        },
+    );
+    let y = Vector::from_vec(vec![0.3, -0.2, 0.1, 0.5]);
+    let r = Matrix::from_fn(dof, dof, |i, j| if i == j { 2e-3 } else { 5e-4 });
+    let want = p.weights().condition(&h, &y, &r).unwrap();
+    let got = p.condition(t, &y, &Accuracy::Matrix(r)).unwrap();
+    let scale = p.weights().cov().amax();
+    assert!((got.weights().mean() - want.mean()).amax() < 1e-10);
+    assert!((got.weights().cov() - want.cov()).amax() < 1e-12 * scale.max(1.0));
+    // The updated covariance is exactly symmetric.
+    assert_eq!(got.weights().cov(), &got.weights().cov().transpose());
+}
+
+#[test]
+fn sampling_is_the_same_at_any_thread_count_and_for_any_count() {
+    let p = known(3, 6, 42, 0.0);
+    let times = grid(30);
+    let draw = |threads: usize, n: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| p.sample(n, &times, &mut from_seed(5)).unwrap())
+    };
+    let one = draw(1, 37);
+    let three = draw(3, 37);
+    let fewer = draw(2, 20);
+    for (a, b) in one.iter().zip(&three) {
+        assert_eq!(a.positions(), b.positions());
+        assert_eq!(a.velocities(), b.velocities());
+    }
+    // The first n draws do not depend on how many are asked for.
+    for (a, b) in one.iter().zip(&fewer) {
+        assert_eq!(a.positions(), b.positions());
+    }
+    // Positions only: the same draws.
+    let pos = p.sample_positions(37, &times, &mut from_seed(5)).unwrap();
+    for (a, b) in one.iter().zip(&pos) {
+        assert_eq!(a.positions(), b.positions());
+    }
+}
+
+#[test]
+fn samples_have_the_promp_moments() {
+    // 4000 draws: mean and std at three times within 5 % of the std (the
+    // standard errors are 1.6 % and 1.1 % of it).
+    let p = known(2, 6, 43, 0.3);
+    let times = vec![0.1, 0.5, 0.9];
+    let draws = p.sample(4000, &times, &mut from_seed(6)).unwrap();
+    for (k, &t) in times.iter().enumerate() {
+        let (m, s) = (p.mean(t).unwrap(), p.std(t).unwrap());
+        let (mv, sv) = (p.mean_vel(t).unwrap(), p.std_vel(t).unwrap());
+        for d in 0..2 {
+            let xs: Vec<f64> = draws.iter().map(|x| x.positions()[(k, d)]).collect();
+            let vs: Vec<f64> = draws.iter().map(|x| x.velocities()[(k, d)]).collect();
+            for (vals, mu, sd) in [(&xs, m[d], s[d]), (&vs, mv[d], sv[d])] {
+                let n = vals.len() as f64;
+                let mean = vals.iter().sum::<f64>() / n;
+                let var = vals.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+                assert!((mean - mu).abs() < 0.05 * sd, "mean t={t} d={d}");
+                assert!((var.sqrt() - sd).abs() < 0.05 * sd, "std t={t} d={d}");
+            }
+        }
+    }
+}
+
 // -------------------------------------------------------------- scripts ----
 
 /// A runtime with `demos` (40 movements of a known 2-DOF ProMP) in its scope.
@@ -663,6 +794,15 @@ fn script_bad_input_errors() {
             "promp_fit([demos[0], p.sample(1)[0], 3])",
             "must be a Trajectory",
         ),
+        (
+            "let bad = [demos[0], 3]; promp_fit(bad)",
+            "demos[1] must be a Trajectory",
+        ),
+        (
+            "let bad = [demos[0], 3]; promp_fit(bad, #{ basis: 6 })",
+            "demos[1] must be a Trajectory",
+        ),
+        ("p.sample(3, #{ velocities: 1 })", "true or false"),
         ("coactivate([p, p], [1.0])", "one activation per ProMP"),
         ("coactivate([p, p], [0.0, 0.0])", "all are zero"),
         (
@@ -683,6 +823,42 @@ fn script_bad_input_errors() {
         .push("other", rhai::Dynamic::from(other[0].clone()));
     let e = script_err(&mut rt, "promp_fit([demos[0], other])");
     assert!(e.contains("same number of DOFs"), "{e}");
+}
+
+#[test]
+fn script_fit_reads_a_variable_in_place_and_samples_positions_only() {
+    let (mut rt, _) = runtime_with_demos();
+    // A variable (passed by reference) and a temporary array fit the same ProMP.
+    let a: ProMp = rt.eval("promp_fit(demos, #{ basis: 6 })").unwrap().cast();
+    let b: ProMp = rt
+        .eval("promp_fit(demos.map(|d| d), #{ basis: 6 })")
+        .unwrap()
+        .cast();
+    let c: ProMp = rt.eval("promp_fit(demos)").unwrap().cast();
+    assert_eq!(a, b);
+    assert_eq!(c.weights().dim(), 2 * 10);
+    // The array is left as it was.
+    assert_eq!(rt.eval("demos.len()").unwrap().as_int().unwrap(), 40);
+    // Positions-only draws are the same draws as the full ones.
+    let _ = rt.eval("let p = promp_fit(demos, #{ basis: 6 });").unwrap();
+    let full: rhai::Array = rt
+        .eval("p.sample(5, #{ seed: 9, times: [0.0, 0.25, 0.5, 0.75, 1.0] })")
+        .unwrap()
+        .cast();
+    let pos: rhai::Array = rt
+        .eval("p.sample(5, #{ seed: 9, times: [0.0, 0.25, 0.5, 0.75, 1.0], velocities: false })")
+        .unwrap()
+        .cast();
+    for (f, q) in full.iter().zip(&pos) {
+        let f = f
+            .clone()
+            .cast::<modpol::primitives::trajectory::Trajectory>();
+        let q = q
+            .clone()
+            .cast::<modpol::primitives::trajectory::Trajectory>();
+        assert_eq!(f.positions(), q.positions());
+        assert_eq!(q.velocities().shape(), f.velocities().shape());
+    }
 }
 
 #[test]

@@ -181,6 +181,58 @@ mod tests {
     use super::*;
 
     #[test]
+    fn symmetric_downdate_matches_the_dense_product() {
+        let mut rng = crate::rng::from_seed(7);
+        for (n, m) in [(1, 1), (5, 3), (16, 2), (17, 7), (33, 4), (70, 7)] {
+            let g = |r: usize, c: usize, rng: &mut crate::rng::Rng| {
+                Matrix::from_fn(r, c, |_, _| {
+                    rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, rng)
+                })
+            };
+            let x = g(n, n, &mut rng);
+            let sigma = &x * x.transpose();
+            let a = g(n, m, &mut rng);
+            let c = g(m, m, &mut rng);
+            let c = &c * c.transpose();
+            // B = A C with C symmetric, so A Bᵀ = A C Aᵀ is symmetric.
+            let b = &a * &c;
+            let want = &sigma - &a * b.transpose();
+            let got = symmetric_downdate(&sigma, &a, &b);
+            assert!(
+                (&got - &want).amax() < 1e-12 * want.amax().max(1.0),
+                "n={n} m={m}"
+            );
+            assert_eq!(got, got.transpose(), "n={n} m={m}");
+        }
+    }
+
+    #[test]
+    fn accumulate_weighted_is_the_plain_sum_bit_for_bit() {
+        let mut rng = crate::rng::from_seed(8);
+        let mut r =
+            || rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, &mut rng);
+        for len in 0..41 {
+            for offset in [0, 3] {
+                let coef: Vec<f64> = (0..5).map(|_| r()).collect();
+                let cols: Vec<Vec<f64>> = (0..5)
+                    .map(|_| (0..len + offset).map(|_| r()).collect())
+                    .collect();
+                let xs: Vec<&[f64]> = cols.iter().map(|c| c.as_slice()).collect();
+                let y0: Vec<f64> = (0..len).map(|_| r()).collect();
+                let mut y = y0.clone();
+                accumulate_weighted(&mut y, &coef, &xs, offset);
+                for t in 0..len {
+                    let mut want = y0[t];
+                    for (c, x) in coef.iter().zip(&cols) {
+                        want += c * x[offset + t];
+                    }
+                    assert_eq!(y[t], want, "len={len} offset={offset} t={t}");
+                }
+            }
+        }
+    }
+
+    #[test]
     fn jitter_rescues_semidefinite() {
         // Rank-1 matrix: positive semi-definite, not definite.
         let v = Vector::from_vec(vec![1.0, 2.0, 3.0]);

@@ -449,8 +449,11 @@ impl ProMp {
                 let first = batch * SAMPLE_BATCH;
                 let m = SAMPLE_BATCH.min(n - first);
                 let mut stream = crate::rng::stream(base, 0, batch as u64);
-                let w = self.weights.sample_columns(m, &mut stream)?;
-                let w = nalgebra::DMatrixView::from_slice(w.as_slice(), b, dof * m);
+                // A short last batch is still drawn and multiplied in full (and
+                // cut), so that every draw comes out of the same arithmetic
+                // whatever n is.
+                let w = self.weights.sample_columns(SAMPLE_BATCH, &mut stream)?;
+                let w = nalgebra::DMatrixView::from_slice(w.as_slice(), b, dof * SAMPLE_BATCH);
                 let pos = &grid.phi * w;
                 let vel = dphi.map(|d| d * w);
                 let cut = |y: &Matrix, i: usize| {
