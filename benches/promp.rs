@@ -9,7 +9,8 @@
 //! (the basis matrix is cached, as in any loop over via-points);
 //! `condition_mean_std_100_fresh` builds the ProMP anew each time, so Φ is
 //! evaluated too. Each script runs in a block so that its `let` does not pile
-//! up in the shared scope from one iteration to the next.
+//! up in the shared scope from one iteration to the next, and repeats its
+//! operation REPS times per evaluation (see below).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use modpol::math::gaussian::Gaussian;
@@ -106,7 +107,12 @@ fn bench_promp(c: &mut Criterion) {
     });
     g.finish();
 
-    // The same operations from a script (AST compiled once).
+    // The same operations from a script (AST compiled once). A script runs an
+    // operation in its own flow, so each is repeated REPS times inside one
+    // evaluation (per-evaluation setup such as Rhai's fresh function-lookup
+    // caches is a host's cost, not the operation's) and the time is divided
+    // by REPS.
+    const REPS: u32 = 10;
     let rt = Runtime::new();
     let mut scope = Scope::new();
     let arr: rhai::Array = demos.iter().cloned().map(Dynamic::from).collect();
@@ -114,10 +120,13 @@ fn bench_promp(c: &mut Criterion) {
     scope.push("p", p.clone());
     scope.push("y", y.clone());
     scope.push("ts", Vector::from_vec(ts.clone()));
-    let compile = |src: &str| rt.compile(src, "bench").unwrap();
+    let compile = |op: &str| {
+        let src = format!("{{ let out = (); for rep in 0..{REPS} {{ out = {{ {op} }}; }} out }}");
+        rt.compile(&src, "bench").unwrap()
+    };
     let fit_lsq = compile("promp_fit(demos, #{ basis: 10 })");
     let fit_em = compile("promp_fit(demos, #{ basis: 10, method: \"em\" })");
-    let cond = compile("{ let q = p.condition(0.5, y, 1e-4); [q.mean_traj(ts), q.std_traj(ts)] }");
+    let cond = compile("let q = p.condition(0.5, y, 1e-4); [q.mean_traj(ts), q.std_traj(ts)]");
     let sample = compile("p.sample(100, #{ seed: 3, times: ts })");
     let sample_pos = compile("p.sample(100, #{ seed: 3, times: ts, velocities: false })");
     let ctrl = compile("p.controller(#{ dt: 0.01 })");
@@ -131,10 +140,16 @@ fn bench_promp(c: &mut Criterion) {
         ("controller_gains_100", &ctrl),
     ] {
         g.bench_function(name, |b| {
-            b.iter(|| {
-                rt.engine()
-                    .eval_ast_with_scope::<Dynamic>(&mut scope, ast)
-                    .unwrap()
+            b.iter_custom(|iters| {
+                let start = std::time::Instant::now();
+                for _ in 0..iters {
+                    let out = rt
+                        .engine()
+                        .eval_ast_with_scope::<Dynamic>(&mut scope, ast)
+                        .unwrap();
+                    std::hint::black_box(out);
+                }
+                start.elapsed() / REPS
             })
         });
     }

@@ -104,6 +104,65 @@ impl BasisSet {
         self.width
     }
 
+    /// φ_i(z) / max_j φ_j(z) into `psi`, from log φ_i (any kind, any centres).
+    fn raw_by_logs(&self, z: f64, psi: &mut [f64]) {
+        let mut m = f64::NEG_INFINITY;
+        for (i, l) in psi.iter_mut().enumerate() {
+            *l = self.log_raw(z, i).0;
+            m = m.max(*l);
+        }
+        for l in psi.iter_mut() {
+            *l = (*l - m).exp();
+        }
+    }
+
+    /// The spacing Δ of Gaussian bases whose centres are evenly spaced (as
+    /// `gaussian(n, …)` makes them), else None.
+    fn uniform_spacing(&self) -> Option<f64> {
+        let c = &self.centres;
+        let n = c.len();
+        if self.kind != BasisKind::Gaussian || n < 2 {
+            return None;
+        }
+        let step = (c[n - 1] - c[0]) / (n - 1) as f64;
+        let even = step > 0.0
+            && c.iter()
+                .enumerate()
+                .all(|(i, &ci)| (ci - (c[0] + i as f64 * step)).abs() <= 1e-12 * step);
+        even.then_some(step)
+    }
+
+    /// Evenly spaced Gaussian bases relative to the one nearest z, with three
+    /// exponentials instead of one per basis. With u = z − c_* (|u| ≤ Δ/2 inside
+    /// the centres), neighbouring ratios are φ_{i+1}/φ_i = exp(u_iΔ/h − Δ²/(2h))
+    /// and shrink by q = exp(−Δ²/h) per step outwards (likewise downwards), so
+    /// φ_* = 1 and every ratio is at most 1: nothing overflows, far bases
+    /// underflow to 0 as they do in the log domain, and the sum is at least 1.
+    /// Each step adds a rounding, so ψ agrees with the log-domain values to a
+    /// few ulps per basis of distance.
+    fn raw_by_recurrence(&self, z: f64, step: f64, psi: &mut [f64]) {
+        let n = psi.len();
+        let h = self.width;
+        let c0 = self.centres[0];
+        let nearest = ((z - c0) / step).round().clamp(0.0, (n - 1) as f64) as usize;
+        let u = z - self.centres[nearest];
+        let q = (-step * step / h).exp();
+        let half = step * step / (2.0 * h);
+        psi[nearest] = 1.0;
+        let (mut value, mut ratio) = (1.0, (u * step / h - half).exp());
+        for p in psi.iter_mut().skip(nearest + 1) {
+            value *= ratio;
+            *p = value;
+            ratio *= q;
+        }
+        let (mut value, mut ratio) = (1.0, (-u * step / h - half).exp());
+        for p in psi[..nearest].iter_mut().rev() {
+            value *= ratio;
+            *p = value;
+            ratio *= q;
+        }
+    }
+
     /// log φ_i(z) and d log φ_i / dz for every basis.
     fn log_raw(&self, z: f64, i: usize) -> (f64, f64) {
         let c = self.centres[i];
@@ -147,17 +206,11 @@ impl BasisSet {
     pub fn eval_into(&self, z: f64, psi: &mut [f64], dpsi: Option<&mut [f64]>) {
         let n = self.len();
         debug_assert!(psi.len() == n && dpsi.as_ref().is_none_or(|d| d.len() == n));
-        // log φ_i first (into psi), then ψ_i = exp(log φ_i − max) / S.
-        let mut m = f64::NEG_INFINITY;
-        for (i, l) in psi.iter_mut().enumerate() {
-            *l = self.log_raw(z, i).0;
-            m = m.max(*l);
+        match self.uniform_spacing() {
+            Some(step) => self.raw_by_recurrence(z, step, psi),
+            None => self.raw_by_logs(z, psi),
         }
-        let mut s = 0.0;
-        for l in psi.iter_mut() {
-            *l = (*l - m).exp();
-            s += *l;
-        }
+        let s: f64 = psi.iter().sum();
         let inv = 1.0 / s;
         psi.iter_mut().for_each(|p| *p *= inv);
         if let Some(dpsi) = dpsi {
@@ -218,6 +271,49 @@ impl Phase {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn recurrence_agrees_with_the_log_domain() {
+        // Evenly spaced Gaussians take the three-exponential recurrence (and
+        // uneven centres do not); it agrees with the log-domain values within
+        // the conditioning of ψ (see below), also for very narrow and very
+        // wide bases and for phases outside the centres.
+        for n in [2, 3, 10, 50] {
+            for width in [None, Some(1e-6), Some(1e-3), Some(0.5)] {
+                let fast = BasisSet::gaussian(n, width).unwrap();
+                let step = fast.uniform_spacing().expect("evenly spaced");
+                if n > 2 {
+                    let mut c = fast.centres().to_vec();
+                    c[n / 2] += 1e-9;
+                    let uneven = BasisSet::gaussian_at(c, fast.width()).unwrap();
+                    assert!(uneven.uniform_spacing().is_none());
+                }
+                for k in 0..=40 {
+                    let z = -0.1 + 1.2 * k as f64 / 40.0;
+                    let (a, da) = fast.eval_with_derivative(z);
+                    let mut direct = vec![0.0; n];
+                    fast.raw_by_logs(z, &mut direct);
+                    let s: f64 = direct.iter().sum();
+                    for i in 0..n {
+                        let want = direct[i] / s;
+                        // Both are exp of rounded exponents: relative errors
+                        // of order ε·(|log ψ| + Δ²/h), the conditioning of ψ
+                        // itself (narrow bases make ψ steep in z).
+                        let spread = step * step / fast.width();
+                        let cond = 1.0 + want.ln().abs().min(800.0) + spread;
+                        let tol = 1e-14 * cond * want + 1e-300;
+                        assert!(
+                            (a[i] - want).abs() <= tol,
+                            "n={n} w={width:?} z={z} i={i}: {} vs {want}",
+                            a[i]
+                        );
+                        assert!(da[i].is_finite());
+                    }
+                    assert!((a.sum() - 1.0).abs() < 1e-14);
+                }
+            }
+        }
+    }
 
     #[test]
     fn normalised_and_smooth() {

@@ -599,9 +599,13 @@ mod tests {
                     let want = d.basis.eval(t / (1.3 * d.period));
                     assert!(lo < hi);
                     for i in 0..nb {
+                        // BasisSet evaluates evenly spaced Gaussians by a
+                        // recurrence (a few ulps per basis of distance).
                         assert!(
-                            (psi[i] - want[i]).abs() < 1e-15,
-                            "{kind:?} {nb} t={t} i={i}"
+                            (psi[i] - want[i]).abs() < 1e-14,
+                            "{kind:?} {nb} t={t} i={i}: {} vs {}",
+                            psi[i],
+                            want[i]
                         );
                         if i < lo || i >= hi {
                             assert_eq!(psi[i], 0.0);
