@@ -147,7 +147,7 @@ fn bench_promp(c: &mut Criterion) {
                         .engine()
                         .eval_ast_with_scope::<Dynamic>(&mut scope, ast)
                         .unwrap();
-                    std::hint::black_box(out);
+                    drop(std::hint::black_box(out));
                 }
                 start.elapsed() / REPS
             })
