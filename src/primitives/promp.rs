@@ -72,6 +72,31 @@ pub(crate) struct Design {
     pub(crate) phi: Matrix,
     /// Φ̇: ψ'(z_k) ż in row k, when asked for.
     pub(crate) dphi: Option<Matrix>,
+    /// The products Φ_i∘Φ_j (i ≥ j) of basis columns over the grid, made on
+    /// the first `std_traj` (see [`grid_variances`]).
+    pair_products: std::sync::OnceLock<PairProducts>,
+}
+
+/// Φ_i∘Φ_j for every pair i ≥ j, each a column of K values.
+struct PairProducts {
+    pairs: Vec<(usize, usize)>,
+    values: Vec<f64>,
+}
+
+impl PairProducts {
+    fn of(phi: &Matrix) -> Self {
+        let (k, b) = phi.shape();
+        let phi = phi.as_slice();
+        let pairs: Vec<(usize, usize)> = (0..b).flat_map(|j| (j..b).map(move |i| (i, j))).collect();
+        let mut values = vec![0.0; pairs.len() * k];
+        for (p, &(i, j)) in values.chunks_exact_mut(k).zip(&pairs) {
+            let (ci, cj) = (&phi[i * k..(i + 1) * k], &phi[j * k..(j + 1) * k]);
+            for ((x, a), c) in p.iter_mut().zip(ci).zip(cj) {
+                *x = a * c;
+            }
+        }
+        PairProducts { pairs, values }
+    }
 }
 
 /// Which derivative of a DOF an observation row reads.
@@ -327,9 +352,12 @@ impl ProMp {
     pub fn std_traj(&self, times: &[f64]) -> Result<Matrix> {
         let grid = self.design(times, false)?;
         let k = times.len();
+        let products = grid
+            .pair_products
+            .get_or_init(|| PairProducts::of(&grid.phi));
         let mut out = Matrix::zeros(k, self.dof);
         grid_variances(
-            grid.phi.as_slice(),
+            products,
             k,
             self.basis.len(),
             self.weights.cov(),
@@ -385,6 +413,7 @@ impl ProMp {
             times: times.to_vec(),
             phi: phit.transpose(),
             dphi: with_vel.then(|| dphit.transpose()),
+            pair_products: std::sync::OnceLock::new(),
         })
     }
 
@@ -506,29 +535,21 @@ impl ProMp {
 }
 
 /// The position variances φ_kᵀ Σ_dd φ_k of every time k and DOF d, written into
-/// `out` (K × DOFs, column-major) from Φ (`phi`, K × B, column-major) and the
+/// `out` (K × DOFs, column-major) from the grid's basis products and the
 /// diagonal blocks Σ_dd of Σ_w (`cov`).
 ///
 /// With the columns Φ_i of Φ (one basis over all times) and Σ_dd symmetric,
 /// var_d = Σ_i Σ_dd,ii Φ_i∘Φ_i + 2 Σ_{i<j} Σ_dd,ij Φ_i∘Φ_j: the B(B+1)/2
-/// products Φ_i∘Φ_j are formed once for all DOFs, and each DOF is then a sum
+/// products Φ_i∘Φ_j are formed once per grid (and kept with it), and each DOF is then a sum
 /// of scaled copies of them, contiguous over the times. This halves the work
 /// of (Φ Σ_dd) ∘ Φ and vectorises, where a general matrix product with the
 /// small inner dimension B does not.
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
-fn grid_variances(phi: &[f64], k: usize, b: usize, cov: &Matrix, out: &mut [f64]) {
-    let pairs: Vec<(usize, usize)> = (0..b).flat_map(|j| (j..b).map(move |i| (i, j))).collect();
-    let mut products = vec![0.0; pairs.len() * k];
-    for (p, &(i, j)) in products.chunks_exact_mut(k).zip(&pairs) {
-        let (ci, cj) = (&phi[i * k..(i + 1) * k], &phi[j * k..(j + 1) * k]);
-        for ((x, a), c) in p.iter_mut().zip(ci).zip(cj) {
-            *x = a * c;
-        }
-    }
-    let product_cols: Vec<&[f64]> = products.chunks_exact(k).collect();
-    let mut coef = vec![0.0; pairs.len()];
+fn grid_variances(products: &PairProducts, k: usize, b: usize, cov: &Matrix, out: &mut [f64]) {
+    let product_cols: Vec<&[f64]> = products.values.chunks_exact(k).collect();
+    let mut coef = vec![0.0; products.pairs.len()];
     for (d, var) in out.chunks_exact_mut(k).enumerate() {
-        for (c, &(i, j)) in coef.iter_mut().zip(&pairs) {
+        for (c, &(i, j)) in coef.iter_mut().zip(&products.pairs) {
             *c = cov[(d * b + i, d * b + j)] * if i == j { 1.0 } else { 2.0 };
         }
         var.iter_mut().for_each(|v| *v = 0.0);

@@ -90,9 +90,9 @@ pub fn guard<T>(f: impl FnOnce() -> RResult<T>) -> RResult<T> {
 
 /// A number from an integer or a float.
 pub fn num(d: &Dynamic, what: &str) -> RResult<f64> {
-    if let Some(x) = d.clone().try_cast::<f64>() {
+    if let Ok(x) = d.as_float() {
         Ok(x)
-    } else if let Some(i) = d.clone().try_cast::<i64>() {
+    } else if let Ok(i) = d.as_int() {
         Ok(i as f64)
     } else {
         Err(err(format!(
@@ -104,9 +104,9 @@ pub fn num(d: &Dynamic, what: &str) -> RResult<f64> {
 
 /// An integer (a float with no fractional part is accepted too).
 pub fn int(d: &Dynamic, what: &str) -> RResult<i64> {
-    if let Some(i) = d.clone().try_cast::<i64>() {
+    if let Ok(i) = d.as_int() {
         Ok(i)
-    } else if let Some(x) = d.clone().try_cast::<f64>() {
+    } else if let Ok(x) = d.as_float() {
         if x.fract() == 0.0 && x.is_finite() {
             Ok(x as i64)
         } else {
@@ -128,8 +128,9 @@ pub fn count(d: &Dynamic, what: &str) -> RResult<usize> {
 
 /// A vector from a `Vector` or an array of numbers.
 pub fn vector(d: &Dynamic, what: &str) -> RResult<Vector> {
-    if let Some(v) = d.clone().try_cast::<Vector>() {
-        return Ok(v);
+    // Borrow rather than clone the Dynamic: one copy of the data, not two.
+    if let Some(v) = d.read_lock::<Vector>() {
+        return Ok(v.clone());
     }
     if let Some(a) = d.clone().try_cast::<Array>() {
         let xs = a

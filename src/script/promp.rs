@@ -64,6 +64,9 @@ impl Activation {
 }
 
 fn times_of(d: &Dynamic, what: &str) -> RResult<Vec<f64>> {
+    if let Some(v) = d.read_lock::<Vector>() {
+        return Ok(v.as_slice().to_vec());
+    }
     Ok(vector(d, what)?.as_slice().to_vec())
 }
 
