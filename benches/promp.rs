@@ -85,13 +85,14 @@ fn bench_promp(c: &mut Criterion) {
         })
     });
     g.bench_function("condition_mean_std_100_fresh", |b| {
-        b.iter_batched(
+        // The fixture is built and dropped outside the timing.
+        b.iter_batched_ref(
             || truth_from(&p),
             |p| {
                 let q = p.condition(0.5, &y, &Accuracy::Scalar(1e-4)).unwrap();
                 (q.mean_traj(&ts).unwrap(), q.std_traj(&ts).unwrap())
             },
-            criterion::BatchSize::SmallInput,
+            criterion::BatchSize::PerIteration,
         )
     });
     g.bench_function("sample_100x100", |b| {

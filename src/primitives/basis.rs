@@ -118,7 +118,7 @@ impl BasisSet {
 
     /// The spacing Δ of Gaussian bases whose centres are evenly spaced (as
     /// `gaussian(n, …)` makes them), else None.
-    fn uniform_spacing(&self) -> Option<f64> {
+    pub(crate) fn uniform_spacing(&self) -> Option<f64> {
         let c = &self.centres;
         let n = c.len();
         if self.kind != BasisKind::Gaussian || n < 2 {
@@ -204,9 +204,22 @@ impl BasisSet {
     /// of length `len()`, without allocating: design matrices over a time grid
     /// call this once per time step.
     pub fn eval_into(&self, z: f64, psi: &mut [f64], dpsi: Option<&mut [f64]>) {
+        self.eval_into_spaced(z, psi, dpsi, self.uniform_spacing());
+    }
+
+    /// [`BasisSet::eval_into`] with the spacing check done once by the caller
+    /// (`spacing` must be [`BasisSet::uniform_spacing`]), for many phases.
+    pub(crate) fn eval_into_spaced(
+        &self,
+        z: f64,
+        psi: &mut [f64],
+        dpsi: Option<&mut [f64]>,
+        spacing: Option<f64>,
+    ) {
         let n = self.len();
         debug_assert!(psi.len() == n && dpsi.as_ref().is_none_or(|d| d.len() == n));
-        match self.uniform_spacing() {
+        debug_assert_eq!(spacing, self.uniform_spacing());
+        match spacing {
             Some(step) => self.raw_by_recurrence(z, step, psi),
             None => self.raw_by_logs(z, psi),
         }

@@ -73,7 +73,7 @@ pub(crate) struct Design {
     /// Φ̇: ψ'(z_k) ż in row k, when asked for.
     pub(crate) dphi: Option<Matrix>,
     /// The products Φ_i∘Φ_j (i ≥ j) of basis columns over the grid, made on
-    /// the first `std_traj` (see [`grid_variances`]).
+    /// the first `std_traj` (see [`grid_stds`]).
     pair_products: std::sync::OnceLock<PairProducts>,
 }
 
@@ -348,7 +348,7 @@ impl ProMp {
     }
 
     /// Position standard deviations at each time (rows = times, columns =
-    /// DOFs): var_{k,d} = φ_kᵀ Σ_dd φ_k (see [`grid_variances`]).
+    /// DOFs): sqrt(φ_kᵀ Σ_dd φ_k) (see [`grid_stds`]).
     pub fn std_traj(&self, times: &[f64]) -> Result<Matrix> {
         let grid = self.design(times, false)?;
         let k = times.len();
@@ -356,14 +356,13 @@ impl ProMp {
             .pair_products
             .get_or_init(|| PairProducts::of(&grid.phi));
         let mut out = Matrix::zeros(k, self.dof);
-        grid_variances(
+        grid_stds(
             products,
             k,
             self.basis.len(),
             self.weights.cov(),
             out.as_mut_slice(),
         );
-        out.iter_mut().for_each(|v| *v = v.max(0.0).sqrt());
         Ok(out)
     }
 
@@ -398,15 +397,16 @@ impl ProMp {
         let mut phit = Matrix::zeros(b, k);
         let mut dphit = Matrix::zeros(if with_vel { b } else { 0 }, k);
         let zdot = 1.0 / self.duration;
+        let spacing = self.basis.uniform_spacing();
         for (j, &t) in times.iter().enumerate() {
             let z = self.phase(t)?;
             let psi = &mut phit.as_mut_slice()[j * b..(j + 1) * b];
             if with_vel {
                 let dpsi = &mut dphit.as_mut_slice()[j * b..(j + 1) * b];
-                self.basis.eval_into(z, psi, Some(dpsi));
+                self.basis.eval_into_spaced(z, psi, Some(dpsi), spacing);
                 dpsi.iter_mut().for_each(|x| *x *= zdot);
             } else {
-                self.basis.eval_into(z, psi, None);
+                self.basis.eval_into_spaced(z, psi, None, spacing);
             }
         }
         Ok(Design {
@@ -534,18 +534,18 @@ impl ProMp {
     }
 }
 
-/// The position variances φ_kᵀ Σ_dd φ_k of every time k and DOF d, written into
-/// `out` (K × DOFs, column-major) from the grid's basis products and the
-/// diagonal blocks Σ_dd of Σ_w (`cov`).
+/// The position standard deviations sqrt(φ_kᵀ Σ_dd φ_k) of every time k and
+/// DOF d, written into `out` (K × DOFs, column-major) from the grid's basis
+/// products and the diagonal blocks Σ_dd of Σ_w (`cov`).
 ///
 /// With the columns Φ_i of Φ (one basis over all times) and Σ_dd symmetric,
 /// var_d = Σ_i Σ_dd,ii Φ_i∘Φ_i + 2 Σ_{i<j} Σ_dd,ij Φ_i∘Φ_j: the B(B+1)/2
-/// products Φ_i∘Φ_j are formed once per grid (and kept with it), and each DOF is then a sum
-/// of scaled copies of them, contiguous over the times. This halves the work
+/// products Φ_i∘Φ_j are formed once per grid (and kept with it), and each
+/// DOF is then a sum of scaled copies of them, contiguous over the times. This halves the work
 /// of (Φ Σ_dd) ∘ Φ and vectorises, where a general matrix product with the
 /// small inner dimension B does not.
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
-fn grid_variances(products: &PairProducts, k: usize, b: usize, cov: &Matrix, out: &mut [f64]) {
+fn grid_stds(products: &PairProducts, k: usize, b: usize, cov: &Matrix, out: &mut [f64]) {
     let product_cols: Vec<&[f64]> = products.values.chunks_exact(k).collect();
     let mut coef = vec![0.0; products.pairs.len()];
     for (d, var) in out.chunks_exact_mut(k).enumerate() {
@@ -554,5 +554,9 @@ fn grid_variances(products: &PairProducts, k: usize, b: usize, cov: &Matrix, out
         }
         var.iter_mut().for_each(|v| *v = 0.0);
         crate::math::linalg::accumulate_weighted(var, &coef, &product_cols, 0);
+        // Standard deviations (round-off may leave a variance at −0).
+        for v in var.iter_mut() {
+            *v = v.max(0.0).sqrt();
+        }
     }
 }
