@@ -122,7 +122,9 @@ fn bench_promp(c: &mut Criterion) {
     scope.push("y", y.clone());
     scope.push("ts", Vector::from_vec(ts.clone()));
     let compile = |op: &str| {
-        let src = format!("{{ let out = (); for rep in 0..{REPS} {{ out = {{ {op} }}; }} out }}");
+        // Each result is dropped before the next repetition, as a Rust
+        // caller's would be.
+        let src = format!("for rep in 0..{REPS} {{ let result = {{ {op} }}; }}");
         rt.compile(&src, "bench").unwrap()
     };
     let fit_lsq = compile("promp_fit(demos, #{ basis: 10 })");
