@@ -60,8 +60,8 @@ impl std::fmt::Debug for GridCache {
     }
 }
 
-/// How many draws [`ProMp::sample`] makes from one random stream (and one
-/// matrix product); batches run in parallel.
+/// How many draws [`ProMp::sample`] makes from one random stream; batches run
+/// in parallel.
 pub const SAMPLE_BATCH: usize = 8;
 
 /// Basis matrices over a time grid (rows = times).
@@ -422,12 +422,11 @@ impl ProMp {
     ///
     /// Draws are made in batches of [`SAMPLE_BATCH`], each from its own
     /// ChaCha stream derived from one number drawn from `rng`, so batches run
-    /// in parallel (rayon) and the result does not depend on the thread count;
-    /// the first n draws are the same whatever n is. Within a batch the
-    /// weights come from one product, W = μ_w 1ᵀ + L E (n_w × m). W's storage
-    /// read as a B × (DOFs·m) matrix W' has the weight block of DOF d in draw i
-    /// as column DOFs·i + d, so Φ W' (and Φ̇ W') hold draw i's K × DOFs
-    /// positions (velocities) in DOFs contiguous columns.
+    /// in parallel (rayon). Every draw goes through the same arithmetic
+    /// (w = μ_w + L ε by row blocks of the triangular factor, then Φ w_d per
+    /// DOF, see [`weights_from_normals`] and [`project_weights`]), so the
+    /// result depends neither on the thread count nor on n: the first n draws
+    /// are the same whatever n is.
     pub fn sample(&self, n: usize, times: &[f64], rng: &mut Rng) -> Result<Vec<Trajectory>> {
         self.sample_with(n, times, rng, true)
     }
@@ -467,31 +466,36 @@ impl ProMp {
             }
             _ => None,
         };
-        // Factor Σ_w once, before the batches share it.
-        self.weights.factor()?;
+        let l = self.weights.factor()?;
+        let mean = self.weights.mean().as_slice();
         let (b, k, dof) = (self.basis.len(), times.len(), self.dof);
-        let block = k * dof;
+        let nw = mean.len();
         let base = rng.next_u64();
         let batches: Vec<Vec<Trajectory>> = (0..n.div_ceil(SAMPLE_BATCH))
             .into_par_iter()
             .map(|batch| {
-                let first = batch * SAMPLE_BATCH;
-                let m = SAMPLE_BATCH.min(n - first);
+                let m = SAMPLE_BATCH.min(n - batch * SAMPLE_BATCH);
                 let mut stream = crate::rng::stream(base, 0, batch as u64);
-                // A short last batch is still drawn and multiplied in full (and
-                // cut), so that every draw comes out of the same arithmetic
-                // whatever n is.
-                let w = self.weights.sample_columns(SAMPLE_BATCH, &mut stream)?;
-                let w = nalgebra::DMatrixView::from_slice(w.as_slice(), b, dof * SAMPLE_BATCH);
-                let pos = &grid.phi * w;
-                let vel = dphi.map(|d| d * w);
-                let cut = |y: &Matrix, i: usize| {
-                    Matrix::from_column_slice(k, dof, &y.as_slice()[i * block..(i + 1) * block])
-                };
-                Ok((0..m)
-                    .map(|i| {
-                        let v = vel.as_ref().map(|v| cut(v, i));
-                        Trajectory::trusted(times.to_vec(), cut(&pos, i), v)
+                let eps: Vec<f64> = (0..nw * m)
+                    .map(|_| {
+                        rand_distr::Distribution::<f64>::sample(
+                            &rand_distr::StandardNormal,
+                            &mut stream,
+                        )
+                    })
+                    .collect();
+                let mut w = vec![0.0; nw * m];
+                weights_from_normals(mean, l, &eps, &mut w);
+                Ok(w.chunks_exact(nw)
+                    .map(|wi| {
+                        let mut pos = Matrix::zeros(k, dof);
+                        project_weights(&grid.phi, b, wi, pos.as_mut_slice());
+                        let vel = dphi.map(|d| {
+                            let mut v = Matrix::zeros(k, dof);
+                            project_weights(d, b, wi, v.as_mut_slice());
+                            v
+                        });
+                        Trajectory::trusted(times.to_vec(), pos, vel)
                     })
                     .collect())
             })
@@ -558,5 +562,44 @@ fn grid_stds(products: &PairProducts, k: usize, b: usize, cov: &Matrix, out: &mu
         for v in var.iter_mut() {
             *v = v.max(0.0).sqrt();
         }
+    }
+}
+
+/// w_i = μ + L ε_i for every draw i (ε: n_w × m, column-major; `out` the same
+/// shape). L is lower triangular, so rows [i0, i0 + 16) need only the terms
+/// r < i0 + 16: about 60 % of a dense product for 70 weights. Terms are added
+/// in the order of r.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+fn weights_from_normals(mean: &[f64], l: &Matrix, eps: &[f64], out: &mut [f64]) {
+    let n = mean.len();
+    let l_cols: Vec<&[f64]> = l.as_slice().chunks_exact(n).collect();
+    for (e, w) in eps.chunks_exact(n).zip(out.chunks_exact_mut(n)) {
+        w.copy_from_slice(mean);
+        let mut start = 0;
+        while start < n {
+            let len = 16.min(n - start);
+            let terms = start + len;
+            crate::math::linalg::accumulate_weighted(
+                &mut w[start..terms],
+                &e[..terms],
+                &l_cols[..terms],
+                start,
+            );
+            start = terms;
+        }
+    }
+}
+
+/// y_d = Φ w_d for every DOF d of one draw: `w` holds the DOFs' weight blocks
+/// of B entries one after another, `out` is K × DOFs column-major, `phi` is
+/// Φ (or Φ̇), K × B. Written straight into the trajectory's matrix, with the
+/// partial sums of each column in registers; a general product for one
+/// draw's 7 columns would spend most of its time packing Φ.
+#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+fn project_weights(phi: &Matrix, b: usize, w: &[f64], out: &mut [f64]) {
+    let k = phi.nrows();
+    let cols: Vec<&[f64]> = phi.as_slice().chunks_exact(k).collect();
+    for (y, wd) in out.chunks_exact_mut(k).zip(w.chunks_exact(b)) {
+        crate::math::linalg::accumulate_weighted(y, wd, &cols, 0);
     }
 }
