@@ -45,19 +45,6 @@ fn truth() -> ProMp {
     .unwrap()
 }
 
-/// The same ProMP with an empty basis-matrix cache (its Cholesky factor is
-/// computed here, outside the timing, as `truth` does).
-fn truth_from(p: &ProMp) -> ProMp {
-    ProMp::new(
-        p.basis().clone(),
-        p.dof(),
-        p.duration(),
-        p.weights().clone(),
-        p.noise().clone(),
-    )
-    .unwrap()
-}
-
 fn times() -> Vec<f64> {
     (0..100).map(|k| k as f64 / 99.0).collect()
 }
@@ -87,7 +74,7 @@ fn bench_promp(c: &mut Criterion) {
     g.bench_function("condition_mean_std_100_fresh", |b| {
         // The fixture is built and dropped outside the timing.
         b.iter_batched_ref(
-            || truth_from(&p),
+            || p.detached(),
             |p| {
                 let q = p.condition(0.5, &y, &Accuracy::Scalar(1e-4)).unwrap();
                 (q.mean_traj(&ts).unwrap(), q.std_traj(&ts).unwrap())

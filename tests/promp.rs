@@ -516,18 +516,6 @@ fn bad_input_is_a_clear_error() {
 
 // ------------------------------------------------- fast paths and caches ----
 
-/// The same ProMP with an empty basis-matrix cache.
-fn fresh(p: &ProMp) -> ProMp {
-    ProMp::new(
-        p.basis().clone(),
-        p.dof(),
-        p.duration(),
-        p.weights().clone(),
-        p.noise().clone(),
-    )
-    .unwrap()
-}
-
 #[test]
 fn grid_queries_agree_with_pointwise_ones_and_survive_grid_changes() {
     let p = known(3, 8, 40, 0.2);
@@ -544,7 +532,8 @@ fn grid_queries_agree_with_pointwise_ones_and_survive_grid_changes() {
         .unwrap();
     for times in [&a, &b, &a] {
         let (m, s) = (q.mean_traj(times).unwrap(), q.std_traj(times).unwrap());
-        let f = fresh(&q);
+        let f = q.detached();
+        assert_eq!(f, q);
         // Cached or not, the same bits.
         assert_eq!(m, f.mean_traj(times).unwrap());
         assert_eq!(s, f.std_traj(times).unwrap());

@@ -139,19 +139,6 @@ impl Gaussian {
         Ok(super::linalg::sample_mvn(&self.mean, self.factor()?, rng))
     }
 
-    /// `n` draws as the columns of a matrix (one matrix product for all).
-    pub fn sample_columns(&self, n: usize, rng: &mut Rng) -> Result<Matrix> {
-        let d = self.dim();
-        let eps = Matrix::from_fn(d, n, |_, _| {
-            rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, rng)
-        });
-        let mut x = self.factor()? * eps;
-        for mut c in x.column_iter_mut() {
-            c += &self.mean;
-        }
-        Ok(x)
-    }
-
     /// log N(x | μ, Σ).
     pub fn log_pdf(&self, x: &Vector) -> Result<f64> {
         if x.len() != self.dim() {

@@ -185,6 +185,17 @@ impl ProMp {
         &self.noise
     }
 
+    /// A copy with its own, empty basis-matrix cache. Copies made by `clone`
+    /// share the cache, which holds one grid; threads that query different
+    /// grids through copies of one ProMP should detach them so that they do
+    /// not keep replacing each other's entry.
+    pub fn detached(&self) -> ProMp {
+        ProMp {
+            grid: GridCache::default(),
+            ..self.clone()
+        }
+    }
+
     /// The same ProMP with other weights (same basis, DOFs, duration, noise).
     pub(crate) fn with_weights(&self, weights: Gaussian, noise: Vector) -> Result<Self> {
         let mut p = ProMp::new(self.basis.clone(), self.dof, self.duration, weights, noise)?;
