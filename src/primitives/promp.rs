@@ -479,8 +479,10 @@ impl ProMp {
         };
         let l = self.weights.factor()?;
         let mean = self.weights.mean().as_slice();
-        let (b, k, dof) = (self.basis.len(), times.len(), self.dof);
+        let (k, dof) = (times.len(), self.dof);
         let nw = mean.len();
+        let phi_cols = matrix_columns(&grid.phi);
+        let dphi_cols = dphi.map(matrix_columns);
         let base = rng.next_u64();
         let batches: Vec<Vec<Trajectory>> = (0..n.div_ceil(SAMPLE_BATCH))
             .into_par_iter()
@@ -500,10 +502,10 @@ impl ProMp {
                 Ok(w.chunks_exact(nw)
                     .map(|wi| {
                         let mut pos = Matrix::zeros(k, dof);
-                        project_weights(&grid.phi, b, wi, pos.as_mut_slice());
-                        let vel = dphi.map(|d| {
+                        project_weights(&phi_cols, wi, pos.as_mut_slice());
+                        let vel = dphi_cols.as_ref().map(|cols| {
                             let mut v = Matrix::zeros(k, dof);
-                            project_weights(d, b, wi, v.as_mut_slice());
+                            project_weights(cols, wi, v.as_mut_slice());
                             v
                         });
                         Trajectory::trusted(times.to_vec(), pos, vel)
@@ -601,16 +603,20 @@ fn weights_from_normals(mean: &[f64], l: &Matrix, eps: &[f64], out: &mut [f64]) 
     }
 }
 
+/// The columns of a column-major matrix as slices.
+fn matrix_columns(m: &Matrix) -> Vec<&[f64]> {
+    m.as_slice().chunks_exact(m.nrows().max(1)).collect()
+}
+
 /// y_d = Φ w_d for every DOF d of one draw: `w` holds the DOFs' weight blocks
-/// of B entries one after another, `out` is K × DOFs column-major, `phi` is
-/// Φ (or Φ̇), K × B. Written straight into the trajectory's matrix, with the
+/// of B entries one after another, `out` is K × DOFs column-major, and
+/// `phi_cols` are the B columns of Φ (or Φ̇), K values each. Written straight into the trajectory's matrix, with the
 /// partial sums of each column in registers; a general product for one
 /// draw's 7 columns would spend most of its time packing Φ.
 #[multiversion::multiversion(targets("x86_64+avx+avx2"))]
-fn project_weights(phi: &Matrix, b: usize, w: &[f64], out: &mut [f64]) {
-    let k = phi.nrows();
-    let cols: Vec<&[f64]> = phi.as_slice().chunks_exact(k).collect();
+fn project_weights(phi_cols: &[&[f64]], w: &[f64], out: &mut [f64]) {
+    let (b, k) = (phi_cols.len(), phi_cols.first().map_or(0, |c| c.len()));
     for (y, wd) in out.chunks_exact_mut(k).zip(w.chunks_exact(b)) {
-        crate::math::linalg::accumulate_weighted(y, wd, &cols, 0);
+        crate::math::linalg::accumulate_weighted(y, wd, phi_cols, 0);
     }
 }
