@@ -3,6 +3,7 @@
 //! error messages, and regression tests named after the failure modes of
 //! published implementations.
 
+mod common;
 use modpol::experiment::runner::{learn, LearnOptions};
 use modpol::learn::cmaes::Cmaes;
 use modpol::learn::crkr::{Crkr, CrkrParams};
@@ -452,16 +453,7 @@ fn script_bindings_cover_policies_learners_and_tasks() {
 
 #[test]
 fn the_benchmark_script_runs_in_reduced_mode() {
-    let dir = tempfile::tempdir().unwrap();
-    let mut rt = Runtime::new();
-    rt.set_args(&[
-        "--quick".to_string(),
-        format!("--out={}", dir.path().display()),
-    ]);
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let _ = rt
-        .run_file(&root.join("scripts/reps_benchmark.rhai"))
-        .unwrap();
+    let dir = common::run_script("reps_benchmark.rhai");
     assert!(dir.path().join("reps_benchmark_quadratic.png").exists());
     assert!(dir.path().join("reps_benchmark_sphere.png").exists());
 }

@@ -1,6 +1,8 @@
 //! Acceptance tests of issue 5: the hockey and tetherball worlds (physics), the
 //! tasks built on them, their bindings and scripts.
 
+mod common;
+use common::run_script;
 use modpol::sim::hockey::{simulate, HockeyScene, Stick};
 use modpol::sim::physics::{Part, Shape};
 use nalgebra::{Isometry3, Vector2, Vector3};
@@ -483,20 +485,6 @@ fn script_bindings_roll_out_render_and_reject_bad_input() {
 }
 
 // ------------------------------------------------------------- scripts ----
-
-fn run_script(name: &str) -> tempfile::TempDir {
-    let dir = tempfile::tempdir().unwrap();
-    let mut rt = Runtime::new();
-    rt.set_args(&[
-        "--quick".to_string(),
-        format!("--out={}", dir.path().display()),
-    ]);
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let _ = rt
-        .run_file(&root.join("scripts").join(name))
-        .unwrap_or_else(|e| panic!("{name}: {e}"));
-    dir
-}
 
 #[test]
 fn the_hockey_target_script_runs_in_reduced_mode() {
