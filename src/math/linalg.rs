@@ -36,10 +36,10 @@ pub fn symmetrize_in_place(m: &mut Matrix) {
 /// Written by hand rather than with `gemm`: for the small inner dimension m
 /// of a via-point (a few observed values) a general product spends most of
 /// its time on the edges of its micro-kernel, and it cannot use the symmetry
-/// that halves the work here. It is compiled for AVX2 too and picks that
-/// version at run time (`multiversion`); Rust never fuses a multiply and an
-/// add, so both versions give the same bits.
-#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+/// that halves the work here. It is compiled for AVX2 with FMA too and picks
+/// that version at run time (`multiversion`); every multiply-add is fused in
+/// both versions (see [`accumulate_weighted`]), so they give the same bits.
+#[multiversion::multiversion(targets("x86_64+avx+avx2+fma"))]
 pub fn symmetric_downdate(sigma: &Matrix, a: &Matrix, b: &Matrix) -> Matrix {
     let n = sigma.nrows();
     let m = a.ncols();
@@ -50,7 +50,7 @@ pub fn symmetric_downdate(sigma: &Matrix, a: &Matrix, b: &Matrix) -> Matrix {
     let b_data = b.as_slice();
     let mut coef = vec![0.0; m];
     for j in 0..n {
-        // x − c·a equals x + (−c)·a bit for bit.
+        // fma(−c, a, x) is x − c·a rounded once.
         for (r, c) in coef.iter_mut().enumerate() {
             *c = -b_data[r * n + j];
         }
@@ -67,36 +67,158 @@ pub fn symmetric_downdate(sigma: &Matrix, a: &Matrix, b: &Matrix) -> Matrix {
 /// y[t] += Σ_r c_r · x_r[offset + t] for every t < y.len(), with x_r = `xs[r]`.
 ///
 /// The partial sums of a block of times stay in registers while the terms are
-/// added (blocks of 16, then 4, then single times), so each x value is loaded
+/// added (blocks of 32, 16, 4, then single times), so each x value is loaded
 /// once and each y value stored once. At every t the terms are added in the
-/// order of r, so the blocking never changes the result. Inlined into the
-/// callers' multiversioned kernels so that it is vectorised for their target.
+/// order of r, each by one fused multiply-add (`mul_add`, rounded once), so
+/// neither the blocking nor the instruction set changes the result: the FMA
+/// build of a kernel and the portable one (which calls the correctly rounded
+/// libm `fma`) give the same bits. Inlined into the callers' multiversioned
+/// kernels so that it is vectorised for their target.
 #[inline(always)]
 pub(crate) fn accumulate_weighted(y: &mut [f64], coef: &[f64], xs: &[&[f64]], offset: usize) {
-    #[inline(always)]
-    fn block<const L: usize>(y: &mut [f64], coef: &[f64], xs: &[&[f64]], at: usize) {
-        let mut acc: [f64; L] = y.try_into().expect("a block of L values");
-        for (c, x) in coef.iter().zip(xs) {
-            let x: &[f64; L] = x[at..at + L].try_into().expect("a block of L values");
-            for l in 0..L {
-                acc[l] += c * x[l];
-            }
-        }
-        y.copy_from_slice(&acc);
-    }
     let len = y.len();
     let mut t = 0;
+    // 32 times are 8 AVX registers of partial sums: enough independent
+    // multiply-add chains to hide the instruction's latency.
+    while t + 32 <= len {
+        let acc = weighted_block::<32>(
+            y[t..t + 32].try_into().expect("32 values"),
+            coef,
+            xs,
+            offset + t,
+        );
+        y[t..t + 32].copy_from_slice(&acc);
+        t += 32;
+    }
     while t + 16 <= len {
-        block::<16>(&mut y[t..t + 16], coef, xs, offset + t);
+        let acc = weighted_block::<16>(
+            y[t..t + 16].try_into().expect("16 values"),
+            coef,
+            xs,
+            offset + t,
+        );
+        y[t..t + 16].copy_from_slice(&acc);
         t += 16;
     }
     while t + 4 <= len {
-        block::<4>(&mut y[t..t + 4], coef, xs, offset + t);
+        let acc = weighted_block::<4>(
+            y[t..t + 4].try_into().expect("4 values"),
+            coef,
+            xs,
+            offset + t,
+        );
+        y[t..t + 4].copy_from_slice(&acc);
         t += 4;
     }
     while t < len {
-        block::<1>(&mut y[t..t + 1], coef, xs, offset + t);
+        y[t] = weighted_block::<1>([y[t]], coef, xs, offset + t)[0];
         t += 1;
+    }
+}
+
+/// acc[l] + Σ_r c_r · x_r[at + l], the terms fused in the order of r.
+#[inline(always)]
+fn weighted_block<const L: usize>(
+    mut acc: [f64; L],
+    coef: &[f64],
+    xs: &[&[f64]],
+    at: usize,
+) -> [f64; L] {
+    for (c, x) in coef.iter().zip(xs) {
+        let x: &[f64; L] = x[at..at + L].try_into().expect("a block of L values");
+        for l in 0..L {
+            acc[l] = c.mul_add(x[l], acc[l]);
+        }
+    }
+    acc
+}
+
+/// C += A·B for column-major C (m × n, `c`), A given by its columns
+/// (`a_cols`, m values each) and B by its columns (`b_cols`), where the rows
+/// [i0, i0 + R) of C take only the terms r < `terms(i0, R)`: all of them for
+/// a full product, fewer when A is lower triangular (the rest of the row is
+/// zero).
+///
+/// Blocks of 8 rows × 4 columns of C stay in 8 AVX registers while the terms
+/// are added, so each loaded value of A serves 4 columns and each of B 8
+/// rows (then narrower blocks at the edges). Every entry is its initial
+/// value plus the terms in the order of r, each fused (`mul_add`), so the
+/// result depends neither on the blocking nor on the number of columns nor on
+/// the instruction set (see [`accumulate_weighted`]). Inlined into the
+/// callers' multiversioned kernels.
+#[inline(always)]
+pub(crate) fn accumulate_product(
+    c: &mut [f64],
+    a_cols: &[&[f64]],
+    b_cols: &[&[f64]],
+    terms: impl Fn(usize, usize) -> usize,
+) {
+    let m = a_cols.first().map_or(0, |a| a.len());
+    debug_assert_eq!(c.len(), m * b_cols.len());
+    let mut j = 0;
+    while j < b_cols.len() {
+        let width = match b_cols.len() - j {
+            w if w >= 4 => 4,
+            w if w >= 2 => 2,
+            _ => 1,
+        };
+        let mut i = 0;
+        while i < m {
+            let rows = match m - i {
+                h if h >= 8 => 8,
+                h if h >= 4 => 4,
+                _ => 1,
+            };
+            let n_terms = terms(i, rows);
+            match (rows, width) {
+                (8, 4) => product_block::<8, 4>(c, m, a_cols, b_cols, i, j, n_terms),
+                (8, 2) => product_block::<8, 2>(c, m, a_cols, b_cols, i, j, n_terms),
+                (8, _) => product_block::<8, 1>(c, m, a_cols, b_cols, i, j, n_terms),
+                (4, 4) => product_block::<4, 4>(c, m, a_cols, b_cols, i, j, n_terms),
+                (4, 2) => product_block::<4, 2>(c, m, a_cols, b_cols, i, j, n_terms),
+                (4, _) => product_block::<4, 1>(c, m, a_cols, b_cols, i, j, n_terms),
+                (_, 4) => product_block::<1, 4>(c, m, a_cols, b_cols, i, j, n_terms),
+                (_, 2) => product_block::<1, 2>(c, m, a_cols, b_cols, i, j, n_terms),
+                _ => product_block::<1, 1>(c, m, a_cols, b_cols, i, j, n_terms),
+            }
+            i += rows;
+        }
+        j += width;
+    }
+}
+
+/// One R × D block of [`accumulate_product`] at row i0 and column j0.
+#[inline(always)]
+fn product_block<const R: usize, const D: usize>(
+    c: &mut [f64],
+    m: usize,
+    a_cols: &[&[f64]],
+    b_cols: &[&[f64]],
+    i0: usize,
+    j0: usize,
+    n_terms: usize,
+) {
+    let mut acc = [[0.0; R]; D];
+    let mut b: [&[f64]; D] = [&[]; D];
+    for (d, b) in b.iter_mut().enumerate() {
+        *b = &b_cols[j0 + d][..n_terms];
+    }
+    for (d, acc) in acc.iter_mut().enumerate() {
+        let at = (j0 + d) * m + i0;
+        acc.copy_from_slice(&c[at..at + R]);
+    }
+    for (r, a) in a_cols[..n_terms].iter().enumerate() {
+        let a: &[f64; R] = a[i0..i0 + R].try_into().expect("a block of R rows");
+        for d in 0..D {
+            let coef = b[d][r];
+            for l in 0..R {
+                acc[d][l] = coef.mul_add(a[l], acc[d][l]);
+            }
+        }
+    }
+    for (d, acc) in acc.iter().enumerate() {
+        let at = (j0 + d) * m + i0;
+        c[at..at + R].copy_from_slice(acc);
     }
 }
 
@@ -203,15 +325,27 @@ mod tests {
                 "n={n} m={m}"
             );
             assert_eq!(got, got.transpose(), "n={n} m={m}");
+            // The kernel the dispatcher picks (AVX2 + FMA on most machines)
+            // gives the bits of the portable scalar recurrence: each term
+            // fused in the order of r.
+            for j in 0..n {
+                for i in j..n {
+                    let mut want = sigma[(i, j)];
+                    for r in 0..m {
+                        want = (-b[(j, r)]).mul_add(a[(i, r)], want);
+                    }
+                    assert_eq!(got[(i, j)], want, "n={n} m={m} ({i}, {j})");
+                }
+            }
         }
     }
 
     #[test]
-    fn accumulate_weighted_is_the_plain_sum_bit_for_bit() {
+    fn accumulate_weighted_is_the_fused_sum_bit_for_bit() {
         let mut rng = crate::rng::from_seed(8);
         let mut r =
             || rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, &mut rng);
-        for len in 0..41 {
+        for len in 0..75 {
             for offset in [0, 3] {
                 let coef: Vec<f64> = (0..5).map(|_| r()).collect();
                 let cols: Vec<Vec<f64>> = (0..5)
@@ -224,9 +358,60 @@ mod tests {
                 for t in 0..len {
                     let mut want = y0[t];
                     for (c, x) in coef.iter().zip(&cols) {
-                        want += c * x[offset + t];
+                        want = c.mul_add(x[offset + t], want);
                     }
                     assert_eq!(y[t], want, "len={len} offset={offset} t={t}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn accumulate_product_is_the_fused_sum_bit_for_bit() {
+        let mut rng = crate::rng::from_seed(9);
+        let mut r =
+            || rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, &mut rng);
+        for (m, k, n) in [
+            (1, 1, 1),
+            (3, 2, 5),
+            (8, 10, 4),
+            (13, 7, 7),
+            (70, 70, 8),
+            (100, 10, 3),
+        ] {
+            let a: Vec<Vec<f64>> = (0..k).map(|_| (0..m).map(|_| r()).collect()).collect();
+            let b: Vec<Vec<f64>> = (0..n).map(|_| (0..k).map(|_| r()).collect()).collect();
+            let c0: Vec<f64> = (0..m * n).map(|_| r()).collect();
+            let a_cols: Vec<&[f64]> = a.iter().map(|x| x.as_slice()).collect();
+            let b_cols: Vec<&[f64]> = b.iter().map(|x| x.as_slice()).collect();
+            // A triangular term count, as for w = μ + Lε.
+            let terms = |i0: usize, rows: usize| (i0 + rows).min(k);
+            for full in [true, false] {
+                let mut c = c0.clone();
+                if full {
+                    accumulate_product(&mut c, &a_cols, &b_cols, |_, _| k);
+                } else {
+                    accumulate_product(&mut c, &a_cols, &b_cols, terms);
+                }
+                for j in 0..n {
+                    // Which block row i falls in decides its term count.
+                    let mut i0 = 0;
+                    while i0 < m {
+                        let rows = match m - i0 {
+                            h if h >= 8 => 8,
+                            h if h >= 4 => 4,
+                            _ => 1,
+                        };
+                        let used = if full { k } else { terms(i0, rows) };
+                        for i in i0..i0 + rows {
+                            let mut want = c0[j * m + i];
+                            for t in 0..used {
+                                want = b[j][t].mul_add(a[t][i], want);
+                            }
+                            assert_eq!(c[j * m + i], want, "m={m} k={k} n={n} ({i}, {j})");
+                        }
+                        i0 += rows;
+                    }
                 }
             }
         }

@@ -479,7 +479,7 @@ impl ProMp {
         };
         let l = self.weights.factor()?;
         let mean = self.weights.mean().as_slice();
-        let (k, dof) = (times.len(), self.dof);
+        let dof = self.dof;
         let nw = mean.len();
         let phi_cols = matrix_columns(&grid.phi);
         let dphi_cols = dphi.map(matrix_columns);
@@ -497,17 +497,13 @@ impl ProMp {
                         )
                     })
                     .collect();
-                let mut w = vec![0.0; nw * m];
-                weights_from_normals(mean, l, &eps, &mut w);
+                let w = weights_from_normals(mean, l, &eps);
                 Ok(w.chunks_exact(nw)
                     .map(|wi| {
-                        let mut pos = Matrix::zeros(k, dof);
-                        project_weights(&phi_cols, wi, pos.as_mut_slice());
-                        let vel = dphi_cols.as_ref().map(|cols| {
-                            let mut v = Matrix::zeros(k, dof);
-                            project_weights(cols, wi, v.as_mut_slice());
-                            v
-                        });
+                        let pos = project_weights(&phi_cols, wi, dof);
+                        let vel = dphi_cols
+                            .as_ref()
+                            .map(|cols| project_weights(cols, wi, dof));
                         Trajectory::trusted(times.to_vec(), pos, vel)
                     })
                     .collect())
@@ -561,7 +557,7 @@ impl ProMp {
 /// DOF is then a sum of scaled copies of them, contiguous over the times. This halves the work
 /// of (Φ Σ_dd) ∘ Φ and vectorises, where a general matrix product with the
 /// small inner dimension B does not.
-#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
+#[multiversion::multiversion(targets("x86_64+avx+avx2+fma"))]
 fn grid_stds(products: &PairProducts, k: usize, b: usize, cov: &Matrix, out: &mut [f64]) {
     let product_cols: Vec<&[f64]> = products.values.chunks_exact(k).collect();
     let mut coef = vec![0.0; products.pairs.len()];
@@ -578,29 +574,24 @@ fn grid_stds(products: &PairProducts, k: usize, b: usize, cov: &Matrix, out: &mu
     }
 }
 
-/// w_i = μ + L ε_i for every draw i (ε: n_w × m, column-major; `out` the same
-/// shape). L is lower triangular, so rows [i0, i0 + 16) need only the terms
-/// r < i0 + 16: about 60 % of a dense product for 70 weights. Terms are added
-/// in the order of r.
-#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
-fn weights_from_normals(mean: &[f64], l: &Matrix, eps: &[f64], out: &mut [f64]) {
+/// w_i = μ + L ε_i for every draw i (ε: n_w × m, column-major; the result
+/// the same shape), as one blocked product (see
+/// [`crate::math::linalg::accumulate_product`]). L is lower triangular, so a
+/// block of rows [i0, i0 + R) needs only the terms r < i0 + R: about 55 % of a
+/// dense product for 70 weights. Terms are added in the order of r.
+#[multiversion::multiversion(targets("x86_64+avx+avx2+fma"))]
+fn weights_from_normals(mean: &[f64], l: &Matrix, eps: &[f64]) -> Vec<f64> {
     let n = mean.len();
-    let l_cols: Vec<&[f64]> = l.as_slice().chunks_exact(n).collect();
-    for (e, w) in eps.chunks_exact(n).zip(out.chunks_exact_mut(n)) {
-        w.copy_from_slice(mean);
-        let mut start = 0;
-        while start < n {
-            let len = 16.min(n - start);
-            let terms = start + len;
-            crate::math::linalg::accumulate_weighted(
-                &mut w[start..terms],
-                &e[..terms],
-                &l_cols[..terms],
-                start,
-            );
-            start = terms;
-        }
+    let l_cols = matrix_columns(l);
+    let eps_cols: Vec<&[f64]> = eps.chunks_exact(n.max(1)).collect();
+    let mut w: Vec<f64> = Vec::with_capacity(eps.len());
+    for _ in 0..eps_cols.len() {
+        w.extend_from_slice(mean);
     }
+    crate::math::linalg::accumulate_product(&mut w, &l_cols, &eps_cols, |i0, rows| {
+        (i0 + rows).min(n)
+    });
+    w
 }
 
 /// The columns of a column-major matrix as slices.
@@ -608,15 +599,19 @@ fn matrix_columns(m: &Matrix) -> Vec<&[f64]> {
     m.as_slice().chunks_exact(m.nrows().max(1)).collect()
 }
 
-/// y_d = Φ w_d for every DOF d of one draw: `w` holds the DOFs' weight blocks
-/// of B entries one after another, `out` is K × DOFs column-major, and
-/// `phi_cols` are the B columns of Φ (or Φ̇), K values each. Written straight into the trajectory's matrix, with the
-/// partial sums of each column in registers; a general product for one
-/// draw's 7 columns would spend most of its time packing Φ.
-#[multiversion::multiversion(targets("x86_64+avx+avx2"))]
-fn project_weights(phi_cols: &[&[f64]], w: &[f64], out: &mut [f64]) {
+/// y_d = Φ w_d for every DOF d of one draw, as the K × DOFs matrix of a
+/// trajectory: `w` holds the DOFs' weight blocks of B entries one after
+/// another, and `phi_cols` are the B columns of Φ (or Φ̇), K values each.
+/// Column by column, 32 times at a time in registers: with only B terms per
+/// entry, long columns beat the square blocks of `accumulate_product`, and a
+/// general product for one draw's 7 columns would spend most of its time
+/// packing Φ.
+#[multiversion::multiversion(targets("x86_64+avx+avx2+fma"))]
+fn project_weights(phi_cols: &[&[f64]], w: &[f64], dof: usize) -> Matrix {
     let (b, k) = (phi_cols.len(), phi_cols.first().map_or(0, |c| c.len()));
-    for (y, wd) in out.chunks_exact_mut(k).zip(w.chunks_exact(b)) {
-        crate::math::linalg::accumulate_weighted(y, wd, phi_cols, 0);
+    let mut y = vec![0.0; k * dof];
+    for (column, wd) in y.chunks_exact_mut(k.max(1)).zip(w.chunks_exact(b.max(1))) {
+        crate::math::linalg::accumulate_weighted(column, wd, phi_cols, 0);
     }
+    Matrix::from_vec(k, dof, y)
 }

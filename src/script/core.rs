@@ -126,6 +126,15 @@ pub fn count(d: &Dynamic, what: &str) -> RResult<usize> {
     usize::try_from(i).map_err(|_| err(format!("{what} must not be negative, got {i}")))
 }
 
+/// [`vector`] for an argument the callee owns: a Vector is moved out, not
+/// copied.
+pub fn vector_owned(d: Dynamic, what: &str) -> RResult<Vector> {
+    if d.is::<Vector>() {
+        return Ok(d.cast::<Vector>());
+    }
+    vector(&d, what)
+}
+
 /// A vector from a `Vector` or an array of numbers.
 pub fn vector(d: &Dynamic, what: &str) -> RResult<Vector> {
     // Borrow rather than clone the Dynamic: one copy of the data, not two.

@@ -8,7 +8,8 @@ mod controller;
 mod plot;
 
 use super::core::{
-    array_of, count, err, guard, matrix_or_scalar, num, type_name, vector, Opts, RResult, Registrar,
+    array_of, count, err, guard, matrix_or_scalar, num, type_name, vector, vector_owned, Opts,
+    RResult, Registrar,
 };
 use crate::math::{Matrix, Vector};
 use crate::primitives::controller::FeedbackController;
@@ -64,10 +65,16 @@ impl Activation {
 }
 
 fn times_of(d: &Dynamic, what: &str) -> RResult<Vec<f64>> {
+    with_times(d, what, |ts| Ok(ts.to_vec()))
+}
+
+/// Run `f` on a time grid given as a Vector (borrowed in place, no copy) or
+/// an array of numbers.
+fn with_times<R>(d: &Dynamic, what: &str, f: impl FnOnce(&[f64]) -> RResult<R>) -> RResult<R> {
     if let Some(v) = d.read_lock::<Vector>() {
-        return Ok(v.as_slice().to_vec());
+        return f(v.as_slice());
     }
-    Ok(vector(d, what)?.as_slice().to_vec())
+    f(vector(d, what)?.as_slice())
 }
 
 /// Run `f` on the trajectories of a script array, borrowed in place.
@@ -403,9 +410,8 @@ pub fn register(r: &mut Registrar) {
                 $help,
                 |p: &mut $ty, times: Dynamic| -> RResult<Matrix> {
                     guard(|| {
-                        let times = times_of(&times, "times")?;
                         let f: fn(&$ty, &[f64]) -> crate::Result<Matrix> = $f;
-                        Ok(f(p, &times)?)
+                        with_times(&times, "times", |ts| Ok(f(p, ts)?))
                     })
                 },
             );
@@ -508,7 +514,7 @@ pub fn register(r: &mut Registrar) {
         |p: &mut ProMp, t: Dynamic, y: Dynamic, sigma: Dynamic| -> RResult<ProMp> {
             guard(|| {
                 let t = num(&t, "condition: t")?;
-                let y = vector(&y, "condition: y")?;
+                let y = vector_owned(y, "condition: y")?;
                 Ok(p.condition(t, &y, &accuracy(&sigma, y.len())?)?)
             })
         },
