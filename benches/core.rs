@@ -7,6 +7,9 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use modpol::Runtime;
 
 fn bench_native_calls(c: &mut Criterion) {
+    // The allocator settings of the `modpol` binary, so that the figures are
+    // what `modpol run` gets.
+    modpol::host::keep_freed_memory();
     let rt = Runtime::new();
     let empty = rt
         .compile("let s = 0.0; for i in 0..1000 { s += 1.0; } s", "empty")

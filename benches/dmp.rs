@@ -22,6 +22,9 @@ fn demo() -> Trajectory {
 }
 
 fn bench_dmp(c: &mut Criterion) {
+    // The allocator settings of the `modpol` binary, so that the figures are
+    // what `modpol run` gets.
+    modpol::host::keep_freed_memory();
     let demo = demo();
     let spec = RolloutSpec {
         dt: Some(0.001),

@@ -19,6 +19,9 @@ use modpol::Runtime;
 use std::hint::black_box;
 
 fn reps_update(c: &mut Criterion) {
+    // The allocator settings of the `modpol` binary, so that the figures are
+    // what `modpol run` gets.
+    modpol::host::keep_freed_memory();
     let task = Benchmark::contextual_quadratic(3, 10, 1, 0.0).unwrap();
     let policy = LinearGaussian::from_mean(
         Vector::zeros(10),

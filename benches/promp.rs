@@ -50,6 +50,9 @@ fn times() -> Vec<f64> {
 }
 
 fn bench_promp(c: &mut Criterion) {
+    // The allocator settings of the `modpol` binary, so that the figures are
+    // what `modpol run` gets.
+    modpol::host::keep_freed_memory();
     let p = truth();
     let demos = p.sample(10, &times(), &mut from_seed(2)).unwrap();
     let lsq = FitOptions::default();

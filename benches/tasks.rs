@@ -57,6 +57,9 @@ fn bench_task(c: &mut Criterion, name: &str, task: &dyn Task, mean: &Vector) {
 }
 
 fn bench_tasks(c: &mut Criterion) {
+    // The allocator settings of the `modpol` binary, so that the figures are
+    // what `modpol run` gets.
+    modpol::host::keep_freed_memory();
     let h = HockeyTarget::new(HockeyOptions::default()).unwrap();
     bench_task(c, "hockey_target", &h, &h.demo_theta());
     let q = HockeySequential::new(HockeyOptions::default()).unwrap();

@@ -8,6 +8,7 @@
 
 pub mod error;
 pub mod experiment;
+pub mod host;
 pub mod io;
 pub mod learn;
 pub mod math;

@@ -51,6 +51,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    modpol::host::keep_freed_memory();
     let cli = Cli::parse();
     modpol::progress::set_quiet(cli.quiet);
     match cli.command {
