@@ -484,6 +484,7 @@ impl ProMp {
         let phi_cols = matrix_columns(&grid.phi);
         let dphi_cols = dphi.map(matrix_columns);
         let base = rng.next_u64();
+        let shared_times: std::sync::Arc<[f64]> = times.into();
         let batches: Vec<Vec<Trajectory>> = (0..n.div_ceil(SAMPLE_BATCH))
             .into_par_iter()
             .map(|batch| {
@@ -504,7 +505,7 @@ impl ProMp {
                         let vel = dphi_cols
                             .as_ref()
                             .map(|cols| project_weights(cols, wi, dof));
-                        Trajectory::trusted(times.to_vec(), pos, vel)
+                        Trajectory::trusted(shared_times.clone(), pos, vel)
                     })
                     .collect())
             })

@@ -4,12 +4,16 @@
 use crate::error::{Error, Result};
 use crate::math::{Matrix, Vector};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// A sampled movement: strictly increasing times, positions (rows = times,
 /// columns = degrees of freedom) and optionally the velocities.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Trajectory {
-    times: Vec<f64>,
+    /// Shared, because the draws of one `sample` call (and their copies in a
+    /// script) all have the same times: one allocation instead of one each.
+    /// Serialised as a plain list.
+    times: Arc<[f64]>,
     positions: Matrix,
     velocities: Option<Matrix>,
 }
@@ -32,9 +36,13 @@ impl Trajectory {
     /// re-scan every value.
     ///
     /// [`with_velocities`]: Trajectory::with_velocities
-    pub(crate) fn trusted(times: Vec<f64>, positions: Matrix, velocities: Option<Matrix>) -> Self {
+    pub(crate) fn trusted(
+        times: Arc<[f64]>,
+        positions: Matrix,
+        velocities: Option<Matrix>,
+    ) -> Self {
         debug_assert!(
-            Self::with_velocities(times.clone(), positions.clone(), velocities.clone()).is_ok()
+            Self::with_velocities(times.to_vec(), positions.clone(), velocities.clone()).is_ok()
         );
         Trajectory {
             times,
@@ -88,7 +96,7 @@ impl Trajectory {
             )));
         }
         Ok(Trajectory {
-            times,
+            times: times.into(),
             positions,
             velocities,
         })
@@ -168,7 +176,7 @@ impl Trajectory {
     pub fn from_zero(&self) -> Trajectory {
         let t0 = self.times[0];
         Trajectory {
-            times: self.times.iter().map(|t| t - t0).collect(),
+            times: self.times.iter().map(|t| t - t0).collect::<Vec<_>>().into(),
             positions: self.positions.clone(),
             velocities: self.velocities.clone(),
         }
