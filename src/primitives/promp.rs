@@ -595,6 +595,30 @@ fn weights_from_normals(mean: &[f64], l: &Matrix, eps: &[f64]) -> Vec<f64> {
     w
 }
 
+/// Times [t, t + L) of the columns c0 = Φ w0 and c1 = Φ w1 (see
+/// [`project_weights`]).
+#[inline(always)]
+fn pair_block<const L: usize>(
+    c0: &mut [f64],
+    c1: &mut [f64],
+    w0: &[f64],
+    w1: &[f64],
+    phi_cols: &[&[f64]],
+    t: usize,
+) {
+    let mut a0 = [0.0; L];
+    let mut a1 = [0.0; L];
+    for ((x, &u0), &u1) in phi_cols.iter().zip(w0).zip(w1) {
+        let x: &[f64; L] = x[t..t + L].try_into().expect("L values");
+        for l in 0..L {
+            a0[l] = u0.mul_add(x[l], a0[l]);
+            a1[l] = u1.mul_add(x[l], a1[l]);
+        }
+    }
+    c0[t..t + L].copy_from_slice(&a0);
+    c1[t..t + L].copy_from_slice(&a1);
+}
+
 /// The columns of a column-major matrix as slices.
 fn matrix_columns(m: &Matrix) -> Vec<&[f64]> {
     m.as_slice().chunks_exact(m.nrows().max(1)).collect()
@@ -603,16 +627,69 @@ fn matrix_columns(m: &Matrix) -> Vec<&[f64]> {
 /// y_d = Φ w_d for every DOF d of one draw, as the K × DOFs matrix of a
 /// trajectory: `w` holds the DOFs' weight blocks of B entries one after
 /// another, and `phi_cols` are the B columns of Φ (or Φ̇), K values each.
-/// Column by column, 32 times at a time in registers: with only B terms per
-/// entry, long columns beat the square blocks of `accumulate_product`, and a
-/// general product for one draw's 7 columns would spend most of its time
-/// packing Φ.
+/// Two DOFs at a time, 16 times of each in registers (8 multiply-add chains
+/// sharing every loaded value of Φ), each entry the terms in the order of the
+/// basis, fused: with only B terms per entry this beats both single long
+/// columns and the square blocks of `accumulate_product`, and a general
+/// product for one draw's 7 columns would spend most of its time packing Φ.
 #[multiversion::multiversion(targets("x86_64+avx+avx2+fma"))]
 fn project_weights(phi_cols: &[&[f64]], w: &[f64], dof: usize) -> Matrix {
     let (b, k) = (phi_cols.len(), phi_cols.first().map_or(0, |c| c.len()));
     let mut y = vec![0.0; k * dof];
-    for (column, wd) in y.chunks_exact_mut(k.max(1)).zip(w.chunks_exact(b.max(1))) {
-        crate::math::linalg::accumulate_weighted(column, wd, phi_cols, 0);
+    let mut d = 0;
+    while d + 2 <= dof {
+        let (c0, c1) = y[d * k..(d + 2) * k].split_at_mut(k);
+        let (w0, w1) = (&w[d * b..(d + 1) * b], &w[(d + 1) * b..(d + 2) * b]);
+        let mut t = 0;
+        while t + 16 <= k {
+            pair_block::<16>(c0, c1, w0, w1, phi_cols, t);
+            t += 16;
+        }
+        while t + 4 <= k {
+            pair_block::<4>(c0, c1, w0, w1, phi_cols, t);
+            t += 4;
+        }
+        while t < k {
+            pair_block::<1>(c0, c1, w0, w1, phi_cols, t);
+            t += 1;
+        }
+        d += 2;
+    }
+    if d < dof {
+        crate::math::linalg::accumulate_weighted(
+            &mut y[d * k..],
+            &w[d * b..(d + 1) * b],
+            phi_cols,
+            0,
+        );
     }
     Matrix::from_vec(k, dof, y)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn project_weights_is_the_fused_sum_bit_for_bit() {
+        let mut rng = crate::rng::from_seed(11);
+        let mut r =
+            || rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, &mut rng);
+        // Odd and even DOF counts, and grids with every kind of tail.
+        for (k, b, dof) in [(1, 1, 1), (7, 3, 2), (21, 5, 3), (100, 10, 7), (37, 4, 4)] {
+            let phi = Matrix::from_fn(k, b, |_, _| r());
+            let w: Vec<f64> = (0..b * dof).map(|_| r()).collect();
+            let y = project_weights(&matrix_columns(&phi), &w, dof);
+            assert_eq!(y.shape(), (k, dof));
+            for d in 0..dof {
+                for t in 0..k {
+                    let mut want = 0.0;
+                    for i in 0..b {
+                        want = w[d * b + i].mul_add(phi[(t, i)], want);
+                    }
+                    assert_eq!(y[(t, d)], want, "k={k} b={b} dof={dof} ({t}, {d})");
+                }
+            }
+        }
+    }
 }
