@@ -13,41 +13,17 @@
 //! operation REPS times per evaluation (see below).
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use modpol::math::gaussian::Gaussian;
-use modpol::math::{Matrix, Vector};
-use modpol::primitives::basis::BasisSet;
+use modpol::math::Vector;
 use modpol::primitives::controller::{FeedbackController, System};
-use modpol::primitives::promp::ProMp;
 use modpol::primitives::promp_fit::{fit, FitMethod, FitOptions};
 use modpol::primitives::promp_ops::Accuracy;
 use modpol::rng::from_seed;
 use modpol::Runtime;
 use rhai::{Dynamic, Scope};
 
-const DOF: usize = 7;
-const BASES: usize = 10;
-
-fn truth() -> ProMp {
-    let n = DOF * BASES;
-    let mut rng = from_seed(1);
-    let mean = modpol::math::linalg::randn_vector(n, &mut rng) * 0.5;
-    let a = Matrix::from_fn(n, n, |_, _| {
-        rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, &mut rng)
-    }) * 0.05;
-    let cov = &a * a.transpose() + Matrix::identity(n, n) * 1e-3;
-    ProMp::new(
-        BasisSet::gaussian(BASES, None).unwrap(),
-        DOF,
-        1.0,
-        Gaussian::new(mean, cov).unwrap(),
-        Vector::from_element(DOF, 1e-6),
-    )
-    .unwrap()
-}
-
-fn times() -> Vec<f64> {
-    (0..100).map(|k| k as f64 / 99.0).collect()
-}
+#[path = "fixtures/promp.rs"]
+mod fixtures;
+use fixtures::{promp as truth, times};
 
 fn bench_promp(c: &mut Criterion) {
     // The allocator settings of the `modpol` binary, so that the figures are

@@ -8,10 +8,7 @@
 //!
 //! Run with `cargo run --release --example rhai_overhead [rounds]`.
 
-use modpol::math::gaussian::Gaussian;
-use modpol::math::{Matrix, Vector};
-use modpol::primitives::basis::BasisSet;
-use modpol::primitives::promp::ProMp;
+use modpol::math::Vector;
 use modpol::primitives::promp_ops::Accuracy;
 use modpol::rng::from_seed;
 use modpol::Runtime;
@@ -19,24 +16,8 @@ use rhai::{Dynamic, Scope};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
-/// The benches' ProMP: 7 DOFs, 10 bases, a random full covariance.
-fn promp() -> ProMp {
-    let n = 70;
-    let mut rng = from_seed(1);
-    let mean = modpol::math::linalg::randn_vector(n, &mut rng) * 0.5;
-    let a = Matrix::from_fn(n, n, |_, _| {
-        rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, &mut rng)
-    }) * 0.05;
-    let cov = &a * a.transpose() + Matrix::identity(n, n) * 1e-3;
-    ProMp::new(
-        BasisSet::gaussian(10, None).expect("10 bases"),
-        7,
-        1.0,
-        Gaussian::new(mean, cov).expect("a positive definite covariance"),
-        Vector::from_element(7, 1e-6),
-    )
-    .expect("a valid ProMP")
-}
+#[path = "../benches/fixtures/promp.rs"]
+mod fixtures;
 
 /// Mean time per call of `f`, called in a loop for about `budget`.
 fn per_call(budget: Duration, f: &mut dyn FnMut()) -> f64 {
@@ -60,8 +41,8 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(20);
-    let p = promp();
-    let ts: Vec<f64> = (0..100).map(|k| k as f64 / 99.0).collect();
+    let p = fixtures::promp();
+    let ts = fixtures::times();
     let y = p.mean(0.5).expect("t inside the movement").add_scalar(0.1);
 
     let rt = Runtime::new();

@@ -76,44 +76,34 @@ pub fn symmetric_downdate(sigma: &Matrix, a: &Matrix, b: &Matrix) -> Matrix {
 /// kernels so that it is vectorised for their target.
 #[inline(always)]
 pub(crate) fn accumulate_weighted(y: &mut [f64], coef: &[f64], xs: &[&[f64]], offset: usize) {
-    let len = y.len();
+    /// Blocks of L times from `t` on while they fit.
+    #[inline(always)]
+    fn blocks<const L: usize>(
+        y: &mut [f64],
+        coef: &[f64],
+        xs: &[&[f64]],
+        offset: usize,
+        t: &mut usize,
+    ) {
+        while *t + L <= y.len() {
+            let block = &mut y[*t..*t + L];
+            let acc = weighted_block::<L>(
+                (&*block).try_into().expect("a block of L values"),
+                coef,
+                xs,
+                offset + *t,
+            );
+            block.copy_from_slice(&acc);
+            *t += L;
+        }
+    }
     let mut t = 0;
     // 32 times are 8 AVX registers of partial sums: enough independent
     // multiply-add chains to hide the instruction's latency.
-    while t + 32 <= len {
-        let acc = weighted_block::<32>(
-            y[t..t + 32].try_into().expect("32 values"),
-            coef,
-            xs,
-            offset + t,
-        );
-        y[t..t + 32].copy_from_slice(&acc);
-        t += 32;
-    }
-    while t + 16 <= len {
-        let acc = weighted_block::<16>(
-            y[t..t + 16].try_into().expect("16 values"),
-            coef,
-            xs,
-            offset + t,
-        );
-        y[t..t + 16].copy_from_slice(&acc);
-        t += 16;
-    }
-    while t + 4 <= len {
-        let acc = weighted_block::<4>(
-            y[t..t + 4].try_into().expect("4 values"),
-            coef,
-            xs,
-            offset + t,
-        );
-        y[t..t + 4].copy_from_slice(&acc);
-        t += 4;
-    }
-    while t < len {
-        y[t] = weighted_block::<1>([y[t]], coef, xs, offset + t)[0];
-        t += 1;
-    }
+    blocks::<32>(y, coef, xs, offset, &mut t);
+    blocks::<16>(y, coef, xs, offset, &mut t);
+    blocks::<4>(y, coef, xs, offset, &mut t);
+    blocks::<1>(y, coef, xs, offset, &mut t);
 }
 
 /// acc[l] + Σ_r c_r · x_r[at + l], the terms fused in the order of r.
