@@ -154,11 +154,7 @@ pub(crate) fn accumulate_product(
         };
         let mut i = 0;
         while i < m {
-            let rows = match m - i {
-                h if h >= 8 => 8,
-                h if h >= 4 => 4,
-                _ => 1,
-            };
+            let rows = product_block_rows(m - i);
             let n_terms = terms(i, rows);
             match (rows, width) {
                 (8, 4) => product_block::<8, 4>(c, m, a_cols, b_cols, i, j, n_terms),
@@ -174,6 +170,16 @@ pub(crate) fn accumulate_product(
             i += rows;
         }
         j += width;
+    }
+}
+
+/// The height of [`accumulate_product`]'s next row block when `remaining`
+/// rows are left (it decides a triangular product's term count per row).
+fn product_block_rows(remaining: usize) -> usize {
+    match remaining {
+        h if h >= 8 => 8,
+        h if h >= 4 => 4,
+        _ => 1,
     }
 }
 
@@ -387,11 +393,7 @@ mod tests {
                     // Which block row i falls in decides its term count.
                     let mut i0 = 0;
                     while i0 < m {
-                        let rows = match m - i0 {
-                            h if h >= 8 => 8,
-                            h if h >= 4 => 4,
-                            _ => 1,
-                        };
+                        let rows = product_block_rows(m - i0);
                         let used = if full { k } else { terms(i0, rows) };
                         for i in i0..i0 + rows {
                             let mut want = c0[j * m + i];
