@@ -481,8 +481,8 @@ impl ProMp {
         let mean = self.weights.mean().as_slice();
         let dof = self.dof;
         let nw = mean.len();
-        let phi_cols = matrix_columns(&grid.phi);
-        let dphi_cols = dphi.map(matrix_columns);
+        let phi = PackedBasis::new(&grid.phi);
+        let dphi = dphi.map(PackedBasis::new);
         let base = rng.next_u64();
         let shared_times: std::sync::Arc<[f64]> = times.into();
         let batches: Vec<Vec<Trajectory>> = (0..n.div_ceil(SAMPLE_BATCH))
@@ -501,10 +501,8 @@ impl ProMp {
                 let w = weights_from_normals(mean, l, &eps);
                 Ok(w.chunks_exact(nw)
                     .map(|wi| {
-                        let pos = project_weights(&phi_cols, wi, dof);
-                        let vel = dphi_cols
-                            .as_ref()
-                            .map(|cols| project_weights(cols, wi, dof));
+                        let pos = project_weights(&phi, wi, dof);
+                        let vel = dphi.as_ref().map(|d| project_weights(d, wi, dof));
                         Trajectory::trusted(shared_times.clone(), pos, vel)
                     })
                     .collect())
@@ -595,28 +593,104 @@ fn weights_from_normals(mean: &[f64], l: &Matrix, eps: &[f64]) -> Vec<f64> {
     w
 }
 
-/// Times [t, t + L) of the columns c0 = Φ w0 and c1 = Φ w1 (see
-/// [`project_weights`]).
+/// The widest block of times in [`PackedBasis`]: 16 times of two DOFs are 8
+/// AVX registers of partial sums, enough independent multiply-add chains
+/// (24 measured no faster).
+const WIDE: usize = 16;
+
+/// Φ (or Φ̇) packed for [`project_weights`]: the K times cut into blocks
+/// of [`WIDE`], then of 4, then of 1 (as many of each as fit, in this order),
+/// and each block's B basis columns stored one after another, so that the
+/// kernel reads one contiguous stream of fixed-size pieces instead of B
+/// slices with a bounds check each. Built once per `sample` call (K·B values).
+struct PackedBasis {
+    /// Times K.
+    k: usize,
+    /// Bases B.
+    b: usize,
+    /// Blocks of WIDE times, then of 4 (the rest are single times).
+    n_wide: usize,
+    n4: usize,
+    /// Block after block, basis after basis within a block.
+    data: Vec<f64>,
+}
+
+impl PackedBasis {
+    fn new(phi: &Matrix) -> Self {
+        let (k, b) = phi.shape();
+        let (n_wide, n4) = (k / WIDE, k % WIDE / 4);
+        let cols = matrix_columns(phi);
+        let mut data = Vec::with_capacity(k * b);
+        let mut t = 0;
+        for len in std::iter::repeat_n(WIDE, n_wide)
+            .chain(std::iter::repeat_n(4, n4))
+            .chain(std::iter::repeat_n(1, k % 4))
+        {
+            for col in &cols {
+                data.extend_from_slice(&col[t..t + len]);
+            }
+            t += len;
+        }
+        Self {
+            k,
+            b,
+            n_wide,
+            n4,
+            data,
+        }
+    }
+
+    /// The blocks of L times (L one of WIDE, 4, 1), each with its first time
+    /// and its B × L values.
+    fn blocks<const L: usize>(&self) -> impl Iterator<Item = (usize, &[f64])> {
+        let (t0, n) = match L {
+            WIDE => (0, self.n_wide),
+            4 => (WIDE * self.n_wide, self.n4),
+            _ => (WIDE * self.n_wide + 4 * self.n4, self.k % 4),
+        };
+        let start = t0 * self.b;
+        self.data[start..start + n * L * self.b]
+            .chunks_exact((L * self.b).max(1))
+            .enumerate()
+            .map(move |(j, x)| (t0 + j * L, x))
+    }
+}
+
+/// Φ w0 and Φ w1 over one block of L times (`x`: the block's B × L packed
+/// values), each entry the terms in the order of the basis, fused.
 #[inline(always)]
-fn pair_block<const L: usize>(
-    c0: &mut [f64],
-    c1: &mut [f64],
-    w0: &[f64],
-    w1: &[f64],
-    phi_cols: &[&[f64]],
-    t: usize,
-) {
+fn pair_block<const L: usize>(x: &[f64], w0: &[f64], w1: &[f64]) -> ([f64; L], [f64; L]) {
     let mut a0 = [0.0; L];
     let mut a1 = [0.0; L];
-    for ((x, &u0), &u1) in phi_cols.iter().zip(w0).zip(w1) {
-        let x: &[f64; L] = x[t..t + L].try_into().expect("L values");
+    let (x, _) = x.as_chunks::<L>();
+    for ((x, &u0), &u1) in x.iter().zip(w0).zip(w1) {
         for l in 0..L {
             a0[l] = u0.mul_add(x[l], a0[l]);
             a1[l] = u1.mul_add(x[l], a1[l]);
         }
     }
-    c0[t..t + L].copy_from_slice(&a0);
-    c1[t..t + L].copy_from_slice(&a1);
+    (a0, a1)
+}
+
+/// Φ w over one block of L times, as [`pair_block`] for a single column.
+#[inline(always)]
+fn single_block<const L: usize>(x: &[f64], w: &[f64]) -> [f64; L] {
+    let mut a = [0.0; L];
+    let (x, _) = x.as_chunks::<L>();
+    for (x, &u) in x.iter().zip(w) {
+        for l in 0..L {
+            a[l] = u.mul_add(x[l], a[l]);
+        }
+    }
+    a
+}
+
+/// Write `src` into the not yet initialised `dst` (the same length).
+#[inline(always)]
+fn put(dst: &mut [std::mem::MaybeUninit<f64>], src: &[f64]) {
+    for (d, &s) in dst.iter_mut().zip(src) {
+        d.write(s);
+    }
 }
 
 /// The columns of a column-major matrix as slices.
@@ -626,43 +700,56 @@ fn matrix_columns(m: &Matrix) -> Vec<&[f64]> {
 
 /// y_d = Φ w_d for every DOF d of one draw, as the K × DOFs matrix of a
 /// trajectory: `w` holds the DOFs' weight blocks of B entries one after
-/// another, and `phi_cols` are the B columns of Φ (or Φ̇), K values each.
+/// another, and `basis` is Φ (or Φ̇) packed by blocks of times.
 /// Two DOFs at a time, 16 times of each in registers (8 multiply-add chains
 /// sharing every loaded value of Φ), each entry the terms in the order of the
 /// basis, fused: with only B terms per entry this beats both single long
 /// columns and the square blocks of `accumulate_product`, and a general
 /// product for one draw's 7 columns would spend most of its time packing Φ.
+/// Every entry is written once, straight into the new matrix's storage, so
+/// the storage is not zeroed first.
 #[multiversion::multiversion(targets("x86_64+avx+avx2+fma"))]
-fn project_weights(phi_cols: &[&[f64]], w: &[f64], dof: usize) -> Matrix {
-    let (b, k) = (phi_cols.len(), phi_cols.first().map_or(0, |c| c.len()));
-    let mut y = vec![0.0; k * dof];
+fn project_weights(basis: &PackedBasis, w: &[f64], dof: usize) -> Matrix {
+    let (k, b) = (basis.k, basis.b);
+    assert_eq!(w.len(), b * dof, "one block of B weights per DOF");
+    let mut y: Vec<f64> = Vec::with_capacity(k * dof);
+    let out = &mut y.spare_capacity_mut()[..k * dof];
     let mut d = 0;
     while d + 2 <= dof {
-        let (c0, c1) = y[d * k..(d + 2) * k].split_at_mut(k);
+        let (c0, c1) = out[d * k..(d + 2) * k].split_at_mut(k);
         let (w0, w1) = (&w[d * b..(d + 1) * b], &w[(d + 1) * b..(d + 2) * b]);
-        let mut t = 0;
-        while t + 16 <= k {
-            pair_block::<16>(c0, c1, w0, w1, phi_cols, t);
-            t += 16;
+        macro_rules! pairs {
+            ($l:expr) => {
+                for (t, x) in basis.blocks::<$l>() {
+                    let (a0, a1) = pair_block::<$l>(x, w0, w1);
+                    put(&mut c0[t..t + $l], &a0);
+                    put(&mut c1[t..t + $l], &a1);
+                }
+            };
         }
-        while t + 4 <= k {
-            pair_block::<4>(c0, c1, w0, w1, phi_cols, t);
-            t += 4;
-        }
-        while t < k {
-            pair_block::<1>(c0, c1, w0, w1, phi_cols, t);
-            t += 1;
-        }
+        pairs!(WIDE);
+        pairs!(4);
+        pairs!(1);
         d += 2;
     }
     if d < dof {
-        crate::math::linalg::accumulate_weighted(
-            &mut y[d * k..],
-            &w[d * b..(d + 1) * b],
-            phi_cols,
-            0,
-        );
+        let c = &mut out[d * k..(d + 1) * k];
+        let wd = &w[d * b..(d + 1) * b];
+        macro_rules! singles {
+            ($l:expr) => {
+                for (t, x) in basis.blocks::<$l>() {
+                    put(&mut c[t..t + $l], &single_block::<$l>(x, wd));
+                }
+            };
+        }
+        singles!(WIDE);
+        singles!(4);
+        singles!(1);
     }
+    // SAFETY: the blocks of WIDE, 4 and 1 times tile 0..K (PackedBasis::new),
+    // and every DOF's column was written over all of them above, so all
+    // K · DOFs entries of the capacity are initialised.
+    unsafe { y.set_len(k * dof) };
     Matrix::from_vec(k, dof, y)
 }
 
@@ -676,10 +763,19 @@ mod tests {
         let mut r =
             || rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, &mut rng);
         // Odd and even DOF counts, and grids with every kind of tail.
-        for (k, b, dof) in [(1, 1, 1), (7, 3, 2), (21, 5, 3), (100, 10, 7), (37, 4, 4)] {
+        for (k, b, dof) in [
+            (1, 1, 1),
+            (7, 3, 2),
+            (21, 5, 3),
+            (100, 10, 7),
+            (37, 4, 4),
+            (19, 2, 5),
+            (4, 6, 1),
+            (3, 3, 3),
+        ] {
             let phi = Matrix::from_fn(k, b, |_, _| r());
             let w: Vec<f64> = (0..b * dof).map(|_| r()).collect();
-            let y = project_weights(&matrix_columns(&phi), &w, dof);
+            let y = project_weights(&PackedBasis::new(&phi), &w, dof);
             assert_eq!(y.shape(), (k, dof));
             for d in 0..dof {
                 for t in 0..k {
