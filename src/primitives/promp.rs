@@ -439,7 +439,7 @@ impl ProMp {
     /// result depends neither on the thread count nor on n: the first n draws
     /// are the same whatever n is.
     pub fn sample(&self, n: usize, times: &[f64], rng: &mut Rng) -> Result<Vec<Trajectory>> {
-        self.sample_with(n, times, rng, true)
+        self.sample_each(n, times, rng, true, |t| t)
     }
 
     /// `n` movements drawn as by [`ProMp::sample`] (the same draws for the same
@@ -452,16 +452,22 @@ impl ProMp {
         times: &[f64],
         rng: &mut Rng,
     ) -> Result<Vec<Trajectory>> {
-        self.sample_with(n, times, rng, false)
+        self.sample_each(n, times, rng, false, |t| t)
     }
 
-    fn sample_with(
+    /// The draws of [`ProMp::sample`] (`with_vel`) or
+    /// [`ProMp::sample_positions`], each passed through `wrap` on the worker
+    /// thread that made it. The script layer wraps each trajectory as a Rhai
+    /// value there, so that boxing 100 draws is not left to one thread after
+    /// the parallel part.
+    pub(crate) fn sample_each<T: Send>(
         &self,
         n: usize,
         times: &[f64],
         rng: &mut Rng,
         with_vel: bool,
-    ) -> Result<Vec<Trajectory>> {
+        wrap: impl Fn(Trajectory) -> T + Sync,
+    ) -> Result<Vec<T>> {
         use rand::RngCore;
         use rayon::prelude::*;
         if times.is_empty() {
@@ -485,7 +491,7 @@ impl ProMp {
         let dphi = dphi.map(PackedBasis::new);
         let base = rng.next_u64();
         let shared_times: std::sync::Arc<[f64]> = times.into();
-        let batches: Vec<Vec<Trajectory>> = (0..n.div_ceil(SAMPLE_BATCH))
+        let batches: Vec<Vec<T>> = (0..n.div_ceil(SAMPLE_BATCH))
             .into_par_iter()
             .map(|batch| {
                 let m = SAMPLE_BATCH.min(n - batch * SAMPLE_BATCH);
@@ -503,7 +509,7 @@ impl ProMp {
                     .map(|wi| {
                         let pos = project_weights(&phi, wi, dof);
                         let vel = dphi.as_ref().map(|d| project_weights(d, wi, dof));
-                        Trajectory::trusted(shared_times.clone(), pos, vel)
+                        wrap(Trajectory::trusted(shared_times.clone(), pos, vel))
                     })
                     .collect())
             })

@@ -473,17 +473,16 @@ pub fn register(r: &mut Registrar) {
             guard(|| {
                 let o = Opts::new(&opts, "sample", &["seed", "times", "velocities"])?;
                 let n = count(&n, "sample: n")?;
-                let times = match o.get("times") {
-                    Some(d) => times_of(d, "sample: option `times`")?,
-                    None => p.default_times(100),
-                };
                 let mut rng = crate::rng::from_seed(env.seed_from(&o, "seed")?);
-                let draws = if o.bool("velocities", true)? {
-                    p.sample(n, &times, &mut rng)?
-                } else {
-                    p.sample_positions(n, &times, &mut rng)?
+                let with_vel = o.bool("velocities", true)?;
+                // Each draw becomes a script value on the thread that made it.
+                let mut draw = |times: &[f64]| -> RResult<Array> {
+                    Ok(p.sample_each(n, times, &mut rng, with_vel, Dynamic::from)?)
                 };
-                Ok(to_array(draws))
+                match o.get("times") {
+                    Some(d) => with_times(d, "sample: option `times`", draw),
+                    None => draw(&p.default_times(100)),
+                }
             })
         },
     );
@@ -496,7 +495,8 @@ pub fn register(r: &mut Registrar) {
             guard(|| {
                 let n = count(&n, "sample: n")?;
                 let mut rng = crate::rng::from_seed(env.next_seed());
-                Ok(to_array(p.sample(n, &p.default_times(100), &mut rng)?))
+                let times = p.default_times(100);
+                Ok(p.sample_each(n, &times, &mut rng, true, Dynamic::from)?)
             })
         },
     );
