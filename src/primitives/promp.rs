@@ -15,8 +15,8 @@
 //! Queries over a time grid need the basis matrix Φ of that grid. Evaluating
 //! it (K·B exponentials) costs more than the products that use it, and an
 //! experiment asks for the same grid again and again (a via-point loop, a
-//! plot, the samples of every iteration), so the last grid's Φ and Φ̇ are
-//! kept in a [`GridCache`] that ProMPs derived from one another (by
+//! plot, the samples of every iteration), so the Φ and Φ̇ of the last few
+//! grids are kept in a [`GridCache`] that ProMPs derived from one another (by
 //! conditioning or co-activation: same bases, same duration) share.
 
 use super::basis::BasisSet;
@@ -41,12 +41,17 @@ pub struct ProMp {
     grid: GridCache,
 }
 
-/// The basis matrices of the last time grid a ProMP was queried on, shared
-/// (through an `Arc`) by ProMPs with the same bases and duration. It never
-/// changes a result, only whether Φ is recomputed, so it takes no part in
-/// equality or serialisation.
+/// The basis matrices of the last [`CACHED_GRIDS`] time grids a ProMP was
+/// queried on, most recently used first, shared (through an `Arc`) by ProMPs
+/// with the same bases and duration. It never changes a result, only whether
+/// Φ is recomputed, so it takes no part in equality or serialisation.
 #[derive(Clone, Default)]
-pub(crate) struct GridCache(Arc<Mutex<Option<Arc<Design>>>>);
+pub(crate) struct GridCache(Arc<Mutex<Vec<Arc<Design>>>>);
+
+/// How many grids a [`GridCache`] keeps. An experiment usually alternates
+/// between a few (a plot's grid, the samples' grid, a controller's steps), and
+/// one entry would make each of them evict the other.
+pub(crate) const CACHED_GRIDS: usize = 4;
 
 impl PartialEq for GridCache {
     fn eq(&self, _: &Self) -> bool {
@@ -186,9 +191,9 @@ impl ProMp {
     }
 
     /// A copy with its own, empty basis-matrix cache. Copies made by `clone`
-    /// share the cache, which holds one grid; threads that query different
-    /// grids through copies of one ProMP should detach them so that they do
-    /// not keep replacing each other's entry.
+    /// share the cache, which holds a few grids (`CACHED_GRIDS`); threads
+    /// that query many different grids through copies of one ProMP should
+    /// detach them so that they do not keep evicting each other's entries.
     pub fn detached(&self) -> ProMp {
         ProMp {
             grid: GridCache::default(),
@@ -389,14 +394,17 @@ impl ProMp {
     /// at the given times: from the grid cache when the times are the cached
     /// ones (compared exactly), else computed and cached.
     pub(crate) fn design(&self, times: &[f64], with_vel: bool) -> Result<Arc<Design>> {
-        let mut slot = self.grid.0.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(d) = slot.as_ref() {
-            if d.times == times && (d.dphi.is_some() || !with_vel) {
-                return Ok(d.clone());
+        let mut grids = self.grid.0.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(i) = grids.iter().position(|d| d.times == times) {
+            let d = grids.remove(i);
+            if d.dphi.is_some() || !with_vel {
+                grids.insert(0, d.clone());
+                return Ok(d);
             }
         }
         let d = Arc::new(self.compute_design(times, with_vel)?);
-        *slot = Some(d.clone());
+        grids.insert(0, d.clone());
+        grids.truncate(CACHED_GRIDS);
         Ok(d)
     }
 
@@ -762,6 +770,54 @@ fn project_weights(basis: &PackedBasis, w: &[f64], dof: usize) -> Matrix {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::primitives::promp_ops::Accuracy;
+
+    #[test]
+    fn the_grid_cache_keeps_the_last_few_grids() {
+        let p = ProMp::new(
+            BasisSet::gaussian(5, None).expect("5 bases"),
+            2,
+            1.0,
+            Gaussian::new(Vector::zeros(10), Matrix::identity(10, 10)).expect("N(0, I)"),
+            Vector::from_element(2, 1e-6),
+        )
+        .expect("a valid ProMP");
+        let grids: Vec<Vec<f64>> = (0..=CACHED_GRIDS)
+            .map(|g| (0..10 + g).map(|k| k as f64 / (9 + g) as f64).collect())
+            .collect();
+        let first: Vec<Arc<Design>> = grids[..CACHED_GRIDS]
+            .iter()
+            .map(|ts| p.design(ts, false).expect("a design"))
+            .collect();
+        // Alternating between the cached grids evaluates nothing anew, also
+        // through a clone (which shares the cache) and after conditioning.
+        let q = p
+            .condition(0.5, &Vector::zeros(2), &Accuracy::Scalar(1e-4))
+            .expect("conditioning");
+        for _ in 0..2 {
+            for (ts, d) in grids[..CACHED_GRIDS].iter().zip(&first) {
+                assert!(Arc::ptr_eq(d, &p.clone().design(ts, false).unwrap()));
+                assert!(Arc::ptr_eq(d, &q.design(ts, false).unwrap()));
+            }
+        }
+        // Asking for velocities replaces a grid's entry by one that has them,
+        // which then serves position-only queries as well.
+        let with_vel = p.design(&grids[0], true).unwrap();
+        assert!(!Arc::ptr_eq(&with_vel, &first[0]) && with_vel.dphi.is_some());
+        assert!(Arc::ptr_eq(&with_vel, &p.design(&grids[0], false).unwrap()));
+        // One grid more evicts the least recently used one (grids[1]), only it.
+        let _ = p.design(&grids[CACHED_GRIDS], false).unwrap();
+        assert!(!Arc::ptr_eq(
+            &first[1],
+            &p.design(&grids[1], false).unwrap()
+        ));
+        assert!(Arc::ptr_eq(&first[3], &p.design(&grids[3], false).unwrap()));
+        // A detached copy starts with nothing cached.
+        assert!(!Arc::ptr_eq(
+            &first[3],
+            &p.detached().design(&grids[3], false).unwrap()
+        ));
+    }
 
     #[test]
     fn project_weights_is_the_fused_sum_bit_for_bit() {
