@@ -572,17 +572,36 @@ impl ProMp {
 /// small inner dimension B does not.
 #[multiversion::multiversion(targets("x86_64+avx+avx2+fma"))]
 fn grid_stds(products: &PairProducts, k: usize, b: usize, cov: &Matrix, out: &mut [f64]) {
-    let product_cols: Vec<&[f64]> = products.values.chunks_exact(k).collect();
-    let mut coef = vec![0.0; products.pairs.len()];
-    for (d, var) in out.chunks_exact_mut(k).enumerate() {
-        for (c, &(i, j)) in coef.iter_mut().zip(&products.pairs) {
-            *c = cov[(d * b + i, d * b + j)] * if i == j { 1.0 } else { 2.0 };
-        }
-        var.iter_mut().for_each(|v| *v = 0.0);
-        crate::math::linalg::accumulate_weighted(var, &coef, &product_cols, 0);
-        // Standard deviations (round-off may leave a variance at −0).
-        for v in var.iter_mut() {
-            *v = v.max(0.0).sqrt();
+    /// Times per tile: the tile's products (B(B+1)/2 × 32 values, 14 KB for
+    /// 10 bases) stay in the L1 cache while every DOF uses them, where whole
+    /// columns (44 KB for 100 times) would stream from L2 once per DOF.
+    const TILE: usize = 32;
+    let product_cols: Vec<&[f64]> = products.values.chunks_exact(k.max(1)).collect();
+    let n_pairs = products.pairs.len();
+    let dof = out.len() / k.max(1);
+    // The coefficients of every DOF's sum, DOF after DOF.
+    let mut coef = Vec::with_capacity(dof * n_pairs);
+    for d in 0..dof {
+        coef.extend(
+            products
+                .pairs
+                .iter()
+                .map(|&(i, j)| cov[(d * b + i, d * b + j)] * if i == j { 1.0 } else { 2.0 }),
+        );
+    }
+    out.iter_mut().for_each(|v| *v = 0.0);
+    for t0 in (0..k).step_by(TILE) {
+        let len = TILE.min(k - t0);
+        for (var, coef) in out
+            .chunks_exact_mut(k)
+            .zip(coef.chunks_exact(n_pairs.max(1)))
+        {
+            let var = &mut var[t0..t0 + len];
+            crate::math::linalg::accumulate_weighted(var, coef, &product_cols, t0);
+            // Standard deviations (round-off may leave a variance at −0).
+            for v in var.iter_mut() {
+                *v = v.max(0.0).sqrt();
+            }
         }
     }
 }
