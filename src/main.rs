@@ -38,7 +38,8 @@ enum Command {
     },
     /// Start the interactive prompt.
     Repl,
-    /// Compile a script without running it and report every syntax error found.
+    /// Compile a script without running it and report every syntax error found,
+    /// or else every call to a function that does not exist.
     Check {
         /// The script file.
         file: PathBuf,

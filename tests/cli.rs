@@ -155,6 +155,97 @@ fn check_reports_several_errors() {
 }
 
 #[test]
+fn check_reports_calls_to_functions_that_do_not_exist() {
+    let d = tempfile::tempdir().unwrap();
+    let f = script(
+        d.path(),
+        "typo.rhai",
+        concat!(
+            "let p = promp_fit(load_demos(\"demos.csv\"));\n",
+            "let q = p.conditon(0.5, [0.1], 1e-4);\n",
+            "let s = sqrtt(2.0);\n",
+            "let g = |t| t * 2.0;\n",
+            "print(g(2.0));\n",
+            "let r = quux_frobnicate(1);\n",
+        ),
+    );
+    let o = run(&["check", f.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = text(&o.stderr);
+    // Each at its line and column, with the likely intended name...
+    assert!(
+        err.contains("typo.rhai:2:11: unknown method `conditon`")
+            && err.contains("did you mean `condition`?"),
+        "{err}"
+    );
+    assert!(
+        err.contains("typo.rhai:3:9: unknown function `sqrtt`")
+            && err.contains("did you mean `sqrt`?"),
+        "{err}"
+    );
+    // ...how Rhai calls a closure held in a variable...
+    assert!(
+        err.contains("typo.rhai:5:7: unknown function `g`") && err.contains("`g.call(…)`"),
+        "{err}"
+    );
+    // ...and no guess when nothing is close.
+    let last = err.lines().find(|l| l.contains("quux_frobnicate")).unwrap();
+    assert!(last.starts_with(&format!("{}:6:9:", f.display())), "{err}");
+    assert!(!last.contains("did you mean"), "{err}");
+    assert!(err.contains("4 errors"), "{err}");
+    // The script was not run (no demos.csv to load).
+    assert!(!err.contains("demos.csv"), "{err}");
+}
+
+#[test]
+fn check_passes_every_call_that_resolves_when_run() {
+    let d = tempfile::tempdir().unwrap();
+    // Script functions (also called as methods), closures called with
+    // `call`, function pointers stored in a map (a literal, and by index),
+    // stdlib modules, Rhai's packages and keywords, and `ARGS`.
+    let f = script(
+        d.path(),
+        "calls.rhai",
+        concat!(
+            "import \"stats\" as stats;\n",
+            "fn helper(f, x) { f.call(x) }\n",
+            "fn twice() { this * 2.0 }\n",
+            "let g = |t| t * 2.0;\n",
+            "let y = 3.0;\n",
+            "let h = |t| t + y;\n",
+            "let total = helper(g, 1.0) + g.call(2.0) + h.call(1.0) + 2.0.twice();\n",
+            "let obj = #{ act: |x| x + 1 };\n",
+            "obj[\"other\"] = |x| x * 10;\n",
+            "let a = [3, 1, 2];\n",
+            "a.sort();\n",
+            "a.push(obj.act(3) + obj.other(1));\n",
+            "let b = a.map(|x| x * 2).filter(|x| x > 2).reduce(|s, x| s + x, 0);\n",
+            "let c = Fn(\"helper\").call(g, 1.0) + stats::mean([1.0, 2.0]);\n",
+            "print(`${total} ${b} ${c} ${type_of(b)} ${is_def_var(\"b\")} ${ARGS.len()}`);\n",
+        ),
+    );
+    let o = run(&["check", f.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let o = run(&["run", f.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(text(&o.stdout).trim(), "14.0 38 3.5 i64 true 0");
+}
+
+#[test]
+fn every_shipped_script_checks_clean() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    for dir in ["scripts", "stdlib"] {
+        for entry in std::fs::read_dir(root.join(dir)).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "rhai") {
+                let o = run(&["check", path.to_str().unwrap()]);
+                assert!(o.status.success(), "{}", text(&o.stderr));
+            }
+        }
+    }
+}
+
+#[test]
 fn doc_lists_functions_grouped_by_domain() {
     let o = run(&["doc"]);
     assert!(o.status.success());

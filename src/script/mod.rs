@@ -7,6 +7,7 @@
 //! seeds), `plot.rs` (curves), `dmp.rs`, `promp.rs`, `robot.rs`, `learn.rs`,
 //! `tasks.rs`; `core.rs` holds the conventions they share.
 
+mod check;
 pub mod core;
 pub mod dmp;
 pub mod io;
@@ -200,7 +201,8 @@ impl Runtime {
         self.scope.set_value("ARGS", arr);
     }
 
-    /// Compile a script without running it and return every syntax error found.
+    /// Compile a script without running it and return every syntax error found,
+    /// or, if it has none, every call to a function that does not exist.
     ///
     /// Rhai stops at the first syntax error, so after each one the offending line
     /// is blanked and the file compiled again, as long as that moves forward.
@@ -210,7 +212,15 @@ impl Runtime {
         let mut last_line = 0usize;
         for _ in 0..50 {
             match self.engine.compile(lines.join("\n")) {
-                Ok(_) => break,
+                Ok(ast) => {
+                    // Calls are looked up only in a file that parses whole:
+                    // with lines blanked out, a missing name may be a
+                    // definition that was on one of them.
+                    if errors.is_empty() {
+                        errors = check::unknown_calls(&self.engine, &self.scope, &ast, name);
+                    }
+                    break;
+                }
                 Err(e) => {
                     let line = e.position().line().unwrap_or(0);
                     if line == 0 || (line <= last_line && !errors.is_empty()) {
