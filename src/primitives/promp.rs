@@ -689,33 +689,50 @@ impl PackedBasis {
     }
 }
 
-/// Φ w0 and Φ w1 over one block of L times (`x`: the block's B × L packed
-/// values), each entry the terms in the order of the basis, fused.
+/// Φ w_d for D DOFs over one block of L times (`x`: the block's B × L packed
+/// values, `w[d]`: DOF d's B weights), each entry the terms in the order of
+/// the basis, fused. The D columns share every loaded value of Φ.
 #[inline(always)]
-fn pair_block<const L: usize>(x: &[f64], w0: &[f64], w1: &[f64]) -> ([f64; L], [f64; L]) {
-    let mut a0 = [0.0; L];
-    let mut a1 = [0.0; L];
+fn dofs_block<const L: usize, const D: usize>(x: &[f64], w: [&[f64]; D]) -> [[f64; L]; D] {
+    let mut acc = [[0.0; L]; D];
     let (x, _) = x.as_chunks::<L>();
-    for ((x, &u0), &u1) in x.iter().zip(w0).zip(w1) {
-        for l in 0..L {
-            a0[l] = u0.mul_add(x[l], a0[l]);
-            a1[l] = u1.mul_add(x[l], a1[l]);
+    for (i, x) in x.iter().enumerate() {
+        for d in 0..D {
+            let u = w[d][i];
+            for l in 0..L {
+                acc[d][l] = u.mul_add(x[l], acc[d][l]);
+            }
         }
     }
-    (a0, a1)
+    acc
 }
 
-/// Φ w over one block of L times, as [`pair_block`] for a single column.
+/// The columns of D consecutive DOFs (`cols`: D × K entries, not yet
+/// initialised; `w`: their D × B weights), written block by block over all
+/// the times: blocks of WIDE, then 4, then 1, as `basis` packs them.
 #[inline(always)]
-fn single_block<const L: usize>(x: &[f64], w: &[f64]) -> [f64; L] {
-    let mut a = [0.0; L];
-    let (x, _) = x.as_chunks::<L>();
-    for (x, &u) in x.iter().zip(w) {
-        for l in 0..L {
-            a[l] = u.mul_add(x[l], a[l]);
+fn project_dofs<const D: usize>(
+    basis: &PackedBasis,
+    cols: &mut [std::mem::MaybeUninit<f64>],
+    w: &[f64],
+) {
+    #[inline(always)]
+    fn blocks<const L: usize, const D: usize>(
+        basis: &PackedBasis,
+        cols: &mut [std::mem::MaybeUninit<f64>],
+        w: [&[f64]; D],
+    ) {
+        for (t, x) in basis.blocks::<L>() {
+            for (d, acc) in dofs_block::<L, D>(x, w).iter().enumerate() {
+                let at = d * basis.k + t;
+                put(&mut cols[at..at + L], acc);
+            }
         }
     }
-    a
+    let w: [&[f64]; D] = std::array::from_fn(|d| &w[d * basis.b..(d + 1) * basis.b]);
+    blocks::<WIDE, D>(basis, cols, w);
+    blocks::<4, D>(basis, cols, w);
+    blocks::<1, D>(basis, cols, w);
 }
 
 /// Write `src` into the not yet initialised `dst` (the same length).
@@ -734,8 +751,8 @@ fn matrix_columns(m: &Matrix) -> Vec<&[f64]> {
 /// y_d = Φ w_d for every DOF d of one draw, as the K × DOFs matrix of a
 /// trajectory: `w` holds the DOFs' weight blocks of B entries one after
 /// another, and `basis` is Φ (or Φ̇) packed by blocks of times.
-/// Two DOFs at a time, 16 times of each in registers (8 multiply-add chains
-/// sharing every loaded value of Φ), each entry the terms in the order of the
+/// Two DOFs at a time ([`project_dofs`]), 16 times of each in registers (8
+/// multiply-add chains sharing every loaded value of Φ), each entry the terms in the order of the
 /// basis, fused: with only B terms per entry this beats both single long
 /// columns and the square blocks of `accumulate_product`, and a general
 /// product for one draw's 7 columns would spend most of its time packing Φ.
@@ -745,42 +762,25 @@ fn matrix_columns(m: &Matrix) -> Vec<&[f64]> {
 fn project_weights(basis: &PackedBasis, w: &[f64], dof: usize) -> Matrix {
     let (k, b) = (basis.k, basis.b);
     assert_eq!(w.len(), b * dof, "one block of B weights per DOF");
+    // With no basis function the packed blocks would be empty and not cover
+    // the times (a BasisSet always has one, so this never fires).
+    assert!(
+        b > 0 || k * dof == 0,
+        "a basis set has at least one function"
+    );
     let mut y: Vec<f64> = Vec::with_capacity(k * dof);
     let out = &mut y.spare_capacity_mut()[..k * dof];
-    let mut d = 0;
-    while d + 2 <= dof {
-        let (c0, c1) = out[d * k..(d + 2) * k].split_at_mut(k);
-        let (w0, w1) = (&w[d * b..(d + 1) * b], &w[(d + 1) * b..(d + 2) * b]);
-        macro_rules! pairs {
-            ($l:expr) => {
-                for (t, x) in basis.blocks::<$l>() {
-                    let (a0, a1) = pair_block::<$l>(x, w0, w1);
-                    put(&mut c0[t..t + $l], &a0);
-                    put(&mut c1[t..t + $l], &a1);
-                }
-            };
+    // Two DOFs at a time; an odd last one alone.
+    for (cols, wd) in out.chunks_mut(2 * k.max(1)).zip(w.chunks(2 * b.max(1))) {
+        if cols.len() == 2 * k {
+            project_dofs::<2>(basis, cols, wd);
+        } else {
+            project_dofs::<1>(basis, cols, wd);
         }
-        pairs!(WIDE);
-        pairs!(4);
-        pairs!(1);
-        d += 2;
     }
-    if d < dof {
-        let c = &mut out[d * k..(d + 1) * k];
-        let wd = &w[d * b..(d + 1) * b];
-        macro_rules! singles {
-            ($l:expr) => {
-                for (t, x) in basis.blocks::<$l>() {
-                    put(&mut c[t..t + $l], &single_block::<$l>(x, wd));
-                }
-            };
-        }
-        singles!(WIDE);
-        singles!(4);
-        singles!(1);
-    }
-    // SAFETY: the blocks of WIDE, 4 and 1 times tile 0..K (PackedBasis::new),
-    // and every DOF's column was written over all of them above, so all
+    // SAFETY: with B > 0 the blocks of WIDE, 4 and 1 times tile 0..K
+    // (PackedBasis::new), the chunks of `out` and `w` pair up every DOF, and
+    // `project_dofs` wrote each DOF's column over all the blocks, so all
     // K · DOFs entries of the capacity are initialised.
     unsafe { y.set_len(k * dof) };
     Matrix::from_vec(k, dof, y)
