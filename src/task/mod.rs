@@ -8,7 +8,7 @@ pub mod benchmarks;
 pub mod hockey;
 pub mod tetherball;
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::math::{Matrix, Vector};
 use crate::rng::Rng;
 use serde::{Deserialize, Serialize};
@@ -25,6 +25,105 @@ pub struct Outcome {
     pub paths: Vec<(String, Matrix)>,
     /// Named textual facts about the rollout (e.g. `direction: "left"`).
     pub notes: Vec<(String, String)>,
+    /// What each learnable stage of the rollout received and produced, in the
+    /// order the rollout passed them (empty for a task without a [`TaskModel`]).
+    /// A stage may be passed several times (each puck contact) or not at all.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub stages: Vec<StageRecord>,
+}
+
+/// One pass of a rollout through a learnable stage: its input and output
+/// vectors, laid out as the stage's [`StageSpec`] names them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StageRecord {
+    /// The stage's name, one of [`TaskModel::stages`].
+    pub stage: String,
+    /// The stage's input (e.g. θ, or the pucks' states before a contact).
+    pub input: Vector,
+    /// The stage's output (e.g. the control puck's state once it left the stick).
+    pub output: Vector,
+}
+
+/// A learnable stage of a task's rollout: a map from `inputs` to `outputs`
+/// that a forward model (a GP per output, GPREPS) can learn from the
+/// [`StageRecord`]s of real rollouts.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StageSpec {
+    /// The stage's name (e.g. `strike`, `slide`, `contact`).
+    pub name: String,
+    /// One name per entry of the stage's input.
+    pub inputs: Vec<String>,
+    /// One name per entry of the stage's output.
+    pub outputs: Vec<String>,
+    /// What the stage models, for `modpol doc` and scripts.
+    pub doc: String,
+}
+
+/// The predictor a [`TaskModel`] calls for each learnable stage: given the
+/// stage's index in [`TaskModel::stages`] and its input, the stage's output
+/// (a draw from a learned model, or a recorded output when replaying).
+pub type StagePredictor<'a> = dyn FnMut(usize, &Vector) -> Result<Vector> + 'a;
+
+/// The hook model-based learners build on (GPREPS, algorithms.md §6): a task's
+/// rollout decomposed into learnable stages and known parts (geometry, the
+/// reward). [`TaskModel::predict_outcome`] runs one episode with every
+/// learnable stage replaced by `predict`, so that a learned forward model
+/// predicts R(s, θ) without the simulator. Replaying a real rollout's own
+/// [`Outcome::stages`] through it reproduces that rollout's reward.
+pub trait TaskModel: Send + Sync {
+    /// The learnable stages, in the order a rollout passes them.
+    fn stages(&self) -> Vec<StageSpec>;
+    /// One episode from context `s` with parameters `theta`, every learnable
+    /// stage's output taken from `predict`; the known parts are computed as
+    /// the simulation does. The outcome has the reward, its terms, and the
+    /// stages it passed (with the predicted outputs).
+    fn predict_outcome(
+        &self,
+        s: &Vector,
+        theta: &Vector,
+        predict: &mut StagePredictor<'_>,
+    ) -> Result<Outcome>;
+}
+
+/// A predictor that replays the outputs a rollout recorded, in order, and
+/// checks that each stage is asked for with the input that was recorded (to
+/// `tol` in the largest entry): the test that a [`TaskModel`]'s known parts
+/// match the simulation.
+pub fn replay<'a>(
+    model: &'a dyn TaskModel,
+    recorded: &'a [StageRecord],
+    tol: f64,
+) -> impl FnMut(usize, &Vector) -> Result<Vector> + 'a {
+    let names: Vec<String> = model.stages().into_iter().map(|s| s.name).collect();
+    let mut next = 0usize;
+    move |stage: usize, input: &Vector| {
+        let name = names
+            .get(stage)
+            .ok_or_else(|| Error::invalid(format!("the task model has no stage {stage}")))?;
+        let rec = recorded.get(next).ok_or_else(|| {
+            Error::invalid(format!(
+                "the model asked for stage `{name}` after the {next} recorded stages ran out"
+            ))
+        })?;
+        next += 1;
+        if &rec.stage != name {
+            return Err(Error::invalid(format!(
+                "the model asked for stage `{name}` where the rollout recorded `{}`",
+                rec.stage
+            )));
+        }
+        let gap = if rec.input.len() == input.len() {
+            (&rec.input - input).amax()
+        } else {
+            f64::INFINITY
+        };
+        if gap.is_nan() || gap > tol {
+            return Err(Error::invalid(format!(
+                "stage `{name}` was asked with an input {gap:e} away from the recorded one"
+            )));
+        }
+        Ok(rec.output.clone())
+    }
 }
 
 impl Outcome {
@@ -74,6 +173,11 @@ pub trait Task: Send + Sync {
     }
     /// Run one episode with context `s` and parameters `theta`.
     fn rollout(&self, s: &Vector, theta: &Vector, rng: &mut Rng) -> Result<Outcome>;
+    /// The task's decomposition into learnable stages, if it offers one
+    /// (model-based learners need it; see [`TaskModel`]).
+    fn model(&self) -> Option<&dyn TaskModel> {
+        None
+    }
 }
 
 /// One decision step of a [`SequentialTask`].

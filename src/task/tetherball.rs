@@ -359,6 +359,7 @@ impl Task for Tetherball {
             ],
             paths: vec![("ball".into(), ball), ("racket".into(), racket)],
             notes: vec![("direction".into(), direction.into())],
+            ..Default::default()
         };
         if !note.is_empty() {
             out.notes.push(("clamped".into(), note));

@@ -1,0 +1,100 @@
+//! The state bindings share with the runtime: the seeded generator behind
+//! `rand()` and every default seed (with a per-thread stand-in for episodes
+//! run in parallel), the AST being evaluated, and the runtime's registry of
+//! policy and task kinds.
+
+use super::opts::Opts;
+use super::RResult;
+use crate::rng::Rng;
+use rhai::AST;
+use std::sync::{Arc, Mutex, RwLock};
+
+thread_local! {
+    static THREAD_RNG: std::cell::RefCell<Option<Rng>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Run `f` with `rng` standing in for the runtime generator on this thread, so
+/// that `rand()`/`randn()` inside script closures called from parallel Rust
+/// code (one episode each) draw from that episode's own stream: reproducible at
+/// any thread count. Restores the previous state afterwards, even on a panic.
+pub fn with_thread_rng<T>(rng: Rng, f: impl FnOnce() -> T) -> T {
+    struct Restore(Option<Rng>);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            let prev = self.0.take();
+            THREAD_RNG.with(|cell| *cell.borrow_mut() = prev);
+        }
+    }
+    let prev = THREAD_RNG.with(|cell| cell.borrow_mut().replace(rng));
+    let _restore = Restore(prev);
+    f()
+}
+
+/// State the bindings share with the runtime: the seeded generator behind
+/// `seed()`, `rand()`, `randn()` and every default seed, the AST being run
+/// (needed to call script closures from Rust, also from rayon threads), and
+/// the runtime's registry of policy and task kinds ([`ScriptKinds`]).
+#[derive(Clone)]
+pub struct ScriptEnv {
+    rng: Arc<Mutex<Rng>>,
+    ast: Arc<RwLock<Arc<AST>>>,
+}
+
+impl ScriptEnv {
+    /// A fresh environment seeded with `seed`.
+    pub fn new(seed: u64) -> Self {
+        ScriptEnv {
+            rng: Arc::new(Mutex::new(crate::rng::from_seed(seed))),
+            ast: Arc::new(RwLock::new(Arc::new(AST::empty()))),
+        }
+    }
+
+    /// Re-seed the runtime generator (`seed(n)` in scripts).
+    pub fn reseed(&self, seed: u64) {
+        let mut g = self.rng.lock().unwrap_or_else(|p| p.into_inner());
+        *g = crate::rng::from_seed(seed);
+    }
+
+    /// Run `f` with the generator in force on this thread: an episode's own
+    /// stream while [`with_thread_rng`] is active (closures called from the
+    /// learning loop), otherwise the runtime generator.
+    pub fn with_rng<T>(&self, f: impl FnOnce(&mut Rng) -> T) -> T {
+        let mut f = Some(f);
+        let local = THREAD_RNG.with(|cell| {
+            let mut slot = cell.borrow_mut();
+            slot.as_mut().map(|g| (f.take().expect("taken once"))(g))
+        });
+        match local {
+            Some(out) => out,
+            None => {
+                let mut g = self.rng.lock().unwrap_or_else(|p| p.into_inner());
+                (f.take().expect("not taken above"))(&mut g)
+            }
+        }
+    }
+
+    /// A seed drawn from the runtime generator: the default for every `seed`
+    /// option, so an unseeded call is still reproducible from the script's seed.
+    pub fn next_seed(&self) -> u64 {
+        use rand::RngCore;
+        self.with_rng(|r| r.next_u64())
+    }
+
+    /// `opts.seed` if given, else [`ScriptEnv::next_seed`].
+    pub fn seed_from(&self, opts: &Opts, key: &str) -> RResult<u64> {
+        Ok(match opts.seed_opt(key)? {
+            Some(s) => s,
+            None => self.next_seed(),
+        })
+    }
+
+    /// The AST the runtime is currently evaluating (its functions and closures).
+    pub fn current_ast(&self) -> Arc<AST> {
+        self.ast.read().unwrap_or_else(|p| p.into_inner()).clone()
+    }
+
+    /// Set the AST being evaluated (done by the runtime and the REPL).
+    pub fn set_current_ast(&self, ast: Arc<AST>) {
+        *self.ast.write().unwrap_or_else(|p| p.into_inner()) = ast;
+    }
+}
