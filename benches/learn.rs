@@ -8,7 +8,6 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use modpol::experiment::runner::{learn, LearnOptions};
 use modpol::learn::reps::Reps;
 use modpol::learn::samples::Samples;
-use modpol::learn::{Learner, UpperPolicy};
 use modpol::math::features::Features;
 use modpol::math::{Matrix, Vector};
 use modpol::policy::linear_gaussian::{LinearGaussian, WeightedMl};
@@ -46,7 +45,7 @@ fn reps_update(c: &mut Criterion) {
         let samples = Samples::from_rows(&ctx, &th, &r).unwrap();
         g.bench_with_input(BenchmarkId::from_parameter(n), &samples, |b, s| {
             let mut reps = Reps::new(1.0, None, WeightedMl::default()).unwrap();
-            b.iter(|| black_box(reps.update(&policy, s).unwrap()))
+            b.iter(|| black_box(reps.update_linear(&policy, s).unwrap()))
         });
     }
     g.finish();
@@ -54,15 +53,13 @@ fn reps_update(c: &mut Criterion) {
 
 fn learn_loop(c: &mut Criterion) {
     let task = Benchmark::contextual_quadratic(3, 10, 1, 0.0).unwrap();
-    let p0 = UpperPolicy::Linear(
-        LinearGaussian::from_mean(
-            Vector::zeros(10),
-            Matrix::identity(10, 10),
-            3,
-            Features::Linear,
-        )
-        .unwrap(),
-    );
+    let p0 = LinearGaussian::from_mean(
+        Vector::zeros(10),
+        Matrix::identity(10, 10),
+        3,
+        Features::Linear,
+    )
+    .unwrap();
     let reps = Reps::new(0.5, None, WeightedMl::default()).unwrap();
     let o = LearnOptions {
         iterations: 100,

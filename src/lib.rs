@@ -24,3 +24,8 @@ pub mod task;
 
 pub use error::{Error, Result};
 pub use script::{Limits, Runtime, ScriptError};
+
+/// serde_json, for the exported `policy_plumbing!` and `learner_plumbing!`
+/// macros (so a host crate needs no serde_json of its own to use them).
+#[doc(hidden)]
+pub use serde_json as __serde_json;

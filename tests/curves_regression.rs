@@ -12,7 +12,7 @@ use modpol::learn::cmaes::Cmaes;
 use modpol::learn::crkr::{Crkr, CrkrParams};
 use modpol::learn::reps::Reps;
 use modpol::learn::rwr::Rwr;
-use modpol::learn::{Learner, UpperPolicy};
+use modpol::learn::Learner;
 use modpol::math::features::Features;
 use modpol::math::{Matrix, Vector};
 use modpol::policy::linear_gaussian::{LinearGaussian, WeightedMl};
@@ -20,17 +20,15 @@ use modpol::task::benchmarks::Benchmark;
 use modpol::task::Task;
 use std::collections::BTreeMap;
 
-fn start(task: &Benchmark, std: f64, features: Features) -> UpperPolicy {
+fn start(task: &Benchmark, std: f64, features: Features) -> LinearGaussian {
     let n = task.param_dim();
-    UpperPolicy::Linear(
-        LinearGaussian::from_mean(
-            Vector::zeros(n),
-            Matrix::identity(n, n) * (std * std),
-            task.context_dim(),
-            features,
-        )
-        .unwrap(),
+    LinearGaussian::from_mean(
+        Vector::zeros(n),
+        Matrix::identity(n, n) * (std * std),
+        task.context_dim(),
+        features,
     )
+    .unwrap()
 }
 
 /// (name, curve mean bits, curve std bits) for every case.

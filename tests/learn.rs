@@ -10,7 +10,7 @@ use modpol::learn::crkr::{Crkr, CrkrParams};
 use modpol::learn::reps::Reps;
 use modpol::learn::rwr::Rwr;
 use modpol::learn::samples::Samples;
-use modpol::learn::{Learner, UpperPolicy};
+use modpol::learn::Learner;
 use modpol::math::features::Features;
 use modpol::math::{Matrix, Vector};
 use modpol::policy::linear_gaussian::{LinearGaussian, WeightedMl};
@@ -20,17 +20,15 @@ use modpol::task::{Outcome, Task};
 use modpol::Runtime;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-fn start(task: &Benchmark, std: f64, features: Features) -> UpperPolicy {
+fn start(task: &Benchmark, std: f64, features: Features) -> LinearGaussian {
     let n = task.param_dim();
-    UpperPolicy::Linear(
-        LinearGaussian::from_mean(
-            Vector::zeros(n),
-            Matrix::identity(n, n) * (std * std),
-            task.context_dim(),
-            features,
-        )
-        .unwrap(),
+    LinearGaussian::from_mean(
+        Vector::zeros(n),
+        Matrix::identity(n, n) * (std * std),
+        task.context_dim(),
+        features,
     )
+    .unwrap()
 }
 
 fn opts(iterations: usize, episodes: usize, trials: usize, seed: u64) -> LearnOptions {
@@ -57,7 +55,7 @@ fn reps_reaches_the_optimum_of_the_contextual_quadratic() {
     let reps = Reps::new(0.5, None, WeightedMl::default()).unwrap();
     let p0 = start(&task, 1.0, Features::Linear);
     let run = learn(&task, &p0, &reps, &opts(30, 200, 1, 1)).unwrap();
-    let p = run.policy().as_linear().unwrap();
+    let p = modpol::policy::downcast::<LinearGaussian>(run.policy()).unwrap();
     let (b, m) = task.optimal_linear_map();
     let j0 = task
         .expected_return_linear(&Vector::zeros(10), &Matrix::zeros(10, 3))
@@ -296,7 +294,7 @@ fn regression_eta_does_not_overflow_for_huge_returns() {
     let r: Vec<f64> = (0..50).map(|i| 1e300 * (i as f64 / 50.0) - 5e299).collect();
     let s = Samples::from_rows(&vec![Vector::zeros(0); 50], &th, &r).unwrap();
     let mut reps = Reps::new(1.0, None, WeightedMl::default()).unwrap();
-    let q = reps.update(&p, &s).unwrap();
+    let q = reps.update_linear(&p, &s).unwrap();
     assert!(q.offset().iter().all(|x| x.is_finite()) && q.offset()[0] > 0.5);
     assert!(reps.stats().iter().all(|(_, v)| v.is_finite()));
 }

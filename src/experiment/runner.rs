@@ -8,8 +8,13 @@
 //! streams, results are collected in index order and summed sequentially, so
 //! a run is bit-identical at any thread count.
 //!
-//! Checkpoints: after every iteration the state of every trial (policy, learner
-//! state, curve so far) is written atomically as JSON. Because JSON text does
+//! Every rollout's [`Outcome`] (without its paths) reaches the learner in the
+//! [`Batch`], and a compact [`IterationRecord`] of it (term means, note
+//! counts) is kept per iteration in [`Run::history`].
+//!
+//! Checkpoints: after every iteration the state of every trial (policy as a
+//! [`TaggedPolicy`], learner state, curve and history so far) is written
+//! atomically as JSON. Because JSON text does
 //! not always round-trip an f64 to the last bit, the loop itself always
 //! continues from the state as re-read from its JSON text — so an
 //! uninterrupted run and a run resumed from its checkpoint compute with the
@@ -17,11 +22,13 @@
 
 use crate::error::{Error, Result};
 use crate::experiment::curve::Curve;
+use crate::experiment::history::IterationRecord;
 use crate::learn::samples::Samples;
-use crate::learn::{Learner, Policy, Stats, UpperPolicy};
+use crate::learn::{policy_kinds, Batch, Learner, Stats, UpdateContext};
 use crate::math::Vector;
-use crate::rng::{splitmix64, stream};
-use crate::task::Task;
+use crate::policy::{check_policy_dims, Policy, PolicyKinds, TaggedPolicy};
+use crate::rng::{splitmix64, stream, Rng};
+use crate::task::{Outcome, Task};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -43,6 +50,10 @@ pub struct LearnOptions {
     pub checkpoint: Option<PathBuf>,
     /// The curve's label (default: the learner's name).
     pub label: Option<String>,
+    /// The policy kinds checkpoints are read back with (default: the built-in
+    /// ones, [`policy_kinds`]; a `Runtime` passes its own, which include the
+    /// kinds an embedding program registered).
+    pub kinds: PolicyKinds,
 }
 
 impl Default for LearnOptions {
@@ -55,19 +66,22 @@ impl Default for LearnOptions {
             eval_episodes: 20,
             checkpoint: None,
             label: None,
+            kinds: policy_kinds(),
         }
     }
 }
 
 /// The result of [`learn`].
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Clone, Debug)]
 pub struct Run {
     /// Mean ± std over trials of the mean action's expected return against real interactions.
     pub curve: Curve,
     /// The final policy of every trial.
-    pub policies: Vec<UpperPolicy>,
+    pub policies: Vec<Box<dyn Policy>>,
     /// Learner statistics: `stats[trial][iteration]`.
     pub stats: Vec<Vec<Stats>>,
+    /// What the rollouts produced: `history[trial][iteration]`.
+    pub history: Vec<Vec<IterationRecord>>,
     /// Episodes per iteration that were used.
     pub episodes: usize,
     /// The iteration a checkpoint resumed from (None for a fresh run).
@@ -76,8 +90,20 @@ pub struct Run {
 
 impl Run {
     /// The final policy of the first trial.
-    pub fn policy(&self) -> &UpperPolicy {
-        &self.policies[0]
+    pub fn policy(&self) -> &dyn Policy {
+        self.policies[0].as_ref()
+    }
+
+    /// Per-iteration records of the rollouts, merged over trials (term means
+    /// averaged, note counts summed; see [`IterationRecord::merge`]).
+    pub fn merged_history(&self) -> Vec<IterationRecord> {
+        let iters = self.history.iter().map(|h| h.len()).min().unwrap_or(0);
+        (0..iters)
+            .map(|it| {
+                let recs: Vec<&IterationRecord> = self.history.iter().map(|h| &h[it]).collect();
+                IterationRecord::merge(&recs)
+            })
+            .collect()
     }
 
     /// Per-iteration statistics averaged over trials (same keys as the learner's).
@@ -121,10 +147,18 @@ struct Fingerprint {
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 struct TrialState {
-    policy: UpperPolicy,
+    policy: TaggedPolicy,
     learner: serde_json::Value,
     returns: Vec<f64>,
     stats: Vec<Stats>,
+    #[serde(default)]
+    history: Vec<IterationRecord>,
+}
+
+/// A trial's state and its policy, decoded from that state.
+struct Live {
+    state: TrialState,
+    policy: Box<dyn Policy>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -140,10 +174,28 @@ fn json_err(e: serde_json::Error) -> Error {
     Error::invalid(format!("cannot serialise the learning state: {e}"))
 }
 
-/// The state as re-read from its own JSON text (see the module comment).
-fn canonical(ts: &TrialState) -> Result<TrialState> {
+/// The state as re-read from its own JSON text (see the module comment), with
+/// its policy decoded from there.
+fn canonical(ts: &TrialState, kinds: &PolicyKinds) -> Result<Live> {
     let text = serde_json::to_string(ts).map_err(json_err)?;
-    serde_json::from_str(&text).map_err(json_err)
+    let state: TrialState = serde_json::from_str(&text).map_err(json_err)?;
+    live(state, kinds)
+}
+
+fn live(state: TrialState, kinds: &PolicyKinds) -> Result<Live> {
+    let policy = kinds.decode(&state.policy)?;
+    Ok(Live { state, policy })
+}
+
+/// The random stream of one trial's update after iteration `iteration`
+/// (GPREPS draws its virtual samples from it): separate from the episodes'
+/// and the evaluation's streams.
+fn update_rng(seed: u64, trial: usize, iteration: usize) -> Rng {
+    stream(
+        splitmix64(seed ^ 0x5EED_0F0B_DA7E_0001),
+        trial as u64,
+        iteration as u64,
+    )
 }
 
 /// The evaluation seed of one trial (separate from the exploration streams).
@@ -190,35 +242,20 @@ fn finite_reward(r: f64, what: &str) -> Result<f64> {
 }
 
 fn check_dims(task: &dyn Task, policy: &dyn Policy) -> Result<()> {
-    if policy.dim() != task.param_dim() {
-        return Err(Error::invalid(format!(
-            "{} takes θ of dimension {} but the policy has dimension {}",
-            task.name(),
-            task.param_dim(),
-            policy.dim()
-        )));
-    }
-    if policy.context_dim() != task.context_dim() {
-        return Err(Error::invalid(format!(
-            "{} has contexts of dimension {} but the policy expects {}",
-            task.name(),
-            task.context_dim(),
-            policy.context_dim()
-        )));
-    }
-    Ok(())
+    check_policy_dims(policy, task.context_dim(), task.param_dim(), &task.name())
 }
 
-/// Draw one iteration's samples for one trial (episodes in parallel).
-fn collect_samples(
+/// Draw one iteration's rollouts for one trial (episodes in parallel). The
+/// outcomes are kept without their paths.
+fn collect_batch(
     task: &dyn Task,
-    policy: &UpperPolicy,
+    policy: &dyn Policy,
     seed: u64,
     trial: usize,
     iteration: usize,
     episodes: usize,
-) -> Result<Samples> {
-    let rows: Vec<Result<(Vector, Vector, f64)>> = (0..episodes)
+) -> Result<Batch> {
+    let rows: Vec<Result<(Vector, Vector, Outcome)>> = (0..episodes)
         .into_par_iter()
         .map(|e| {
             let what = format!("trial {trial}, iteration {iteration}, episode {e}");
@@ -227,22 +264,26 @@ fn collect_samples(
                 .try_sample_context(&mut rng)
                 .map_err(|err| Error::invalid(format!("{what}: {err}")))?;
             let theta = policy.sample(&s, &mut rng)?;
-            let out = task
+            let mut out = task
                 .rollout(&s, &theta, &mut rng)
                 .map_err(|err| Error::invalid(format!("{what}: {err}")))?;
-            Ok((s, theta, finite_reward(out.reward, &what)?))
+            finite_reward(out.reward, &what)?;
+            out.paths = Vec::new();
+            Ok((s, theta, out))
         })
         .collect();
     let mut ctx = Vec::with_capacity(episodes);
     let mut th = Vec::with_capacity(episodes);
     let mut r = Vec::with_capacity(episodes);
+    let mut outcomes = Vec::with_capacity(episodes);
     for row in rows {
-        let (s, t, x) = row?;
+        let (s, t, o) = row?;
         ctx.push(s);
         th.push(t);
-        r.push(x);
+        r.push(o.reward);
+        outcomes.push(o);
     }
-    Samples::from_rows(&ctx, &th, &r)
+    Batch::new(Samples::from_rows(&ctx, &th, &r)?, outcomes)
 }
 
 /// Run `trials` independent learning trials of `iterations` updates each.
@@ -253,7 +294,7 @@ fn collect_samples(
 /// belongs to a different run); it is rewritten after every iteration.
 pub fn learn(
     task: &dyn Task,
-    policy: &UpperPolicy,
+    policy: &dyn Policy,
     learner: &dyn Learner,
     o: &LearnOptions,
 ) -> Result<Run> {
@@ -279,7 +320,7 @@ pub fn learn(
         param_dim: task.param_dim(),
         learner: learner.name(),
         learner_state: serde_json::to_string(&learner.state()?).map_err(json_err)?,
-        initial_policy: serde_json::to_string(policy).map_err(json_err)?,
+        initial_policy: serde_json::to_string(&TaggedPolicy::of(policy)?).map_err(json_err)?,
         episodes,
         trials: o.trials,
         seed: o.seed,
@@ -288,7 +329,7 @@ pub fn learn(
     let mut learners: Vec<Box<dyn Learner>> = (0..o.trials).map(|_| learner.clone_box()).collect();
     let mut resumed_from = None;
     let mut done = 0usize;
-    let mut states: Vec<TrialState> = Vec::new();
+    let mut states: Vec<Live> = Vec::new();
     if let Some(path) = o.checkpoint.as_ref().filter(|p| p.exists()) {
         let cp: Checkpoint = crate::io::load_json(path, CHECKPOINT_TAG)?;
         if cp.fingerprint != fingerprint {
@@ -300,23 +341,29 @@ pub fn learn(
         for (l, ts) in learners.iter_mut().zip(&cp.trials) {
             l.restore(&ts.learner)?;
         }
-        states = cp.trials;
+        for ts in cp.trials {
+            states.push(live(ts, &o.kinds)?);
+        }
         done = cp.iterations_done;
         resumed_from = Some(done);
     } else {
-        let init: Vec<Result<TrialState>> = learners
+        let init: Vec<Result<Live>> = learners
             .par_iter_mut()
             .enumerate()
             .map(|(t, l)| {
                 let p = l.start(policy)?;
-                let r0 = evaluate(task, &p, o.eval_episodes, eval_seed(o.seed, t))?;
-                let ts = canonical(&TrialState {
-                    policy: p,
-                    learner: l.state()?,
-                    returns: vec![r0],
-                    stats: Vec::new(),
-                })?;
-                l.restore(&ts.learner)?;
+                let r0 = evaluate(task, p.as_ref(), o.eval_episodes, eval_seed(o.seed, t))?;
+                let ts = canonical(
+                    &TrialState {
+                        policy: TaggedPolicy::of(p.as_ref())?,
+                        learner: l.state()?,
+                        returns: vec![r0],
+                        stats: Vec::new(),
+                        history: Vec::new(),
+                    },
+                    &o.kinds,
+                )?;
+                l.restore(&ts.state.learner)?;
                 Ok(ts)
             })
             .collect();
@@ -330,32 +377,49 @@ pub fn learn(
     let label = o.label.clone().unwrap_or_else(|| learner.name());
     let bar = crate::progress::bar(todo as u64, &format!("{label} on {}", task.name()));
     for it in done..o.iterations {
-        let next: Vec<Result<TrialState>> = learners
+        let next: Vec<Result<Live>> = learners
             .par_iter_mut()
             .zip(states.par_iter())
             .enumerate()
             .map(|(t, (l, ts))| {
-                let samples = collect_samples(task, &ts.policy, o.seed, t, it, episodes)?;
+                let batch = collect_batch(task, ts.policy.as_ref(), o.seed, t, it, episodes)?;
+                let mut rng = update_rng(o.seed, t, it);
+                let mut cx = UpdateContext {
+                    rng: &mut rng,
+                    task: Some(task),
+                    trial: t,
+                    iteration: it,
+                };
                 let p = l
-                    .update_policy(&ts.policy, &samples)
+                    .update(ts.policy.as_ref(), &batch, &mut cx)
                     .map_err(|e| Error::invalid(format!("trial {t}, iteration {it}: {e}")))?;
-                let r = evaluate(task, &p, o.eval_episodes, eval_seed(o.seed, t))?;
-                let mut returns = ts.returns.clone();
+                let r = evaluate(task, p.as_ref(), o.eval_episodes, eval_seed(o.seed, t))?;
+                let mut returns = ts.state.returns.clone();
                 returns.push(r);
-                let mut stats = ts.stats.clone();
+                let mut stats = ts.state.stats.clone();
                 stats.push(
                     l.stats()
                         .into_iter()
                         .filter(|(_, v)| v.is_finite())
                         .collect(),
                 );
-                let new = canonical(&TrialState {
-                    policy: p,
-                    learner: l.state()?,
-                    returns,
-                    stats,
-                })?;
-                l.restore(&new.learner)?;
+                let mut history = ts.state.history.clone();
+                history.push(IterationRecord::from_outcomes(
+                    it,
+                    (it + 1) * episodes,
+                    &batch.outcomes,
+                ));
+                let new = canonical(
+                    &TrialState {
+                        policy: TaggedPolicy::of(p.as_ref())?,
+                        learner: l.state()?,
+                        returns,
+                        stats,
+                        history,
+                    },
+                    &o.kinds,
+                )?;
+                l.restore(&new.state.learner)?;
                 Ok(new)
             })
             .collect();
@@ -367,7 +431,7 @@ pub fn learn(
         save(o, &fingerprint, it + 1, &states)?;
         let mean_r = states
             .iter()
-            .map(|s| *s.returns.last().unwrap_or(&f64::NAN))
+            .map(|s| *s.state.returns.last().unwrap_or(&f64::NAN))
             .sum::<f64>()
             / o.trials as f64;
         bar.inc(1);
@@ -380,23 +444,32 @@ pub fn learn(
 
     let n_points = o.iterations.max(done) + 1;
     let x: Vec<f64> = (0..n_points).map(|i| (i * episodes) as f64).collect();
-    let trials: Vec<Vec<f64>> = states.iter().map(|s| s.returns.clone()).collect();
+    let trials: Vec<Vec<f64>> = states.iter().map(|s| s.state.returns.clone()).collect();
     let curve = Curve::from_trials(label, x, trials)?;
+    let mut policies = Vec::with_capacity(states.len());
+    let mut stats = Vec::with_capacity(states.len());
+    let mut history = Vec::with_capacity(states.len());
+    for s in states {
+        policies.push(s.policy);
+        stats.push(s.state.stats);
+        history.push(s.state.history);
+    }
     Ok(Run {
         curve,
-        policies: states.iter().map(|s| s.policy.clone()).collect(),
-        stats: states.into_iter().map(|s| s.stats).collect(),
+        policies,
+        stats,
+        history,
         episodes,
         resumed_from,
     })
 }
 
-fn save(o: &LearnOptions, fp: &Fingerprint, done: usize, states: &[TrialState]) -> Result<()> {
+fn save(o: &LearnOptions, fp: &Fingerprint, done: usize, states: &[Live]) -> Result<()> {
     if let Some(path) = &o.checkpoint {
         let cp = Checkpoint {
             fingerprint: fp.clone(),
             iterations_done: done,
-            trials: states.to_vec(),
+            trials: states.iter().map(|s| s.state.clone()).collect(),
         };
         crate::io::save_json(path, CHECKPOINT_TAG, &cp)?;
     }

@@ -9,11 +9,12 @@
 //! of each update; μ = ⌊λ/2⌋ with the default log-rank weights.
 
 use super::samples::Samples;
-use super::{from_state, learner_plumbing, to_state, Learner, Stats, UpperPolicy};
+use super::{Batch, Learner, Stats, UpdateContext};
 use crate::error::{Error, Result};
 use crate::math::linalg::{floor_eigenvalues, symmetrize};
 use crate::math::{Matrix, Vector};
 use crate::policy::linear_gaussian::LinearGaussian;
+use crate::policy::{expect_kind, Policy};
 use serde::{Deserialize, Serialize};
 
 /// The CMA-ES learner.
@@ -96,17 +97,12 @@ impl Cmaes {
     }
 }
 
-impl Learner for Cmaes {
-    fn name(&self) -> String {
-        "CMA-ES".into()
-    }
-
-    fn start(&mut self, policy: &UpperPolicy) -> Result<UpperPolicy> {
-        let p = policy
-            .as_linear()
-            .ok_or_else(|| Error::invalid("cmaes needs a linear-Gaussian starting policy"))?;
-        let st = self.init(p, true)?;
-        let out = UpperPolicy::Linear(st.policy.clone());
+impl Cmaes {
+    /// The search distribution to start from: `policy` with its covariance
+    /// rescaled to σ₀² C (what [`Learner::start`] returns).
+    pub fn start_linear(&mut self, policy: &LinearGaussian) -> Result<LinearGaussian> {
+        let st = self.init(policy, true)?;
+        let out = st.policy.clone();
         self.state = Some(st);
         Ok(out)
     }
@@ -115,7 +111,11 @@ impl Learner for Cmaes {
     /// and C. If `policy` is not the one the last generation produced, the
     /// strategy restarts from it (σ and C taken from its covariance, since the
     /// samples were drawn from it).
-    fn update(&mut self, policy: &LinearGaussian, samples: &Samples) -> Result<LinearGaussian> {
+    pub fn update_linear(
+        &mut self,
+        policy: &LinearGaussian,
+        samples: &Samples,
+    ) -> Result<LinearGaussian> {
         samples.check_dims(policy.context_dim(), policy.dim())?;
         let mut st = match &self.state {
             Some(s) if &s.policy == policy => s.clone(),
@@ -207,8 +207,29 @@ impl Learner for Cmaes {
         self.state = Some(st);
         Ok(new)
     }
+}
 
-    learner_plumbing!("CMA-ES");
+impl Learner for Cmaes {
+    fn name(&self) -> String {
+        "CMA-ES".into()
+    }
+
+    fn start(&mut self, policy: &dyn Policy) -> Result<Box<dyn Policy>> {
+        let p = expect_kind::<LinearGaussian>(policy, "cmaes", "linear_gaussian")?;
+        Ok(Box::new(self.start_linear(p)?))
+    }
+
+    fn update(
+        &mut self,
+        policy: &dyn Policy,
+        batch: &Batch,
+        _cx: &mut UpdateContext<'_>,
+    ) -> Result<Box<dyn Policy>> {
+        let p = expect_kind::<LinearGaussian>(policy, "cmaes", "linear_gaussian")?;
+        Ok(Box::new(self.update_linear(p, &batch.samples)?))
+    }
+
+    crate::learner_plumbing!("CMA-ES");
 
     fn episodes_hint(&self, param_dim: usize) -> Option<usize> {
         Some(
@@ -241,12 +262,7 @@ mod tests {
             Features::Constant,
         )
         .unwrap();
-        let mut p = cma
-            .start(&UpperPolicy::Linear(p0))
-            .unwrap()
-            .as_linear()
-            .unwrap()
-            .clone();
+        let mut p = cma.start_linear(&p0).unwrap();
         let lambda = Cmaes::default_popsize(n);
         let mut rng = from_seed(1);
         for _ in 0..400 {
@@ -255,7 +271,7 @@ mod tests {
                 .collect();
             let r: Vec<f64> = th.iter().map(f).collect();
             let s = Samples::from_rows(&vec![Vector::zeros(0); lambda], &th, &r).unwrap();
-            p = cma.update(&p, &s).unwrap();
+            p = cma.update_linear(&p, &s).unwrap();
         }
         assert!(f(p.offset()) > -1e-8, "f = {}", f(p.offset()));
     }

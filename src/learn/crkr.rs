@@ -18,11 +18,12 @@
 //! update appends the new samples (keeping the most recent `max_samples`).
 
 use super::samples::Samples;
-use super::{from_state, learner_plumbing, to_state, Learner, Policy, Stats, UpperPolicy};
+use super::{Batch, Learner, Stats, UpdateContext};
 use crate::error::{Error, Result};
 use crate::math::linalg::{cholesky_jitter, randn_vector};
 use crate::math::{Matrix, Vector};
 use crate::policy::linear_gaussian::LinearGaussian;
+use crate::policy::{downcast, Policy};
 use crate::rng::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -307,6 +308,7 @@ impl CrkrPolicy {
 }
 
 impl Policy for CrkrPolicy {
+    crate::policy_plumbing!("crkr");
     fn context_dim(&self) -> usize {
         self.data.prior.context_dim()
     }
@@ -325,6 +327,22 @@ impl Policy for CrkrPolicy {
         let m = self.mean(s)?;
         let sd = self.cov(s)?.diagonal().map(|x| x.sqrt());
         Ok(m + sd.component_mul(&randn_vector(self.dim(), rng)))
+    }
+    /// log N(θ | mean(s), Σ(s)) with the diagonal exploration Σ(s).
+    fn log_density(&self, s: &Vector, theta: &Vector) -> Result<f64> {
+        if theta.len() != self.dim() {
+            return Err(Error::invalid(format!(
+                "expected θ of dimension {}, got {}",
+                self.dim(),
+                theta.len()
+            )));
+        }
+        let m = self.mean(s)?;
+        let var = self.cov(s)?.diagonal();
+        let ln2pi = (2.0 * std::f64::consts::PI).ln();
+        Ok((0..self.dim())
+            .map(|i| -0.5 * ((theta[i] - m[i]).powi(2) / var[i] + var[i].ln() + ln2pi))
+            .sum())
     }
 }
 
@@ -346,44 +364,52 @@ impl Crkr {
     }
 }
 
+impl Crkr {
+    /// The CrKR policy a policy stands for: itself, or a linear-Gaussian
+    /// policy as the prior without data.
+    fn kernel_policy(&self, policy: &dyn Policy) -> Result<CrkrPolicy> {
+        if let Some(k) = downcast::<CrkrPolicy>(policy) {
+            return Ok(k.clone());
+        }
+        if let Some(p) = downcast::<LinearGaussian>(policy) {
+            return CrkrPolicy::new(p.clone(), self.params.clone(), None);
+        }
+        Err(Error::invalid(format!(
+            "crkr starts from a linear_gaussian or a crkr policy, got a {} policy",
+            policy.kind()
+        )))
+    }
+}
+
 impl Learner for Crkr {
     fn name(&self) -> String {
         format!("CrKR (λ = {})", self.params.lambda)
     }
 
-    /// CrKR does not produce a linear-Gaussian policy; use
-    /// [`Learner::update_policy`] (which `learn()` and the script `update` do).
-    fn update(&mut self, _policy: &LinearGaussian, _samples: &Samples) -> Result<LinearGaussian> {
-        Err(Error::invalid(
-            "crkr is non-parametric: it turns a policy into a CrKR policy (use update_policy / learn)",
-        ))
+    /// A linear-Gaussian policy becomes the prior (μ₀, Σ₀) of a CrKR policy
+    /// without data; a CrKR policy is kept.
+    fn start(&mut self, policy: &dyn Policy) -> Result<Box<dyn Policy>> {
+        Ok(Box::new(self.kernel_policy(policy)?))
     }
 
-    fn start(&mut self, policy: &UpperPolicy) -> Result<UpperPolicy> {
-        Ok(match policy {
-            UpperPolicy::Linear(p) => {
-                UpperPolicy::Kernel(CrkrPolicy::new(p.clone(), self.params.clone(), None)?)
-            }
-            UpperPolicy::Kernel(k) => UpperPolicy::Kernel(k.clone()),
-        })
-    }
-
-    fn update_policy(&mut self, policy: &UpperPolicy, samples: &Samples) -> Result<UpperPolicy> {
-        let base = match self.start(policy)? {
-            UpperPolicy::Kernel(k) => k,
-            UpperPolicy::Linear(_) => {
-                return Err(Error::invalid("crkr: could not build its policy"))
-            }
-        };
+    /// Append the batch's samples to the CrKR policy's data.
+    fn update(
+        &mut self,
+        policy: &dyn Policy,
+        batch: &Batch,
+        _cx: &mut UpdateContext<'_>,
+    ) -> Result<Box<dyn Policy>> {
+        let base = self.kernel_policy(policy)?;
+        let samples = &batch.samples;
         let new = base.with_samples(samples)?;
         self.last = vec![
             ("samples".into(), new.len() as f64),
             ("mean_return".into(), samples.mean_return()),
         ];
-        Ok(UpperPolicy::Kernel(new))
+        Ok(Box::new(new))
     }
 
-    learner_plumbing!("CrKR");
+    crate::learner_plumbing!("CrKR");
 }
 
 #[cfg(test)]

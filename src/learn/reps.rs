@@ -4,11 +4,12 @@
 //! With context_dim 0 (or constant features) it is plain episodic REPS.
 
 use super::samples::Samples;
-use super::{from_state, learner_plumbing, to_state, Learner, Stats};
+use super::{Batch, Learner, Stats, UpdateContext};
 use crate::error::{Error, Result};
 use crate::math::dual::{Dual, DualOptions};
 use crate::math::features::Features;
 use crate::policy::linear_gaussian::{LinearGaussian, WeightedMl};
+use crate::policy::{expect_kind, Policy};
 use serde::{Deserialize, Serialize};
 
 /// The REPS learner; options are validated once in [`Reps::new`].
@@ -42,19 +43,17 @@ impl Reps {
     pub fn epsilon(&self) -> f64 {
         self.epsilon
     }
-}
-
-impl Learner for Reps {
-    fn name(&self) -> String {
-        format!("REPS (ε = {})", self.epsilon)
-    }
 
     /// Solve the dual, then fit the policy by weighted ML.
     ///
     /// All-equal returns (a degenerate dual) carry no information about which
     /// θ is better: the policy is returned unchanged and `stats()` reports
     /// `degenerate = 1`, `eta = 0`, `kl = 0`.
-    fn update(&mut self, policy: &LinearGaussian, samples: &Samples) -> Result<LinearGaussian> {
+    pub fn update_linear(
+        &mut self,
+        policy: &LinearGaussian,
+        samples: &Samples,
+    ) -> Result<LinearGaussian> {
         samples.check_dims(policy.context_dim(), policy.dim())?;
         let features = self.features.as_ref().unwrap_or(policy.features());
         let phi = features.matrix(&samples.contexts)?;
@@ -81,8 +80,24 @@ impl Learner for Reps {
         ];
         Ok(new)
     }
+}
 
-    learner_plumbing!("REPS");
+impl Learner for Reps {
+    fn name(&self) -> String {
+        format!("REPS (ε = {})", self.epsilon)
+    }
+
+    fn update(
+        &mut self,
+        policy: &dyn Policy,
+        batch: &Batch,
+        _cx: &mut UpdateContext<'_>,
+    ) -> Result<Box<dyn Policy>> {
+        let p = expect_kind::<LinearGaussian>(policy, "reps", "linear_gaussian")?;
+        Ok(Box::new(self.update_linear(p, &batch.samples)?))
+    }
+
+    crate::learner_plumbing!("REPS");
 }
 
 #[cfg(test)]
@@ -112,7 +127,7 @@ mod tests {
             .collect();
         let s = Samples::from_rows(&vec![Vector::zeros(0); n], &params, &returns).unwrap();
         let mut reps = Reps::new(0.5, None, WeightedMl::default()).unwrap();
-        let q = reps.update(&p, &s).unwrap();
+        let q = reps.update_linear(&p, &s).unwrap();
         let st: std::collections::HashMap<_, _> = reps.stats().into_iter().collect();
         assert!((st["kl"] - 0.5).abs() < 0.025, "kl {}", st["kl"]);
         assert!(q.offset().iter().all(|m| *m > 0.1 && *m < 1.0));
@@ -136,7 +151,7 @@ mod tests {
             .collect();
         let s = Samples::from_rows(&ctx, &th, &[3.0; 10]).unwrap();
         let mut reps = Reps::new(1.0, None, WeightedMl::default()).unwrap();
-        let q = reps.update(&p, &s).unwrap();
+        let q = reps.update_linear(&p, &s).unwrap();
         assert_eq!(p, q);
         assert!(reps
             .stats()

@@ -5,10 +5,11 @@
 //! temperature sets it.
 
 use super::samples::Samples;
-use super::{from_state, learner_plumbing, to_state, Learner, Stats};
+use super::{Batch, Learner, Stats, UpdateContext};
 use crate::error::{Error, Result};
 use crate::math::dual::{ess, kl_uniform, lse_weights};
 use crate::policy::linear_gaussian::{LinearGaussian, WeightedMl};
+use crate::policy::{expect_kind, Policy};
 use serde::{Deserialize, Serialize};
 
 /// The RWR learner.
@@ -36,14 +37,14 @@ impl Rwr {
     }
 }
 
-impl Learner for Rwr {
-    fn name(&self) -> String {
-        format!("RWR (T = {})", self.temperature)
-    }
-
+impl Rwr {
     /// Exponentially transformed returns as weights, then weighted ML. All-equal
     /// returns leave the policy unchanged (`degenerate = 1`).
-    fn update(&mut self, policy: &LinearGaussian, samples: &Samples) -> Result<LinearGaussian> {
+    pub fn update_linear(
+        &mut self,
+        policy: &LinearGaussian,
+        samples: &Samples,
+    ) -> Result<LinearGaussian> {
         samples.check_dims(policy.context_dim(), policy.dim())?;
         let r = &samples.returns;
         let n = r.len() as f64;
@@ -72,6 +73,22 @@ impl Learner for Rwr {
         ];
         Ok(new)
     }
+}
 
-    learner_plumbing!("RWR");
+impl Learner for Rwr {
+    fn name(&self) -> String {
+        format!("RWR (T = {})", self.temperature)
+    }
+
+    fn update(
+        &mut self,
+        policy: &dyn Policy,
+        batch: &Batch,
+        _cx: &mut UpdateContext<'_>,
+    ) -> Result<Box<dyn Policy>> {
+        let p = expect_kind::<LinearGaussian>(policy, "rwr", "linear_gaussian")?;
+        Ok(Box::new(self.update_linear(p, &batch.samples)?))
+    }
+
+    crate::learner_plumbing!("RWR");
 }

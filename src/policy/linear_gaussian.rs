@@ -570,3 +570,23 @@ mod tests {
         assert!((p.chol() - q.chol()).amax() < 1e-15);
     }
 }
+
+impl crate::policy::Policy for LinearGaussian {
+    crate::policy_plumbing!("linear_gaussian");
+
+    fn context_dim(&self) -> usize {
+        LinearGaussian::context_dim(self)
+    }
+    fn dim(&self) -> usize {
+        LinearGaussian::dim(self)
+    }
+    fn mean(&self, s: &Vector) -> Result<Vector> {
+        LinearGaussian::mean(self, s)
+    }
+    fn sample(&self, s: &Vector, rng: &mut Rng) -> Result<Vector> {
+        LinearGaussian::sample(self, s, rng)
+    }
+    fn log_density(&self, s: &Vector, theta: &Vector) -> Result<f64> {
+        self.log_pdf(s, theta)
+    }
+}

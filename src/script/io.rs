@@ -5,7 +5,7 @@ use super::core::{err, guard, int, RResult, Registrar, Saveables};
 use rand::Rng as _;
 use rand_distr::StandardNormal;
 use rhai::{Dynamic, ImmutableString};
-use std::sync::Arc;
+use std::sync::{Arc, RwLock};
 
 /// Register `seed`, `rand`, `randn`.
 pub fn register(r: &mut Registrar) {
@@ -39,7 +39,7 @@ pub fn register(r: &mut Registrar) {
 }
 
 /// Register `save` and `load` over the finished registry of saveable types.
-pub fn register_save_load(r: &mut Registrar, kinds: Arc<Saveables>) {
+pub fn register_save_load(r: &mut Registrar, kinds: Arc<RwLock<Saveables>>) {
     r.domain("files");
     let k = kinds.clone();
     r.func(
@@ -48,6 +48,7 @@ pub fn register_save_load(r: &mut Registrar, kinds: Arc<Saveables>) {
         "write a modpol object as JSON with a type tag and format version (atomic)",
         move |v: Dynamic, path: ImmutableString| -> RResult<()> {
             guard(|| {
+                let k = k.read().unwrap_or_else(|p| p.into_inner());
                 let (tag, data) = k.to_json(&v).ok_or_else(|| {
                     err(format!(
                         "save: cannot save a value of type {}; saveable types are: {}",
@@ -68,6 +69,8 @@ pub fn register_save_load(r: &mut Registrar, kinds: Arc<Saveables>) {
             guard(|| {
                 let env = crate::io::load_envelope(path.as_str())?;
                 kinds
+                    .read()
+                    .unwrap_or_else(|p| p.into_inner())
                     .from_json(&env.tag, env.data)
                     .map_err(|e| err(format!("load: {path}: {e}")))
             })

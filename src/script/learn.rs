@@ -4,18 +4,22 @@
 
 mod tasks;
 
-pub use tasks::{register_task_type, RunValue, ScriptTask, ScriptTaskSpec, TaskValue};
+pub use tasks::{RunValue, ScriptTask, ScriptTaskSpec, TaskValue};
 
-use super::core::{err, guard, matrix, num, type_name, vector, Opts, RResult, Registrar};
+use super::core::{
+    err, guard, matrix, num, type_name, vector, Opts, RResult, Registrar, ScriptEnv,
+};
+use super::kinds::context_of;
 use crate::learn::cmaes::Cmaes;
 use crate::learn::crkr::{Crkr, CrkrParams, CrkrPolicy, Kernel};
 use crate::learn::reps::Reps;
 use crate::learn::rwr::Rwr;
 use crate::learn::samples::Samples;
-use crate::learn::{Learner, Policy, Stats, UpperPolicy};
+use crate::learn::{Batch, Learner, Stats, UpdateContext};
 use crate::math::features::Features;
 use crate::math::{Matrix, Vector};
 use crate::policy::linear_gaussian::{LinearGaussian, WeightedMl};
+use crate::policy::Policy;
 use rhai::{Dynamic, ImmutableString, Map};
 
 // ------------------------------------------------------------- policies ----
@@ -84,41 +88,21 @@ fn linear_gaussian(m: &Map) -> RResult<LinearGaussian> {
     Ok(LinearGaussian::new(mean, gain, cov, context_dim, features)?)
 }
 
-/// A policy argument: a LinearGaussian or a CrkrPolicy.
-pub(super) fn policy_arg(d: &Dynamic, what: &str) -> RResult<UpperPolicy> {
-    if let Some(p) = d.clone().try_cast::<LinearGaussian>() {
-        return Ok(UpperPolicy::Linear(p));
-    }
-    if let Some(p) = d.clone().try_cast::<CrkrPolicy>() {
-        return Ok(UpperPolicy::Kernel(p));
-    }
-    Err(err(format!(
-        "{what} must be a policy (linear_gaussian(...) or a CrKR policy), got {}",
-        type_name(d)
-    )))
+/// A policy argument: a value of any policy kind this runtime knows.
+pub(super) fn policy_arg(env: &ScriptEnv, d: &Dynamic, what: &str) -> RResult<Box<dyn Policy>> {
+    let kinds = env.kinds();
+    kinds.policy(d).ok_or_else(|| {
+        err(format!(
+            "{what} must be a policy ({}), got {}",
+            kinds.policy_types().join(", "),
+            type_name(d)
+        ))
+    })
 }
 
-pub(super) fn policy_value(p: UpperPolicy) -> Dynamic {
-    match p {
-        UpperPolicy::Linear(l) => Dynamic::from(l),
-        UpperPolicy::Kernel(k) => Dynamic::from(k),
-    }
-}
-
-fn ctx_arg(p: &dyn Policy, s: &Dynamic) -> RResult<Vector> {
-    let v = if s.is_unit() {
-        Vector::zeros(0)
-    } else {
-        vector(s, "the context")?
-    };
-    if v.len() != p.context_dim() {
-        return Err(err(format!(
-            "expected a context of dimension {}, got {}",
-            p.context_dim(),
-            v.len()
-        )));
-    }
-    Ok(v)
+/// A policy as a script value of its kind's script type.
+pub(super) fn policy_value(env: &ScriptEnv, p: &dyn Policy) -> RResult<Dynamic> {
+    env.kinds().value(p)
 }
 
 pub(super) fn stats_map(s: &Stats) -> Map {
@@ -273,52 +257,14 @@ fn register_features(r: &mut Registrar) {
 }
 
 fn register_policy(r: &mut Registrar) {
-    r.ty::<LinearGaussian>("LinearGaussian")
-        .saveable::<LinearGaussian>("LinearGaussian");
-    r.ty::<CrkrPolicy>("CrkrPolicy")
-        .saveable::<CrkrPolicy>("CrkrPolicy");
+    // sample, mean, log_pdf, dim, context_dim and kind come with the kind.
+    r.policy_kind::<LinearGaussian>("LinearGaussian", "linear_gaussian");
+    r.policy_kind::<CrkrPolicy>("CrkrPolicy", "crkr");
     r.func(
         "linear_gaussian",
         "linear_gaussian(#{ mean, std, cov, context_dim, features, gain }) -> LinearGaussian",
         "π(θ|s) = N(a + Aφ(s), Σ): mean = a, gain = A (default 0), std (scalar/vector) or cov (default I)",
         |m: Map| -> RResult<LinearGaussian> { guard(|| linear_gaussian(&m)) },
-    );
-    let env = r.env();
-    r.func(
-        "sample",
-        "p.sample(s) -> Vector",
-        "a draw θ ~ π(θ|s) from the runtime generator",
-        move |p: &mut LinearGaussian, s: Dynamic| -> RResult<Vector> {
-            guard(|| {
-                let s = ctx_arg(p, &s)?;
-                Ok(env.with_rng(|g| p.sample(&s, g))?)
-            })
-        },
-    );
-    let env = r.env();
-    r.func(
-        "sample",
-        "p.sample() -> Vector",
-        "a draw θ ~ π(θ) of a non-contextual policy",
-        move |p: &mut LinearGaussian| -> RResult<Vector> {
-            guard(|| Ok(env.with_rng(|g| p.sample(&Vector::zeros(p.context_dim()), g))?))
-        },
-    );
-    r.func(
-        "mean",
-        "p.mean(s) -> Vector",
-        "the mean a + Aφ(s)",
-        |p: &mut LinearGaussian, s: Dynamic| -> RResult<Vector> {
-            guard(|| Ok(LinearGaussian::mean(p, &ctx_arg(p, &s)?)?))
-        },
-    );
-    r.func(
-        "mean",
-        "p.mean() -> Vector",
-        "the mean of a non-contextual policy",
-        |p: &mut LinearGaussian| -> RResult<Vector> {
-            guard(|| Ok(LinearGaussian::mean(p, &ctx_arg(p, &Dynamic::UNIT)?)?))
-        },
     );
     r.func(
         "cov",
@@ -333,18 +279,6 @@ fn register_policy(r: &mut Registrar) {
         |p: &mut LinearGaussian| -> f64 { p.entropy() },
     );
     r.func(
-        "dim",
-        "p.dim() -> int",
-        "the dimension of θ",
-        |p: &mut LinearGaussian| -> i64 { p.dim() as i64 },
-    );
-    r.func(
-        "context_dim",
-        "p.context_dim() -> int",
-        "the dimension of the context s",
-        |p: &mut LinearGaussian| -> i64 { LinearGaussian::context_dim(p) as i64 },
-    );
-    r.func(
         "offset",
         "p.offset() -> Vector",
         "the offset a",
@@ -355,14 +289,6 @@ fn register_policy(r: &mut Registrar) {
         "p.gain() -> Matrix",
         "the gain A (dim θ × dim φ)",
         |p: &mut LinearGaussian| -> Matrix { p.gain().clone() },
-    );
-    r.func(
-        "log_pdf",
-        "p.log_pdf(s, theta) -> float",
-        "log π(θ|s)",
-        |p: &mut LinearGaussian, s: Dynamic, th: Dynamic| -> RResult<f64> {
-            guard(|| Ok(p.log_pdf(&ctx_arg(p, &s)?, &vector(&th, "theta")?)?))
-        },
     );
     r.engine.register_fn("to_string", |p: &mut LinearGaussian| {
         format!(
@@ -378,38 +304,12 @@ fn register_policy(r: &mut Registrar) {
     });
 
     r.func(
-        "mean",
-        "k.mean(s) -> Vector",
-        "the CrKR mean μ₀(s) + k(s)ᵀ(K + λC)⁻¹Γ",
-        |p: &mut CrkrPolicy, s: Dynamic| -> RResult<Vector> {
-            guard(|| Ok(Policy::mean(p, &ctx_arg(p, &s)?)?))
-        },
-    );
-    let env = r.env();
-    r.func(
-        "sample",
-        "k.sample(s) -> Vector",
-        "a draw from the CrKR policy's diagonal Gaussian at s",
-        move |p: &mut CrkrPolicy, s: Dynamic| -> RResult<Vector> {
-            guard(|| {
-                let s = ctx_arg(p, &s)?;
-                Ok(env.with_rng(|g| Policy::sample(p, &s, g))?)
-            })
-        },
-    );
-    r.func(
         "cov",
         "k.cov(s) -> Matrix",
         "the CrKR exploration covariance at s (diagonal)",
         |p: &mut CrkrPolicy, s: Dynamic| -> RResult<Matrix> {
-            guard(|| Ok(p.cov(&ctx_arg(p, &s)?)?))
+            guard(|| Ok(p.cov(&context_of(p, &s)?)?))
         },
-    );
-    r.func(
-        "dim",
-        "k.dim() -> int",
-        "the dimension of θ",
-        |p: &mut CrkrPolicy| -> i64 { Policy::dim(p) as i64 },
     );
     r.func(
         "len",
@@ -525,17 +425,26 @@ fn register_learners(r: &mut Registrar) {
         "CMA-ES with default options",
         || -> RResult<LearnerValue> { guard(|| make_cmaes(&Map::new())) },
     );
+    let env = r.env();
     r.func(
         "update",
         "learner.update(policy, samples) -> policy",
         "one policy update from samples drawn from the policy (the learner keeps its state)",
-        |l: &mut LearnerValue, p: Dynamic, s: Dynamic| -> RResult<Dynamic> {
+        move |l: &mut LearnerValue, p: Dynamic, s: Dynamic| -> RResult<Dynamic> {
             guard(|| {
-                let policy = policy_arg(&p, "update: the policy")?;
+                let policy = policy_arg(&env, &p, "update: the policy")?;
                 let s = s
                     .try_cast::<Samples>()
                     .ok_or_else(|| err("update: the second argument must be samples(...)"))?;
-                Ok(policy_value(l.0.update_policy(&policy, &s)?))
+                s.check_dims(policy.context_dim(), policy.dim())?;
+                // Outside the learning loop: no task, a stream from the runtime generator.
+                let mut rng = crate::rng::from_seed(env.next_seed());
+                let new = l.0.update(
+                    policy.as_ref(),
+                    &Batch::from_samples(s),
+                    &mut UpdateContext::detached(&mut rng),
+                )?;
+                policy_value(&env, new.as_ref())
             })
         },
     );

@@ -11,6 +11,7 @@ mod check;
 pub mod core;
 pub mod dmp;
 pub mod io;
+pub mod kinds;
 pub mod learn;
 pub mod linalg;
 pub mod plot;
@@ -23,7 +24,7 @@ use self::core::{Docs, Registrar, Saveables, ScriptEnv};
 use rhai::module_resolvers::{FileModuleResolver, ModuleResolversCollection, StaticModuleResolver};
 use rhai::{Dynamic, Engine, EvalAltResult, Module, ParseError, Position, Scope, AST};
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, RwLock};
 use std::time::{Duration, Instant};
 
 /// The Rhai modules of `stdlib/`, compiled into the binary: (import name, source).
@@ -75,6 +76,7 @@ pub struct Runtime {
     engine: Engine,
     scope: Scope<'static>,
     docs: Arc<Docs>,
+    saveables: Arc<RwLock<Saveables>>,
     env: ScriptEnv,
     stdlib: Arc<StaticModuleResolver>,
     deadline: Arc<Mutex<Option<Instant>>>,
@@ -100,7 +102,7 @@ impl Runtime {
             let mut r = Registrar::new(&mut engine, &mut docs, &mut saveables, env.clone());
             register_all(&mut r);
         }
-        let saveables = Arc::new(saveables);
+        let saveables = Arc::new(RwLock::new(saveables));
         {
             let mut none = Saveables::default();
             let mut r = Registrar::new(&mut engine, &mut docs, &mut none, env.clone());
@@ -141,6 +143,7 @@ impl Runtime {
             engine,
             scope: Scope::new(),
             docs: Arc::new(docs),
+            saveables,
             env,
             stdlib: Arc::new(stdlib),
             deadline,
@@ -183,6 +186,22 @@ impl Runtime {
     /// The documentation of every registered function.
     pub fn docs(&self) -> &Docs {
         &self.docs
+    }
+
+    /// Add a host program's own functions, types, policy kinds, learners and
+    /// tasks, registered and documented the way modpol's own domains are:
+    /// `f` gets the runtime's [`Registrar`], whose `func` registers a function
+    /// with its `modpol doc` line, `policy_kind` makes a Rust [`crate::policy::Policy`]
+    /// a script type that `learn`, checkpoints and `save`/`load` accept,
+    /// `task_type` does the same for a [`crate::task::Task`], and a learner
+    /// is a function returning [`learn::LearnerValue`]. See
+    /// `examples/embed_learner/`.
+    pub fn extend(&mut self, f: impl FnOnce(&mut Registrar)) {
+        let docs = Arc::make_mut(&mut self.docs);
+        let mut saveables = self.saveables.write().unwrap_or_else(|p| p.into_inner());
+        let mut r = Registrar::new(&mut self.engine, docs, &mut saveables, self.env.clone());
+        r.domain("host");
+        f(&mut r);
     }
 
     /// The limits this runtime enforces.

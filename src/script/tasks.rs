@@ -373,9 +373,9 @@ pub fn register(r: &mut Registrar) {
         .ty::<HockeySequential>("HockeySequential")
         .ty::<Tetherball>("Tetherball");
     // learn(), evaluate() and the other policy-search functions accept them too.
-    super::learn::register_task_type::<HockeyTarget>();
-    super::learn::register_task_type::<HockeySequential>();
-    super::learn::register_task_type::<Tetherball>();
+    r.task_type::<HockeyTarget>("HockeyTarget")
+        .task_type::<HockeySequential>("HockeySequential")
+        .task_type::<Tetherball>("Tetherball");
     let env = r.env();
     register_common::<HockeyTarget>(r, &env);
     register_common::<HockeySequential>(r, &env);

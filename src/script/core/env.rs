@@ -6,8 +6,9 @@
 use super::opts::Opts;
 use super::RResult;
 use crate::rng::Rng;
+use crate::script::kinds::ScriptKinds;
 use rhai::AST;
-use std::sync::{Arc, Mutex, RwLock};
+use std::sync::{Arc, Mutex, RwLock, RwLockReadGuard};
 
 thread_local! {
     static THREAD_RNG: std::cell::RefCell<Option<Rng>> = const { std::cell::RefCell::new(None) };
@@ -38,6 +39,7 @@ pub fn with_thread_rng<T>(rng: Rng, f: impl FnOnce() -> T) -> T {
 pub struct ScriptEnv {
     rng: Arc<Mutex<Rng>>,
     ast: Arc<RwLock<Arc<AST>>>,
+    kinds: Arc<RwLock<ScriptKinds>>,
 }
 
 impl ScriptEnv {
@@ -46,7 +48,19 @@ impl ScriptEnv {
         ScriptEnv {
             rng: Arc::new(Mutex::new(crate::rng::from_seed(seed))),
             ast: Arc::new(RwLock::new(Arc::new(AST::empty()))),
+            kinds: Arc::new(RwLock::new(ScriptKinds::default())),
         }
+    }
+
+    /// The runtime's policy and task kinds.
+    pub fn kinds(&self) -> RwLockReadGuard<'_, ScriptKinds> {
+        self.kinds.read().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Change the runtime's policy and task kinds (registration).
+    pub fn with_kinds<T>(&self, f: impl FnOnce(&mut ScriptKinds) -> T) -> T {
+        let mut k = self.kinds.write().unwrap_or_else(|p| p.into_inner());
+        f(&mut k)
     }
 
     /// Re-seed the runtime generator (`seed(n)` in scripts).

@@ -9,21 +9,23 @@
 //! (`core::with_thread_rng`), so `rand()`/`randn()` inside them are
 //! reproducible at any thread count.
 //!
-//! Tasks of other modules (robot hockey, tetherball) become usable by `learn`
-//! through [`register_task_type`].
+//! Tasks of other modules (robot hockey, tetherball, a host program's) become
+//! usable by `learn` through `Registrar::task_type`, which records them in the
+//! runtime's own kinds (`script::kinds`).
 
 use super::super::core::{
     err, guard, type_name, vector, with_thread_rng, Opts, RResult, Registrar, ScriptEnv,
 };
 use super::{policy_arg, policy_value, stats_map, LearnerValue};
+use crate::experiment::history::IterationRecord;
 use crate::experiment::runner::{evaluate, learn, LearnOptions, Run};
 use crate::math::Vector;
 use crate::rng::Rng;
 use crate::task::benchmarks::Benchmark;
 use crate::task::{Outcome, Task};
 use rand::RngCore;
-use rhai::{Array, Dynamic, Engine, FnPtr, Map, NativeCallContext, Variant, AST};
-use std::sync::{Arc, RwLock};
+use rhai::{Array, Dynamic, Engine, FnPtr, Map, NativeCallContext, AST};
+use std::sync::Arc;
 
 // ---------------------------------------------------------------- tasks ----
 
@@ -120,56 +122,85 @@ impl Task for ScriptTask<'_> {
                 .call::<Dynamic>(self.engine, &self.ast, (s.clone(), theta.clone()))
         })
         .map_err(|e| crate::Error::invalid(format!("the reward closure failed: {e}")))?;
+        outcome_of(d)
+    }
+}
+
+/// The outcome a reward closure returned: a number (the reward), or a map
+/// `#{ reward, terms: #{ name: number }, notes: #{ name: string } }` whose
+/// terms and notes the learning loop keeps in `run.history`.
+fn outcome_of(d: Dynamic) -> crate::Result<Outcome> {
+    // `key`: where in a returned map the number was (None: the result itself).
+    let number = |d: &Dynamic, key: Option<&str>| -> crate::Result<f64> {
+        let at = key.map(|k| format!(" for `{k}`")).unwrap_or_default();
         let r = if let Some(x) = d.clone().try_cast::<f64>() {
             x
         } else if let Some(i) = d.clone().try_cast::<i64>() {
             i as f64
         } else {
             return Err(crate::Error::invalid(format!(
-                "the reward closure returned a {} ({d}), expected a number",
-                type_name(&d)
+                "the reward closure returned a {} ({d}){at}, expected a number",
+                type_name(d)
             )));
         };
-        if !r.is_finite() {
+        if r.is_finite() {
+            Ok(r)
+        } else {
+            Err(crate::Error::invalid(format!(
+                "the reward closure returned {r}{at}, expected a finite number"
+            )))
+        }
+    };
+    let Some(m) = d.clone().try_cast::<Map>() else {
+        return Ok(Outcome::from_reward(number(&d, None)?));
+    };
+    for k in m.keys() {
+        if !["reward", "terms", "notes"].contains(&k.as_str()) {
             return Err(crate::Error::invalid(format!(
-                "the reward closure returned {r}, expected a finite number"
+                "the reward closure's map has the unknown key `{k}`; it may have reward, terms, notes"
             )));
         }
-        Ok(Outcome::from_reward(r))
     }
-}
-
-type Caster = fn(&Dynamic) -> Option<Arc<dyn Task>>;
-static CASTERS: RwLock<Vec<Caster>> = RwLock::new(Vec::new());
-
-fn cast_task<T: Task + Variant + Clone>(d: &Dynamic) -> Option<Arc<dyn Task>> {
-    d.read_lock::<T>()
-        .map(|t| Arc::new(t.clone()) as Arc<dyn Task>)
-}
-
-/// Let `learn`, `evaluate` and the other task functions of this module accept
-/// script values of the Rust type `T` (call it from the register function of
-/// the module that defines the task; registering twice is harmless).
-pub fn register_task_type<T: Task + Variant + Clone>() {
-    let mut c = CASTERS.write().unwrap_or_else(|p| p.into_inner());
-    let f: Caster = cast_task::<T>;
-    if !c.iter().any(|g| std::ptr::fn_addr_eq(*g, f)) {
-        c.push(f);
+    let reward = m.get("reward").ok_or_else(|| {
+        crate::Error::invalid("the reward closure returned a map without `reward`")
+    })?;
+    let mut out = Outcome::from_reward(number(reward, Some("reward"))?);
+    let sub = |key: &str| -> crate::Result<Option<Map>> {
+        match m.get(key) {
+            None => Ok(None),
+            Some(v) => v.clone().try_cast::<Map>().map(Some).ok_or_else(|| {
+                crate::Error::invalid(format!(
+                    "the reward closure's `{key}` must be a map, got {}",
+                    type_name(v)
+                ))
+            }),
+        }
+    };
+    if let Some(terms) = sub("terms")? {
+        for (k, v) in terms {
+            let x = number(&v, Some(&format!("terms.{k}")))?;
+            out.terms.push((k.to_string(), x));
+        }
     }
+    if let Some(notes) = sub("notes")? {
+        for (k, v) in notes {
+            out.notes.push((k.to_string(), v.to_string()));
+        }
+    }
+    Ok(out)
 }
 
-fn task_arg(d: &Dynamic) -> RResult<TaskValue> {
+fn task_arg(env: &ScriptEnv, d: &Dynamic) -> RResult<TaskValue> {
     if let Some(t) = d.clone().try_cast::<TaskValue>() {
         return Ok(t);
     }
-    let casters = CASTERS.read().unwrap_or_else(|p| p.into_inner());
-    for c in casters.iter() {
-        if let Some(t) = c(d) {
-            return Ok(TaskValue::Native(t));
-        }
+    let kinds = env.kinds();
+    if let Some(t) = kinds.task(d) {
+        return Ok(TaskValue::Native(t));
     }
     Err(err(format!(
-        "expected a task (task(#{{...}}), contextual_quadratic(), sphere(), ...), got {}",
+        "expected a task (task(#{{...}}), contextual_quadratic(), sphere(), {}), got {}",
+        kinds.task_types().join(", "),
         type_name(d)
     )))
 }
@@ -293,6 +324,7 @@ fn learn_opts(m: &Map, env: &ScriptEnv) -> RResult<LearnOptions> {
         eval_episodes: o.usize("eval_episodes", d.eval_episodes)?,
         checkpoint: o.string_opt("checkpoint")?.map(Into::into),
         label: o.string_opt("label")?,
+        kinds: env.kinds().policies.clone(),
     })
 }
 
@@ -304,14 +336,14 @@ fn do_learn(
     l: Dynamic,
     m: Map,
 ) -> RResult<RunValue> {
-    let task = task_arg(&t)?;
-    let policy = policy_arg(&p, "learn: the policy")?;
+    let task = task_arg(env, &t)?;
+    let policy = policy_arg(env, &p, "learn: the policy")?;
     let learner = l.try_cast::<LearnerValue>().ok_or_else(|| {
         err("learn: the third argument must be a learner (reps(), crkr(), rwr(), cmaes())")
     })?;
     let o = learn_opts(&m, env)?;
     let run = with_task(ctx.engine(), env, &task, |tk| {
-        learn(tk, &policy, learner.0.as_ref(), &o)
+        learn(tk, policy.as_ref(), learner.0.as_ref(), &o)
     })?;
     Ok(RunValue(Arc::new(run)))
 }
@@ -323,13 +355,13 @@ fn do_evaluate(
     p: Dynamic,
     m: Map,
 ) -> RResult<f64> {
-    let task = task_arg(&t)?;
-    let policy = policy_arg(&p, "evaluate: the policy")?;
+    let task = task_arg(env, &t)?;
+    let policy = policy_arg(env, &p, "evaluate: the policy")?;
     let o = Opts::new(&m, "evaluate", &["episodes", "seed"])?;
     let episodes = o.usize("episodes", 100)?;
     let seed = env.seed_from(&o, "seed")?;
     Ok(with_task(ctx.engine(), env, &task, |tk| {
-        evaluate(tk, &policy, episodes, seed)
+        evaluate(tk, policy.as_ref(), episodes, seed)
     })?)
 }
 
@@ -462,6 +494,38 @@ pub(super) fn register_tasks(r: &mut Registrar) {
     );
 }
 
+/// An iteration's record as a script map (keys: iteration, interactions,
+/// episodes, mean_reward, terms, notes).
+fn record_map(h: &IterationRecord) -> Map {
+    let mut m = Map::new();
+    m.insert("iteration".into(), Dynamic::from_int(h.iteration as i64));
+    m.insert(
+        "interactions".into(),
+        Dynamic::from_int(h.interactions as i64),
+    );
+    m.insert("episodes".into(), Dynamic::from_int(h.episodes as i64));
+    m.insert("mean_reward".into(), Dynamic::from_float(h.mean_reward));
+    let terms: Map = h
+        .terms
+        .iter()
+        .map(|(k, v)| (k.as_str().into(), Dynamic::from_float(*v)))
+        .collect();
+    m.insert("terms".into(), Dynamic::from_map(terms));
+    let notes: Map = h
+        .notes
+        .iter()
+        .map(|(k, counts)| {
+            let c: Map = counts
+                .iter()
+                .map(|(v, n)| (v.as_str().into(), Dynamic::from_int(*n as i64)))
+                .collect();
+            (k.as_str().into(), Dynamic::from_map(c))
+        })
+        .collect();
+    m.insert("notes".into(), Dynamic::from_map(notes));
+    m
+}
+
 fn bench_of(t: &TaskValue) -> RResult<Arc<Benchmark>> {
     match t {
         TaskValue::Bench(b) => Ok(b.clone()),
@@ -509,13 +573,47 @@ pub(super) fn register_learn(r: &mut Registrar) {
     );
     r.engine
         .register_get("curve", |r: &mut RunValue| r.0.curve.clone());
-    r.engine.register_get("policy", |r: &mut RunValue| {
-        policy_value(r.0.policy().clone())
-    });
+    let env = r.env();
     r.engine
-        .register_get("policies", |r: &mut RunValue| -> Array {
-            r.0.policies.iter().cloned().map(policy_value).collect()
+        .register_get("policy", move |r: &mut RunValue| -> RResult<Dynamic> {
+            policy_value(&env, r.0.policy())
         });
+    let env = r.env();
+    r.engine
+        .register_get("policies", move |r: &mut RunValue| -> RResult<Array> {
+            r.0.policies
+                .iter()
+                .map(|p| policy_value(&env, p.as_ref()))
+                .collect()
+        });
+    r.engine
+        .register_get("history", |r: &mut RunValue| -> Array {
+            r.0.merged_history()
+                .iter()
+                .map(|h| Dynamic::from_map(record_map(h)))
+                .collect()
+        });
+    r.engine
+        .register_get("trial_history", |r: &mut RunValue| -> Array {
+            r.0.history
+                .iter()
+                .map(|t| {
+                    Dynamic::from_array(
+                        t.iter().map(|h| Dynamic::from_map(record_map(h))).collect(),
+                    )
+                })
+                .collect()
+        });
+    r.doc(
+        "history",
+        "run.history -> array of maps",
+        "per iteration, what the rollouts produced, merged over trials: #{ iteration, interactions, episodes, mean_reward, terms: #{ name: mean }, notes: #{ key: #{ value: count } } }",
+    );
+    r.doc(
+        "trial_history",
+        "run.trial_history -> array",
+        "per trial, per iteration, the same records as run.history",
+    );
     r.engine.register_get("stats", |r: &mut RunValue| -> Array {
         r.0.mean_stats()
             .iter()
