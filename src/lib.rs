@@ -1,8 +1,10 @@
 //! modpol — a scriptable runtime for learning modular robot policies.
 //!
-//! Movement primitives (DMPs, ProMPs), upper-level policies, information-theoretic
-//! policy search (REPS and its hierarchical, sequential and model-based variants)
-//! and physics-simulated tasks are plain Rust values in the layers below; the
+//! Movement primitives (DMPs, ProMPs), upper-level policies (linear-Gaussian,
+//! CrKR's kernel policy), policy search (contextual episodic REPS, with CrKR,
+//! RWR and CMA-ES as baselines) and physics-simulated tasks are plain Rust
+//! values in the layers below. REPS's hierarchical (HiREPS), sequential and
+//! model-based (GPREPS) variants are planned, not implemented yet. The
 //! [`script`] layer exposes them to Rhai scripts, and [`Runtime`] is the embeddable
 //! entry point. See `ARCHITECTURE.md` for the layering rules.
 

@@ -77,10 +77,11 @@ fn reps_reaches_the_optimum_of_the_contextual_quadratic() {
     assert!((p.offset() - &b).norm() < 0.01 * b.norm());
     // The curve reports the same: its last point is near 0.
     assert!(rises(&run.curve, 0.99));
-    // Every update kept its KL at the bound (within 5 %) while it was active.
+    // Every update kept its KL at the bound while it was active: the dual is
+    // solved to |∂g/∂η| = |ε − KL| ≤ 1e-9.
     for s in &run.stats[0][..10] {
         let kl = s.iter().find(|(k, _)| k == "kl").unwrap().1;
-        assert!((kl - 0.5).abs() < 0.025, "kl {kl}");
+        assert!((kl - 0.5).abs() < 1e-6, "kl {kl}");
     }
 }
 

@@ -3,6 +3,8 @@
 
 use modpol::Runtime;
 
+mod pictures;
+
 #[test]
 fn plot_curves_png_and_svg() {
     let d = tempfile::tempdir().unwrap();
@@ -20,14 +22,11 @@ fn plot_curves_png_and_svg() {
         svg.display()
     ))
     .unwrap();
-    let img = image::open(&png).unwrap();
-    assert_eq!((img.width(), img.height()), (640, 480));
-    // Not blank: the bands and lines put many non-white pixels on the canvas.
-    let rgb = img.to_rgb8();
-    let coloured = rgb.pixels().filter(|p| p.0 != [255, 255, 255]).count();
-    assert!(coloured > 5_000, "only {coloured} drawn pixels");
-    let text = std::fs::read_to_string(&svg).unwrap();
-    assert!(text.starts_with("<svg") && text.contains("REPS") && text.contains("CrKR"));
+    // Decoded at the asked size, with bands and lines drawn in the plot area.
+    let drawn = pictures::assert_drawn(&png, Some((640, 480)));
+    assert!(drawn.ink > 0.02, "only {:.3} % inked", 100.0 * drawn.ink);
+    let text = pictures::assert_svg(&svg, 10);
+    assert!(text.contains("REPS") && text.contains("CrKR"));
     // No temporary files are left behind.
     assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 2);
 }
@@ -43,6 +42,22 @@ fn plot_errors_are_clear() {
     assert!(e.message.contains(".png or .svg"), "{}", e.message);
     let e = rt.eval(r#"curve(#{ x: [1, 2], mean: [1] })"#).unwrap_err();
     assert!(e.message.contains("equal length"), "{}", e.message);
+    // A size that does not fit in 32 bits was truncated (2^32 + 640 drew 640
+    // pixels wide); now it is refused, and so is one with no room for axes.
+    for (w, shown) in [("4294967936", "4294967936"), ("0", "0")] {
+        let e = rt
+            .eval(&format!(
+                r#"plot_curves([curve(#{{ x: [1], mean: [1] }})], "x.png", #{{ width: {w} }})"#
+            ))
+            .unwrap_err();
+        assert!(
+            e.message.contains(&format!(
+                "plot_curves: option `width` must be between 16 and 16384 pixels, got {shown}"
+            )),
+            "{}",
+            e.message
+        );
+    }
 }
 
 #[test]

@@ -12,6 +12,8 @@ use modpol::primitives::trajdist::TrajDist;
 use modpol::rng::from_seed;
 use modpol::Runtime;
 
+mod pictures;
+
 /// A known ProMP: `dof` DOFs, `b` bases, T = 1, correlated weights (so that
 /// DOFs and times are coupled) with a fixed seed.
 fn known(dof: usize, b: usize, seed: u64, shift: f64) -> ProMp {
@@ -814,6 +816,67 @@ fn script_bad_input_errors() {
     assert!(e.contains("same number of DOFs"), "{e}");
 }
 
+/// Options that used to be dropped or coerced without a word are errors that
+/// say what was expected: `steps` next to `times`, DOF indices that are
+/// negative or fractional (they were clamped to 0 or truncated), EM-only
+/// options with the least-squares fit.
+#[test]
+fn script_options_are_never_silently_ignored_or_coerced() {
+    let (mut rt, _) = runtime_with_demos();
+    let dir = tempfile::tempdir().unwrap();
+    rt.scope_mut()
+        .push("png", dir.path().join("p.png").display().to_string());
+    let _ = rt
+        .eval(
+            "let p = promp_fit(demos, #{ basis: 6 }); let q = p.condition(0.5, [0.3, 0.3], 1e-4);",
+        )
+        .unwrap();
+    let cases = [
+        (
+            "blend([p, q], [0.5, 0.5], #{ times: [0.0, 0.5, 1.0], steps: 10 })",
+            "blend: give either `times` (the grid itself) or `steps`",
+        ),
+        (
+            "plot_promp(p, png, #{ dofs: [-1] })",
+            "plot_promp: option `dofs` must hold DOF indices (whole numbers from 0), got -1 at position 0",
+        ),
+        (
+            "plot_promp(p, png, #{ dofs: [0, 0.5] })",
+            "plot_promp: option `dofs` must hold DOF indices (whole numbers from 0), got 0.5 at position 1",
+        ),
+        (
+            "plot_promp(p, png, #{ via_points: [#{ t: 0.5, pos: [0.3], dofs: [-2] }] })",
+            "plot_promp: via_points[0].dofs must hold DOF indices (whole numbers from 0), got -2",
+        ),
+        (
+            "p.condition(0.5, #{ pos: [1.0], dofs: [1.5] })",
+            "condition: option `dofs` must hold DOF indices (whole numbers from 0), got 1.5",
+        ),
+        (
+            "promp_fit(demos, #{ basis: 6, prior: 2.0 })",
+            "promp_fit: option `prior` applies to method: \"em\" only",
+        ),
+        (
+            "promp_fit(demos, #{ basis: 6, iterations: 5 })",
+            "promp_fit: option `iterations` applies to method: \"em\" only",
+        ),
+        (
+            "promp_fit(demos, #{ basis: 6, method: \"em\", iterations: 0 })",
+            "promp_fit: option `iterations` must be at least 1, got 0",
+        ),
+    ];
+    for (src, want) in cases {
+        let e = script_err(&mut rt, src);
+        assert!(e.contains(want), "`{src}`: {e}");
+        assert!(e.starts_with("<eval>:1:"), "`{src}` has no position: {e}");
+    }
+    // Nothing was drawn by the refused calls; the honest forms still work.
+    assert!(!dir.path().join("p.png").exists());
+    let _ = rt
+        .eval("blend([p, q], [0.5, 0.5], #{ steps: 10 }); plot_promp(p, png, #{ dofs: [1.0] }); promp_fit(demos, #{ basis: 6, method: \"em\", iterations: 3, prior: 2.0 })")
+        .unwrap();
+}
+
 #[test]
 fn script_fit_reads_a_variable_in_place_and_samples_positions_only() {
     let (mut rt, _) = runtime_with_demos();
@@ -874,10 +937,9 @@ fn script_plot_and_save() {
         "#,
         )
         .unwrap();
-    let text = std::fs::read_to_string(&svg).unwrap();
-    assert!(text.contains("<svg") && text.contains("DOF 1") && text.contains("blend"));
-    let img = image::open(&png).unwrap();
-    assert!(img.width() > 100 && img.height() > 100);
+    let text = pictures::assert_svg(&svg, 10);
+    assert!(text.contains("DOF 1") && text.contains("blend"));
+    pictures::assert_drawn(&png, None);
     let q: ProMp = rt.eval("q").unwrap().cast();
     let back: ProMp = rt.eval("back").unwrap().cast();
     // JSON keeps every float to the last bit or the one next to it.

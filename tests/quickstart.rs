@@ -3,6 +3,8 @@
 
 use std::process::Command;
 
+mod pictures;
+
 #[test]
 fn quickstart_runs_learns_and_draws() {
     let d = tempfile::tempdir().unwrap();
@@ -30,9 +32,32 @@ fn quickstart_runs_learns_and_draws() {
         .collect();
     let (first, last) = (nums[1], nums[2]);
     assert!(last > first + 5.0 && last < 0.0, "{line}");
-    assert!(stdout.contains("KL = 0.5"), "{stdout}");
-    for f in ["quickstart.png", "quickstart_promp.png"] {
-        let img = image::open(d.path().join(f)).unwrap();
-        assert!(img.width() > 100 && img.height() > 100);
+    // Each run's last update reports its KL next to its bound; the dual is
+    // solved to |ε − KL| ≤ 1e-9, and the printed KL carries every digit.
+    let bounds: Vec<(f64, f64)> = stdout
+        .lines()
+        .filter(|l| l.contains("last update:"))
+        .map(|l| (number_after(l, "KL = "), number_after(l, "(bound ")))
+        .collect();
+    assert_eq!(bounds.len(), 2, "{stdout}");
+    for ((kl, eps), want) in bounds.iter().zip([0.5, 1.0]) {
+        assert_eq!(*eps, want, "{stdout}");
+        assert!((kl - eps).abs() < 1e-6, "KL {kl} for the bound {eps}");
     }
+    for f in ["quickstart.png", "quickstart_promp.png"] {
+        pictures::assert_drawn(&d.path().join(f), None);
+    }
+}
+
+/// The number that follows `key` in `line` (up to the next space, comma or parenthesis).
+fn number_after(line: &str, key: &str) -> f64 {
+    let i = line
+        .find(key)
+        .unwrap_or_else(|| panic!("no `{key}` in {line}"))
+        + key.len();
+    let rest = &line[i..];
+    let end = rest.find([' ', ',', ')']).unwrap_or(rest.len());
+    rest[..end]
+        .parse()
+        .unwrap_or_else(|e| panic!("`{}` after `{key}`: {e}", &rest[..end]))
 }

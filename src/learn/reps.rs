@@ -114,7 +114,8 @@ mod tests {
         let mut reps = Reps::new(0.5, None, WeightedMl::default()).unwrap();
         let q = reps.update(&p, &s).unwrap();
         let st: std::collections::HashMap<_, _> = reps.stats().into_iter().collect();
-        assert!((st["kl"] - 0.5).abs() < 0.025, "kl {}", st["kl"]);
+        // The dual is solved to |∂g/∂η| = |ε − KL| ≤ 1e-9.
+        assert!((st["kl"] - 0.5).abs() < 1e-6, "kl {}", st["kl"]);
         assert!(q.offset().iter().all(|m| *m > 0.1 && *m < 1.0));
         assert!(q.entropy() < p.entropy());
         assert!(Reps::new(0.0, None, WeightedMl::default()).is_err());

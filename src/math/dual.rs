@@ -10,8 +10,9 @@
 //! Contextual episodic REPS is the case r_i = R_i, d_i = φ̂ − φ(s_i): then
 //! g = ηε + vᵀφ̂ + η log((1/N) Σ exp((R_i − vᵀφ_i)/η)), exactly the dual of
 //! the design, and Σ_i w_i d_i = φ̂ − Σ w_i φ_i is the feature error. Sequential
-//! REPS builds its own d_i from φ(s_k) and φ(s_{k+1}) and reuses
-//! [`lse_weights`], [`kl_uniform`] and [`Dual`] per decision step.
+//! REPS (planned, not implemented yet) is to build its own d_i from φ(s_k) and
+//! φ(s_{k+1}) and reuse [`lse_weights`], [`kl_uniform`] and [`Dual`] per
+//! decision step.
 //!
 //! Derivatives, with w = softmax(A/η), Ā = Σ w_i A_i:
 //!   ∂g/∂η = ε + log((1/N) Σ z_i) − Σ w_i (A_i − m)/η   (z_i = e^{(A_i − m)/η}, m = max A)
@@ -480,8 +481,9 @@ mod tests {
                 .unwrap();
             assert!(s.converged);
             assert!(s.eta > 0.0);
-            // Bound active: KL within 5 % of ε.
-            assert!((s.kl - eps).abs() < 0.05 * eps, "kl {} for eps {eps}", s.kl);
+            // Bound active: at the optimum ∂g/∂η = ε − KL, and the solver stops
+            // at |∇g| ≤ 1e-9, so the achieved KL is ε to well within 1e-6.
+            assert!((s.kl - eps).abs() < 1e-6, "kl {} for eps {eps}", s.kl);
             assert!(s.feature_error < 1e-6);
             // Weights match the closed form p_i ∝ exp((R_i − vᵀφ_i)/η), naively.
             let logits: Vec<f64> = (0..r.len())
@@ -498,24 +500,33 @@ mod tests {
 
     #[test]
     fn scale_invariance_and_no_overflow() {
+        // The weights depend on the returns only through (R − mean)/std, so
+        // R and aR + b (a > 0) give the same weights, η scales by a and v by a
+        // (v multiplies features, not returns); even for a = 1e±200, where a
+        // naive exp(R/η) would overflow or lose every digit.
         let (r, phi) = problem(100, 1, 3);
-        let a = Dual::reps(&r, &phi, 0.5)
-            .unwrap()
-            .solve(&DualOptions::default())
-            .unwrap();
-        let big = r.map(|x| 1e200 * x);
-        let b = Dual::reps(&big, &phi, 0.5)
-            .unwrap()
-            .solve(&DualOptions::default())
-            .unwrap();
-        assert!((a.weights - &b.weights).amax() < 1e-9);
-        assert!((b.eta / a.eta / 1e200 - 1.0).abs() < 1e-6);
-        let tiny = r.map(|x| 1e-200 * x + 5.0);
-        let c = Dual::reps(&tiny, &phi, 0.5)
-            .unwrap()
-            .solve(&DualOptions::default())
-            .unwrap();
-        assert!(c.weights.iter().all(|w| w.is_finite()));
+        let solve = |r: &Vector| {
+            Dual::reps(r, &phi, 0.5)
+                .unwrap()
+                .solve(&DualOptions::default())
+                .unwrap()
+        };
+        let base = solve(&r);
+        assert!(!base.degenerate && base.converged);
+        for (a, b) in [(1e200, 0.0), (1e-200, 0.0), (1e-3, 5.0), (7.0, -1e3)] {
+            let t = r.map(|x| a * x + b);
+            // Non-degenerate: the transformed returns still differ in f64.
+            assert!(t.max() > t.min(), "a = {a}, b = {b}");
+            let s = solve(&t);
+            assert!(!s.degenerate && s.converged, "a = {a}, b = {b}");
+            let dw = (&s.weights - &base.weights).amax();
+            assert!(dw < 1e-9, "a = {a}, b = {b}: weights differ by {dw}");
+            assert!(
+                (s.eta / base.eta / a - 1.0).abs() < 1e-6,
+                "a = {a}, b = {b}: η"
+            );
+            assert!((s.kl - base.kl).abs() < 1e-9, "a = {a}, b = {b}: KL");
+        }
     }
 
     #[test]

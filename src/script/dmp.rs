@@ -223,7 +223,10 @@ pub fn register(r: &mut Registrar) {
         "\"discrete\", \"final_velocity\" or \"rhythmic\"",
         |d: &mut Dmp| -> String { d.kind().name().to_string() },
     );
-    r.engine
-        .register_fn("to_string", |d: &mut Dmp| describe(d))
-        .register_fn("to_debug", |d: &mut Dmp| describe(d));
+    r.display::<Dmp>(
+        "d",
+        "a DMP prints as its kind, DOFs, bases, τ and duration",
+        |d| describe(d),
+        |d| describe(d),
+    );
 }

@@ -211,46 +211,46 @@ pub fn register(r: &mut Registrar) {
     );
 
     // Arithmetic. Vector ± Vector/array, Matrix ± Matrix, products, scalars.
-    let e = &mut *r.engine;
-    e.register_fn("+", |a: Vector, b: Vector| -> RResult<Vector> {
+    // One doc entry per operator (below), an overload per operand types.
+    r.overload("+", |a: Vector, b: Vector| -> RResult<Vector> {
         same_len("add", &a, &b)?;
         Ok(a + b)
     });
-    e.register_fn("-", |a: Vector, b: Vector| -> RResult<Vector> {
+    r.overload("-", |a: Vector, b: Vector| -> RResult<Vector> {
         same_len("subtract", &a, &b)?;
         Ok(a - b)
     });
-    e.register_fn("+", |a: Vector, b: Array| -> RResult<Vector> {
+    r.overload("+", |a: Vector, b: Array| -> RResult<Vector> {
         let b = vector(&Dynamic::from(b), "right operand")?;
         same_len("add", &a, &b)?;
         Ok(a + b)
     });
-    e.register_fn("-", |a: Vector, b: Array| -> RResult<Vector> {
+    r.overload("-", |a: Vector, b: Array| -> RResult<Vector> {
         let b = vector(&Dynamic::from(b), "right operand")?;
         same_len("subtract", &a, &b)?;
         Ok(a - b)
     });
-    e.register_fn("+", |a: Array, b: Vector| -> RResult<Vector> {
+    r.overload("+", |a: Array, b: Vector| -> RResult<Vector> {
         let a = vector(&Dynamic::from(a), "left operand")?;
         same_len("add", &a, &b)?;
         Ok(a + b)
     });
-    e.register_fn("-", |a: Array, b: Vector| -> RResult<Vector> {
+    r.overload("-", |a: Array, b: Vector| -> RResult<Vector> {
         let a = vector(&Dynamic::from(a), "left operand")?;
         same_len("subtract", &a, &b)?;
         Ok(a - b)
     });
-    e.register_fn("+", |a: Matrix, b: Matrix| -> RResult<Matrix> {
+    r.overload("+", |a: Matrix, b: Matrix| -> RResult<Matrix> {
         same_shape("add", &a, &b)?;
         Ok(a + b)
     });
-    e.register_fn("-", |a: Matrix, b: Matrix| -> RResult<Matrix> {
+    r.overload("-", |a: Matrix, b: Matrix| -> RResult<Matrix> {
         same_shape("subtract", &a, &b)?;
         Ok(a - b)
     });
-    e.register_fn("-", |a: Vector| -a);
-    e.register_fn("-", |a: Matrix| -a);
-    e.register_fn("*", |a: Matrix, b: Matrix| -> RResult<Matrix> {
+    r.overload("-", |a: Vector| -a);
+    r.overload("-", |a: Matrix| -a);
+    r.overload("*", |a: Matrix, b: Matrix| -> RResult<Matrix> {
         if a.ncols() != b.nrows() {
             return Err(err(format!(
                 "cannot multiply a {} Matrix by a {} Matrix: inner dimensions differ",
@@ -260,7 +260,7 @@ pub fn register(r: &mut Registrar) {
         }
         Ok(a * b)
     });
-    e.register_fn("*", |a: Matrix, b: Vector| -> RResult<Vector> {
+    r.overload("*", |a: Matrix, b: Vector| -> RResult<Vector> {
         if a.ncols() != b.len() {
             return Err(err(format!(
                 "cannot multiply a {} Matrix by a Vector of length {}",
@@ -270,7 +270,7 @@ pub fn register(r: &mut Registrar) {
         }
         Ok(a * b)
     });
-    e.register_fn("*", |a: Matrix, b: Array| -> RResult<Vector> {
+    r.overload("*", |a: Matrix, b: Array| -> RResult<Vector> {
         let b = vector(&Dynamic::from(b), "right operand")?;
         if a.ncols() != b.len() {
             return Err(err(format!(
@@ -281,22 +281,22 @@ pub fn register(r: &mut Registrar) {
         }
         Ok(a * b)
     });
-    e.register_fn("*", |a: Vector, s: f64| a * s);
-    e.register_fn("*", |s: f64, a: Vector| a * s);
-    e.register_fn("*", |a: Vector, s: INT| a * s as f64);
-    e.register_fn("*", |s: INT, a: Vector| a * s as f64);
-    e.register_fn("*", |a: Matrix, s: f64| a * s);
-    e.register_fn("*", |s: f64, a: Matrix| a * s);
-    e.register_fn("*", |a: Matrix, s: INT| a * s as f64);
-    e.register_fn("*", |s: INT, a: Matrix| a * s as f64);
-    e.register_fn("/", |a: Vector, s: f64| a / s);
-    e.register_fn("/", |a: Vector, s: INT| a / s as f64);
-    e.register_fn("/", |a: Matrix, s: f64| a / s);
-    e.register_fn("/", |a: Matrix, s: INT| a / s as f64);
-    e.register_fn("==", |a: Vector, b: Vector| a == b);
-    e.register_fn("!=", |a: Vector, b: Vector| a != b);
-    e.register_fn("==", |a: Matrix, b: Matrix| a == b);
-    e.register_fn("!=", |a: Matrix, b: Matrix| a != b);
+    r.overload("*", |a: Vector, s: f64| a * s);
+    r.overload("*", |s: f64, a: Vector| a * s);
+    r.overload("*", |a: Vector, s: INT| a * s as f64);
+    r.overload("*", |s: INT, a: Vector| a * s as f64);
+    r.overload("*", |a: Matrix, s: f64| a * s);
+    r.overload("*", |s: f64, a: Matrix| a * s);
+    r.overload("*", |a: Matrix, s: INT| a * s as f64);
+    r.overload("*", |s: INT, a: Matrix| a * s as f64);
+    r.overload("/", |a: Vector, s: f64| a / s);
+    r.overload("/", |a: Vector, s: INT| a / s as f64);
+    r.overload("/", |a: Matrix, s: f64| a / s);
+    r.overload("/", |a: Matrix, s: INT| a / s as f64);
+    r.overload("==", |a: Vector, b: Vector| a == b);
+    r.overload("!=", |a: Vector, b: Vector| a != b);
+    r.overload("==", |a: Matrix, b: Matrix| a == b);
+    r.overload("!=", |a: Matrix, b: Matrix| a != b);
     r.doc(
         "+ -",
         "a + b, a - b",
@@ -307,23 +307,23 @@ pub fn register(r: &mut Registrar) {
         "M * N, M * v, s * v, v * s",
         "matrix product, matrix-vector product, scaling by a number",
     )
-    .doc("/", "v / s, M / s", "division by a number");
+    .doc("/", "v / s, M / s", "division by a number")
+    .doc(
+        "== !=",
+        "v == w, M != N",
+        "exact equality of two Vectors or two Matrices (same shape, every element equal)",
+    );
 
     // Indexing.
-    r.engine
-        .register_indexer_get(|v: &mut Vector, i: INT| -> RResult<f64> {
-            Ok(v[index(i, v.len(), "Vector")?])
-        });
-    r.engine
-        .register_indexer_set(|v: &mut Vector, i: INT, x: Dynamic| -> RResult<()> {
+    r.indexer(
+        "v[i], v[i] = x",
+        "read or write element i of a Vector (0-based)",
+        |v: &mut Vector, i: INT| -> RResult<f64> { Ok(v[index(i, v.len(), "Vector")?]) },
+        |v: &mut Vector, i: INT, x: Dynamic| -> RResult<()> {
             let k = index(i, v.len(), "Vector")?;
             v[k] = num(&x, "a Vector element")?;
             Ok(())
-        });
-    r.doc(
-        "[]",
-        "v[i], v[i] = x",
-        "read or write element i of a Vector (0-based)",
+        },
     );
     r.func(
         "get",
@@ -514,15 +514,18 @@ pub fn register(r: &mut Registrar) {
                 .collect()
         },
     );
-    r.engine
-        .register_fn("to_string", |v: &mut Vector| format_vector(v));
-    r.engine.register_fn("to_debug", |v: &mut Vector| {
-        format!("Vector{}", format_vector(v))
-    });
-    r.engine
-        .register_fn("to_string", |m: &mut Matrix| format_matrix(m));
-    r.engine
-        .register_fn("to_debug", |m: &mut Matrix| format_matrix(m));
+    r.display::<Vector>(
+        "v",
+        "a Vector prints as [1.0, 2.5]; debug output as Vector[1.0, 2.5]",
+        |v| format_vector(v),
+        |v| format!("Vector{}", format_vector(v)),
+    );
+    r.display::<Matrix>(
+        "m",
+        "a Matrix prints its shape and its rows, columns aligned",
+        |m| format_matrix(m),
+        |m| format_matrix(m),
+    );
 }
 
 #[cfg(test)]

@@ -5,7 +5,8 @@
 //!
 //! One file per API area: `linalg.rs` (Vector, Matrix), `io.rs` (save, load,
 //! seeds), `plot.rs` (curves), `dmp.rs`, `promp.rs`, `robot.rs`, `learn.rs`,
-//! `tasks.rs`; `core.rs` holds the conventions they share.
+//! `tasks.rs`; `core.rs` holds the conventions they share, and
+//! `registrar_ext.rs` the registration helpers beyond plain functions.
 
 mod check;
 pub mod core;
@@ -15,6 +16,7 @@ pub mod learn;
 pub mod linalg;
 pub mod plot;
 pub mod promp;
+pub mod registrar_ext;
 pub mod robot;
 pub mod tasks;
 pub mod trajectory;

@@ -38,6 +38,20 @@ fn make_curve(map: &Map) -> RResult<Curve> {
     Ok(Curve::new(label, x, mean, std)?)
 }
 
+/// A picture's width or height in pixels: a whole number from 16 to 16384
+/// (a larger one would have been truncated to 32 bits, a smaller one leaves
+/// no room for the axes).
+fn pixels(o: &Opts, key: &str, default: usize) -> RResult<u32> {
+    let n = o.usize(key, default)?;
+    if (16..=16384).contains(&n) {
+        Ok(n as u32)
+    } else {
+        Err(err(format!(
+            "plot_curves: option `{key}` must be between 16 and 16384 pixels, got {n}"
+        )))
+    }
+}
+
 /// Register curves and plotting.
 pub fn register(r: &mut Registrar) {
     r.domain("curves and plots");
@@ -48,28 +62,25 @@ pub fn register(r: &mut Registrar) {
         "a learning curve made by hand (or from `trials`: an array of per-trial arrays)",
         |m: Map| -> RResult<Curve> { guard(|| make_curve(&m)) },
     );
-    r.engine
-        .register_get("label", |c: &mut Curve| -> ImmutableString {
-            c.label.clone().into()
-        });
-    r.engine
-        .register_set("label", |c: &mut Curve, s: ImmutableString| {
-            c.label = s.to_string()
-        });
-    r.engine.register_get("x", |c: &mut Curve| floats(&c.x));
-    r.engine
-        .register_get("mean", |c: &mut Curve| floats(&c.mean));
-    r.engine.register_get("std", |c: &mut Curve| floats(&c.std));
-    r.engine.register_get("trials", |c: &mut Curve| -> Array {
-        c.trials
-            .iter()
-            .map(|t| Dynamic::from_array(floats(t)))
-            .collect()
-    });
-    r.doc(
-        "label x mean std trials",
+    r.getters::<Curve>(
         "c.label, c.x, c.mean, c.std, c.trials",
-        "a curve's legend label, interaction counts, mean and std per point, per-trial values",
+        "a curve's legend label (settable), interaction counts, mean and std per point, per-trial values",
+        |g| {
+            g.get_set(
+                "label",
+                |c: &mut Curve| -> ImmutableString { c.label.clone().into() },
+                |c: &mut Curve, s: ImmutableString| c.label = s.to_string(),
+            )
+            .get("x", |c: &mut Curve| floats(&c.x))
+            .get("mean", |c: &mut Curve| floats(&c.mean))
+            .get("std", |c: &mut Curve| floats(&c.std))
+            .get("trials", |c: &mut Curve| -> Array {
+                c.trials
+                    .iter()
+                    .map(|t| Dynamic::from_array(floats(t)))
+                    .collect()
+            });
+        },
     );
     r.func(
         "len",
@@ -90,18 +101,20 @@ pub fn register(r: &mut Registrar) {
             })
         },
     );
-    r.engine.register_fn("to_string", |c: &mut Curve| {
-        let last = c.mean.last().copied().unwrap_or(f64::NAN);
-        format!(
-            "Curve \"{}\" ({} points, {} trials, last mean {last:.4})",
-            c.label,
-            c.len(),
-            c.trials.len()
-        )
-    });
-    r.engine.register_fn("to_debug", |c: &mut Curve| {
-        format!("Curve \"{}\" ({} points)", c.label, c.len())
-    });
+    r.display::<Curve>(
+        "c",
+        "a curve prints as its label, size and last mean",
+        |c| {
+            let last = c.mean.last().copied().unwrap_or(f64::NAN);
+            format!(
+                "Curve \"{}\" ({} points, {} trials, last mean {last:.4})",
+                c.label,
+                c.len(),
+                c.trials.len()
+            )
+        },
+        |c| format!("Curve \"{}\" ({} points)", c.label, c.len()),
+    );
     let plot = |curves: Dynamic, path: ImmutableString, m: Map| -> RResult<()> {
         guard(|| {
             let o = Opts::new(
@@ -120,10 +133,7 @@ pub fn register(r: &mut Registrar) {
                 xlabel: o.string_opt("xlabel")?.unwrap_or(d.xlabel),
                 ylabel: o.string_opt("ylabel")?.unwrap_or(d.ylabel),
                 log_x: o.bool("log_x", false)?,
-                size: (
-                    o.usize("width", 900)? as u32,
-                    o.usize("height", 600)? as u32,
-                ),
+                size: (pixels(&o, "width", 900)?, pixels(&o, "height", 600)?),
             };
             Ok(plot_curves(&curves, path.as_str(), &opts)?)
         })

@@ -105,6 +105,21 @@ fn fit_opts(o: &Opts) -> RResult<FitOptions> {
         "em" => FitMethod::Em,
         _ => FitMethod::Lsq,
     };
+    // `prior` and `iterations` steer EM only: with least squares they would
+    // be dropped without a word.
+    if method == FitMethod::Lsq {
+        if let Some(k) = ["prior", "iterations"].into_iter().find(|k| o.has(k)) {
+            return Err(err(format!(
+                "promp_fit: option `{k}` applies to method: \"em\" only (the least-squares fit has no prior and no iterations)"
+            )));
+        }
+    }
+    let iterations = o.usize("iterations", d.iterations)?;
+    if iterations == 0 {
+        return Err(err(
+            "promp_fit: option `iterations` must be at least 1, got 0",
+        ));
+    }
     let ridge = o.f64("ridge", d.ridge)?;
     if !(ridge.is_finite() && ridge >= 0.0) {
         return Err(err(format!(
@@ -126,7 +141,7 @@ fn fit_opts(o: &Opts) -> RResult<FitOptions> {
             None
         },
         prior: o.f64("prior", d.prior)?,
-        iterations: o.usize("iterations", d.iterations)?,
+        iterations,
     })
 }
 
@@ -138,25 +153,32 @@ fn accuracy(d: &Dynamic, m: usize) -> RResult<Accuracy> {
     }
 }
 
+/// DOF indices from an array (or Vector) of whole numbers from 0: a negative
+/// or fractional entry is an error, never rounded or clamped to a DOF that
+/// was not asked for. (Whether each index exists is checked where the DOF
+/// count is known.)
+pub(super) fn dof_indices(d: &Dynamic, what: &str) -> RResult<Vec<usize>> {
+    vector(d, what)?
+        .iter()
+        .enumerate()
+        .map(|(i, &x)| {
+            if x.fract() == 0.0 && x >= 0.0 && x <= u32::MAX as f64 {
+                Ok(x as usize)
+            } else {
+                Err(err(format!(
+                    "{what} must hold DOF indices (whole numbers from 0), got {x} at position {i}"
+                )))
+            }
+        })
+        .collect()
+}
+
 fn via_point(p: &ProMp, map: &Map) -> RResult<ViaPoint> {
     let o = Opts::new(map, "condition", &["pos", "vel", "dofs", "sigma"])?;
-    let dofs = match o.get("dofs") {
-        None => None,
-        Some(d) => Some(
-            vector(d, "condition: option `dofs`")?
-                .iter()
-                .map(|&x| {
-                    if x.fract() == 0.0 && x >= 0.0 {
-                        Ok(x as usize)
-                    } else {
-                        Err(err(format!(
-                            "condition: option `dofs` must hold DOF indices (whole numbers from 0), got {x}"
-                        )))
-                    }
-                })
-                .collect::<RResult<Vec<usize>>>()?,
-        ),
-    };
+    let dofs = o
+        .get("dofs")
+        .map(|d| dof_indices(d, "condition: option `dofs`"))
+        .transpose()?;
     let pos = o.vector_opt("pos")?;
     let vel = o.vector_opt("vel")?;
     let per = dofs.as_ref().map(|d| d.len()).unwrap_or(p.dof());
@@ -231,7 +253,7 @@ pub fn register(r: &mut Registrar) {
     // The same two, for a variable holding an array: Rhai then passes the
     // array by reference, and the demonstrations are read in place instead of
     // being copied twice (once into the argument, once out of the Dynamics).
-    r.engine.register_fn(
+    r.overload(
         "promp_fit",
         |demos: &mut Array, opts: Map| -> RResult<ProMp> {
             guard(|| {
@@ -252,10 +274,9 @@ pub fn register(r: &mut Registrar) {
             })
         },
     );
-    r.engine
-        .register_fn("promp_fit", |demos: &mut Array| -> RResult<ProMp> {
-            guard(|| with_demos(demos, |d| Ok(fit(d, &FitOptions::default())?)))
-        });
+    r.overload("promp_fit", |demos: &mut Array| -> RResult<ProMp> {
+        guard(|| with_demos(demos, |d| Ok(fit(d, &FitOptions::default())?)))
+    });
     r.func(
         "promp_fit",
         "promp_fit(demos) -> ProMP",
@@ -531,10 +552,9 @@ pub fn register(r: &mut Registrar) {
             })
         },
     );
-    r.engine
-        .register_fn("*", |a: ProMp, b: ProMp| -> RResult<ProMp> {
-            guard(|| Ok(a.product(&b)?))
-        });
+    r.overload("*", |a: ProMp, b: ProMp| -> RResult<ProMp> {
+        guard(|| Ok(a.product(&b)?))
+    });
     r.doc(
         "*",
         "p * q -> ProMP",
@@ -566,6 +586,11 @@ pub fn register(r: &mut Registrar) {
                 type_name(acts)
             ))
         })?;
+        if o.has("times") && o.has("steps") {
+            return Err(err(
+                "blend: give either `times` (the grid itself) or `steps` (a grid of steps + 1 times over the first ProMP's duration), not both",
+            ));
+        }
         let times = match o.get("times") {
             Some(d) => times_of(d, "blend: option `times`")?,
             None => {
@@ -626,36 +651,30 @@ pub fn register(r: &mut Registrar) {
         "an activation's value at time t",
         |a: &mut Activation, t: Dynamic| -> RResult<f64> { guard(|| Ok(a.at(num(&t, "t")?))) },
     );
-    r.engine.register_fn("-", |c: f64, a: Activation| {
+    r.overload("-", |c: f64, a: Activation| {
         Activation::constant(c).plus(&a.scaled(-1.0))
     });
-    r.engine.register_fn("-", |c: i64, a: Activation| {
+    r.overload("-", |c: i64, a: Activation| {
         Activation::constant(c as f64).plus(&a.scaled(-1.0))
     });
-    r.engine.register_fn("-", |a: Activation, c: f64| {
+    r.overload("-", |a: Activation, c: f64| {
         a.plus(&Activation::constant(-c))
     });
-    r.engine
-        .register_fn("-", |a: Activation, b: Activation| a.plus(&b.scaled(-1.0)));
-    r.engine
-        .register_fn("+", |a: Activation, b: Activation| a.plus(&b));
-    r.engine.register_fn("+", |a: Activation, c: f64| {
+    r.overload("-", |a: Activation, b: Activation| a.plus(&b.scaled(-1.0)));
+    r.overload("+", |a: Activation, b: Activation| a.plus(&b));
+    r.overload("+", |a: Activation, c: f64| {
         a.plus(&Activation::constant(c))
     });
-    r.engine.register_fn("+", |c: f64, a: Activation| {
+    r.overload("+", |c: f64, a: Activation| {
         a.plus(&Activation::constant(c))
     });
-    r.engine
-        .register_fn("*", |a: Activation, c: f64| a.scaled(c));
-    r.engine
-        .register_fn("*", |c: f64, a: Activation| a.scaled(c));
-    r.engine
-        .register_fn("*", |a: Activation, c: i64| a.scaled(c as f64));
-    r.engine
-        .register_fn("*", |c: i64, a: Activation| a.scaled(c as f64));
+    r.overload("*", |a: Activation, c: f64| a.scaled(c));
+    r.overload("*", |c: f64, a: Activation| a.scaled(c));
+    r.overload("*", |a: Activation, c: i64| a.scaled(c as f64));
+    r.overload("*", |c: i64, a: Activation| a.scaled(c as f64));
     r.doc(
-        "-",
-        "1.0 - s, s - s, s - c",
+        "+ - *",
+        "1.0 - s, s + s, s - c, 2.0 * s",
         "activations combine with numbers and each other (+, -, * by numbers)",
     );
 

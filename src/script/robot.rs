@@ -291,9 +291,12 @@ pub fn register(r: &mut Registrar) {
             guard(|| ik(r, &t, &q0, &Map::new()))
         },
     );
-    r.engine
-        .register_fn("to_string", |r: &mut Robot| describe(r))
-        .register_fn("to_debug", |r: &mut Robot| describe(r));
+    r.display::<Robot>(
+        "r",
+        "a robot prints as its name, joint count and tip link",
+        |r| describe(r),
+        |r| describe(r),
+    );
 
     let env = r.env();
     r.func(

@@ -98,9 +98,12 @@ pub fn register(r: &mut Registrar) {
         "last time minus first time",
         |t: &mut Trajectory| -> f64 { t.duration() },
     );
-    r.engine
-        .register_fn("to_string", |t: &mut Trajectory| describe(t))
-        .register_fn("to_debug", |t: &mut Trajectory| describe(t));
+    r.display::<Trajectory>(
+        "tr",
+        "a trajectory prints as its steps, DOFs and duration",
+        |t| describe(t),
+        |t| describe(t),
+    );
 
     r.domain("files");
     r.func(

@@ -1,6 +1,7 @@
 //! Script binding of `plot_promp`: ProMPs and trajectory distributions as
 //! mean ± 2 std bands with samples and via-points.
 
+use super::dof_indices;
 use crate::plot::promp::{plot_promp, Dist, PlotOptions, Via};
 use crate::primitives::promp::ProMp;
 use crate::primitives::trajdist::TrajDist;
@@ -52,8 +53,9 @@ pub fn register(r: &mut Registrar) {
                     .vector_opt("pos")?
                     .ok_or_else(|| err(format!("plot_promp: via_points[{i}] needs pos")))?;
                 let dofs = o
-                    .floats_opt("dofs")?
-                    .map(|v| v.into_iter().map(|x| x.max(0.0) as usize).collect());
+                    .get("dofs")
+                    .map(|d| dof_indices(d, &format!("plot_promp: via_points[{i}].dofs")))
+                    .transpose()?;
                 Ok(Via { t, pos, dofs })
             })
             .collect()
@@ -75,8 +77,9 @@ pub fn register(r: &mut Registrar) {
                     times: o.floats_opt("times")?,
                     samples: o.usize("samples", 0)?,
                     dofs: o
-                        .floats_opt("dofs")?
-                        .map(|v| v.into_iter().map(|x| x.max(0.0) as usize).collect()),
+                        .get("dofs")
+                        .map(|d| dof_indices(d, "plot_promp: option `dofs`"))
+                        .transpose()?,
                     via_points: match o.get("via_points") {
                         Some(d) => vias(d)?,
                         None => Vec::new(),
