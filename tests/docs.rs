@@ -10,8 +10,9 @@
 //! an entry's `name` lists one or more names separated by spaces (one entry may
 //! cover `+ -`, or the properties `label x mean`), and its signature tells a
 //! property (`c.mean`, no parentheses) from a method (`p.mean(t)`), and `[]`
-//! stands for the indexer. The check is by name: one entry documents all the
-//! overloads of its name.
+//! stands for the indexer. The check is by name (one entry documents all the
+//! overloads of its name), except for `to_string`/`to_debug`, which every
+//! printable type has: those are checked per receiver type.
 
 use modpol::Runtime;
 use std::collections::BTreeSet;
@@ -24,6 +25,21 @@ const NOT_YET_DOCUMENTED: &[&str] = &[
     // src/script/learn/tasks.rs: `run.episodes` (RunValue) is registered
     // with `r.engine.register_get` and missing from the entry beside it.
     "get$episodes",
+    // src/script/learn/tasks.rs: Run's display pair (`r.display` documents it).
+    "to_string(Run)",
+    "to_debug(Run)",
+    // src/script/learn.rs: the display pairs of Features, LinearGaussian,
+    // CrkrPolicy, Samples and Learner.
+    "to_string(Features)",
+    "to_debug(Features)",
+    "to_string(LinearGaussian)",
+    "to_debug(LinearGaussian)",
+    "to_string(CrkrPolicy)",
+    "to_debug(CrkrPolicy)",
+    "to_string(Samples)",
+    "to_debug(Samples)",
+    "to_string(Learner)",
+    "to_debug(Learner)",
 ];
 
 /// The engine's names for what a doc entry documents.
@@ -57,6 +73,14 @@ fn documented_names(name: &str, signature: &str) -> Vec<String> {
     out
 }
 
+/// The type of the first parameter in the rest of an engine signature
+/// (`v: &mut Vector) -> String` gives `Vector`).
+fn receiver_type(rest: &str) -> String {
+    let first = rest.split([',', ')']).next().unwrap_or("");
+    let ty = first.split_once(':').map(|(_, t)| t).unwrap_or(first);
+    ty.trim().trim_start_matches("&mut ").trim().to_string()
+}
+
 #[test]
 fn every_registered_name_is_documented_and_every_doc_names_a_registration() {
     let rt = Runtime::new();
@@ -73,6 +97,7 @@ fn every_registered_name_is_documented_and_every_doc_names_a_registration() {
     );
 
     let mut documented: BTreeSet<String> = BTreeSet::new();
+    let mut registered_by_type: BTreeSet<String> = BTreeSet::new();
     let mut dangling: Vec<String> = Vec::new();
     for e in rt.docs().entries() {
         for n in documented_names(&e.name, &e.signature) {
@@ -86,14 +111,39 @@ fn every_registered_name_is_documented_and_every_doc_names_a_registration() {
             documented.insert(n);
         }
     }
+    // Every type's `to_string`/`to_debug` pair, by receiver type: the engine's
+    // signature names it (`to_string(v: &mut Vector) -> String`), a display
+    // entry's signature starts with it (`Vector: v.to_string(), ...`).
+    let shown: BTreeSet<String> = rt
+        .docs()
+        .entries()
+        .iter()
+        .filter(|e| e.name == "to_string to_debug")
+        .filter_map(|e| e.signature.split(':').next())
+        .map(|t| t.trim().to_string())
+        .collect();
+    for sig in rt.engine().gen_fn_signatures(false) {
+        for f in ["to_string", "to_debug"] {
+            if let Some(rest) = sig.strip_prefix(&format!("{f}(")) {
+                let ty = receiver_type(rest);
+                if shown.contains(&ty) {
+                    documented.insert(format!("{f}({ty})"));
+                }
+                registered_by_type.insert(format!("{f}({ty})"));
+            }
+        }
+    }
     let allowed: BTreeSet<String> = NOT_YET_DOCUMENTED.iter().map(|s| s.to_string()).collect();
     let undocumented: Vec<&String> = registered
         .iter()
+        .chain(registered_by_type.iter())
         .filter(|n| !documented.contains(*n) && !allowed.contains(*n))
         .collect();
     let stale: Vec<&String> = allowed
         .iter()
-        .filter(|n| documented.contains(*n) || !registered.contains(*n))
+        .filter(|n| {
+            documented.contains(*n) || !(registered.contains(*n) || registered_by_type.contains(*n))
+        })
         .collect();
     assert!(
         undocumented.is_empty() && dangling.is_empty() && stale.is_empty(),

@@ -93,7 +93,9 @@ impl Registrar<'_> {
 
     /// Register how a value of type `T` prints: `to_string` (what `print` and
     /// string interpolation show) and `to_debug` (what `debug` shows), with
-    /// one entry `var.to_string(), var.to_debug()` and one line of help.
+    /// one entry `Type: var.to_string(), var.to_debug()` (the script name of
+    /// the type first, so that tests/docs.rs can check every type's pair) and
+    /// one line of help.
     pub fn display<T: Variant + Clone>(
         &mut self,
         var: &str,
@@ -104,9 +106,13 @@ impl Registrar<'_> {
         self.engine
             .register_fn("to_string", move |x: &mut T| to_string(x))
             .register_fn("to_debug", move |x: &mut T| to_debug(x));
+        let ty = self
+            .engine
+            .map_type_name(std::any::type_name::<T>())
+            .to_string();
         self.doc(
             "to_string to_debug",
-            &format!("{var}.to_string(), {var}.to_debug()"),
+            &format!("{ty}: {var}.to_string(), {var}.to_debug()"),
             help,
         )
     }
