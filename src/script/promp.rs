@@ -609,7 +609,7 @@ pub fn register(r: &mut Registrar) {
     }
     r.func(
         "blend",
-        "blend([p, q, ...], [a1, a2, ...], #{ times, steps }) -> TrajDist",
+        "blend([p, q, ...], [a1, a2, ...], #{ times | steps }) -> TrajDist",
         "per-time-step product of the marginals with activations |t| ..., sigmoid(t0, w) or numbers",
         |ctx: NativeCallContext, ps: Dynamic, acts: Dynamic, opts: Map| -> RResult<TrajDist> {
             guard(|| {
