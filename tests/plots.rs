@@ -129,3 +129,25 @@ fn seeded_randn_repeats_across_runtimes() {
         .unwrap();
     assert!((0.0..1.0).contains(&u));
 }
+
+#[test]
+fn the_picture_check_rejects_a_blank_or_nearly_blank_image() {
+    // The check must be able to fail: a white canvas and one with a single
+    // short line are measured as such.
+    let d = tempfile::tempdir().unwrap();
+    let blank = d.path().join("blank.png");
+    image::RgbImage::from_pixel(640, 480, image::Rgb([255, 255, 255]))
+        .save(&blank)
+        .unwrap();
+    let m = pictures::measure(&blank);
+    assert_eq!((m.size, m.colours, m.ink), ((640, 480), 1, 0.0));
+    let line = d.path().join("line.png");
+    let mut img = image::RgbImage::from_pixel(640, 480, image::Rgb([255, 255, 255]));
+    for x in 100..140 {
+        img.put_pixel(x, 240, image::Rgb([0, 0, 255]));
+    }
+    img.save(&line).unwrap();
+    let m = pictures::measure(&line);
+    assert_eq!(m.colours, 2);
+    assert!(m.ink > 0.0 && m.ink < 0.01, "ink {}", m.ink);
+}
