@@ -1,6 +1,7 @@
 //! The θ interface of a DMP (as dmpbbo's parameter selection): which parts a
 //! learner may adapt (goal, goal velocity, τ, weights), packed into one
-//! vector in a fixed order, with a name for every entry.
+//! vector in a fixed order, with a name for every entry; and the rollout from
+//! a start state (position and velocity) that a movement sequence needs.
 
 use super::{Dmp, DmpKind};
 use crate::error::{Error, Result};
@@ -156,5 +157,59 @@ impl Dmp {
             .filter(|p| select.contains(p))
             .filter(|p| *p != DmpParam::GoalVel || self.kind == DmpKind::FinalVelocity)
             .collect()
+    }
+}
+
+impl Dmp {
+    /// Roll out from a start state: position `start` and velocity `start_vel`
+    /// (the rest of `spec` as in [`Dmp::rollout`], whose `start` it overrides).
+    ///
+    /// The transformation system is linear in (y, ẏ) with an input that does
+    /// not depend on the state, so the movement from (y₀, v₀) is the one from
+    /// (y₀, v_own) (v_own = 0 for strokes, the demonstrated start velocity for
+    /// rhythmic DMPs) plus the free response of ÿ = −k y − c ẏ (k = αβ/τₑ²,
+    /// c = α/τₑ) to the initial velocity v₀ − v_own, taken exactly with the
+    /// matrix exponential at each output time. Lives here, beside θ, because
+    /// dmp.rs's rollout has no start velocity; a start at v_own returns
+    /// [`Dmp::rollout`]'s result bit for bit.
+    pub fn rollout_from_state(
+        &self,
+        start: &Vector,
+        start_vel: &Vector,
+        spec: &super::RolloutSpec,
+    ) -> Result<super::Trajectory> {
+        super::check_vec(start_vel, self.dof(), "rollout start velocity")?;
+        let spec = super::RolloutSpec {
+            start: Some(start.clone()),
+            ..spec.clone()
+        };
+        let traj = self.rollout(&spec)?;
+        let tau = spec.tau.unwrap_or(self.tau);
+        let dv: Vec<f64> = (0..self.dof())
+            .map(|d| match self.kind {
+                DmpKind::Rhythmic => start_vel[d] - self.start_vel[d] / tau,
+                _ => start_vel[d],
+            })
+            .collect();
+        if dv.iter().all(|x| *x == 0.0) {
+            return Ok(traj);
+        }
+        let te = self.time_constant(tau);
+        let m = nalgebra::Matrix2::new(
+            0.0,
+            1.0,
+            -self.alpha * self.beta / (te * te),
+            -self.alpha / te,
+        );
+        let mut pos = traj.positions().clone();
+        let mut vel = traj.velocities();
+        for (s, &t) in traj.times().iter().enumerate() {
+            let e = (m * t).exp();
+            for (d, v0) in dv.iter().enumerate() {
+                pos[(s, d)] += e[(0, 1)] * v0;
+                vel[(s, d)] += e[(1, 1)] * v0;
+            }
+        }
+        super::Trajectory::with_velocities(traj.times().to_vec(), pos, Some(vel))
     }
 }

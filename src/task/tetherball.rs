@@ -1,9 +1,10 @@
 //! Tetherball (tasks.md; HiREPS, Daniel et al. 2012): the Barrett WAM carries a
 //! racket and must hit a ball on a string so that it winds around the pole.
 //!
-//! The movement is a swing-in DMP (home → back-swing posture) followed by a
-//! hitting DMP (back-swing → follow-through) that starts where the swing-in
-//! ended; θ = [swing-in joint goals (7), hitting joint goals (7), hitting τ (1)].
+//! The movement is a [`Sequence`]: a swing-in DMP (home → back-swing posture)
+//! followed by a hitting DMP (back-swing → follow-through) that starts from
+//! the position and velocity where the swing-in ended; θ and its names come
+//! from the sequence: [swing.goal (7), hit.goal (7), hit.tau (1)].
 //! After the hit the racket is lifted 0.8 m out of the ball's way. The task has
 //! no context (context_dim = 0).
 //!
@@ -24,7 +25,8 @@ use crate::error::{Error, Result};
 use crate::math::features::Features;
 use crate::math::{Matrix, Vector};
 use crate::policy::linear_gaussian::LinearGaussian;
-use crate::primitives::dmp::{Dmp, DmpKind, DmpOptions, DmpParam, RolloutSpec};
+use crate::primitives::dmp::{Dmp, DmpKind, DmpOptions, DmpParam};
+use crate::primitives::movement::{Movement, Parameterized, Selected, Sequence, State, TimeGrid};
 use crate::primitives::trajectory::Trajectory;
 use crate::rng::Rng;
 use crate::sim::physics::{Part, Shape, Tool};
@@ -100,9 +102,6 @@ const Q_REF: [f64; 7] = [0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0];
 /// above the ball before the swing-in.
 const HOME_LIFT: f64 = 0.6;
 
-const SELECT_GOAL: [DmpParam; 1] = [DmpParam::Goal];
-const SELECT_HIT: [DmpParam; 2] = [DmpParam::Goal, DmpParam::Tau];
-
 /// The tetherball task (cheap to clone: the parts are shared).
 #[derive(Clone, Debug)]
 pub struct Tetherball {
@@ -114,8 +113,12 @@ struct Inner {
     opts: TetherOptions,
     arm: Arm,
     racket: Tool,
-    swing: Dmp,
-    hit: Dmp,
+    /// The demonstrated swing-in + hit, with θ's selection in each part.
+    movement: Sequence,
+    /// Where the movement starts (home, at rest).
+    home: Vector,
+    /// θ's names, from the movement.
+    names: Vec<String>,
 }
 
 /// One rollout's simulation and arm path.
@@ -160,13 +163,21 @@ impl Tetherball {
         let base = Isometry3::from_parts(Translation3::from(base_t), turn);
         let arm = Arm { robot, base };
         let (swing, hit) = Self::demo(&arm, &opts)?;
+        let home = swing.start().clone();
+        let movement = Sequence::new(vec![
+            Selected::new(swing, vec![DmpParam::Goal]).named("swing"),
+            Selected::new(hit, vec![DmpParam::Goal, DmpParam::Tau]).named("hit"),
+        ])?
+        .with_dof_names(arm.robot.joint_names().to_vec())?;
+        let names = movement.param_names(&());
         Ok(Tetherball {
             inner: Arc::new(Inner {
                 opts,
                 arm,
                 racket,
-                swing,
-                hit,
+                movement,
+                home,
+                names,
             }),
         })
     }
@@ -208,18 +219,30 @@ impl Tetherball {
 
     /// θ of the demonstration (hits from the left: anticlockwise winding).
     pub fn demo_theta(&self) -> Vector {
-        let a = self.inner.swing.params(&SELECT_GOAL);
-        let b = self.inner.hit.params(&SELECT_HIT);
-        Vector::from_iterator(a.len() + b.len(), a.iter().chain(b.iter()).copied())
+        self.inner.movement.params(&())
+    }
+
+    /// The demonstrated movement (swing-in, then hit) whose θ the task adapts.
+    pub fn movement(&self) -> &Sequence {
+        &self.inner.movement
+    }
+
+    /// The joint posture the movement starts from, at rest.
+    pub fn home(&self) -> &Vector {
+        &self.inner.home
     }
 
     /// The hand-set mirror image of the demonstration: j1's swing-in and hitting
     /// goals negated, so the racket hits from the other side (clockwise).
     pub fn mirrored_theta(&self) -> Vector {
         let mut th = self.demo_theta();
-        let dof = self.inner.arm.robot.dof();
-        th[0] = -th[0];
-        th[dof] = -th[dof];
+        let j1 = &self.inner.arm.robot.joint_names()[0];
+        for part in ["swing", "hit"] {
+            let name = format!("{part}.goal[{j1}]");
+            if let Some(k) = self.inner.names.iter().position(|n| *n == name) {
+                th[k] = -th[k];
+            }
+        }
         th
     }
 
@@ -238,47 +261,15 @@ impl Tetherball {
         self.inner.arm.base
     }
 
-    /// Roll out both DMPs for θ, drive the racket, lift it, and simulate.
+    /// Roll out the movement for θ, drive the racket, lift it, and simulate.
     pub fn strike(&self, theta: &Vector) -> Result<TetherStrike> {
         check_theta(theta, self.param_dim(), "tetherball")?;
-        let dof = self.inner.arm.robot.dof();
         let dt = self.inner.opts.scene.dt;
-        let swing = self
-            .inner
-            .swing
-            .with_params(&theta.rows(0, dof).into_owned(), &SELECT_GOAL)?;
-        let hit = self
-            .inner
-            .hit
-            .with_params(&theta.rows(dof, dof + 1).into_owned(), &SELECT_HIT)?;
         let limit = self.inner.opts.scene.duration;
-        let t_swing = swing.duration().min(limit);
-        let a = swing.rollout(&RolloutSpec {
-            dt: Some(dt),
-            duration: Some(t_swing),
-            ..Default::default()
-        })?;
-        let end = a.positions().row(a.len() - 1).transpose();
-        let t_hit = hit.duration().min(limit);
-        let b = hit.rollout(&RolloutSpec {
-            start: Some(end),
-            dt: Some(dt),
-            duration: Some(t_hit),
-            ..Default::default()
-        })?;
-        // One joint path: the hit starts where the swing-in ended.
-        let mut times: Vec<f64> = a.times().to_vec();
-        let shift = times[times.len() - 1];
-        times.extend(b.times().iter().skip(1).map(|t| t - b.times()[0] + shift));
-        let rows = a.len() + b.len() - 1;
-        let q = Matrix::from_fn(rows, dof, |i, j| {
-            if i < a.len() {
-                a.positions()[(i, j)]
-            } else {
-                b.positions()[(i - a.len() + 1, j)]
-            }
-        });
-        let traj = Trajectory::new(times, q)?;
+        let traj = self.inner.movement.with_params(theta, &())?.rollout(
+            &State::rest(self.inner.home.clone()),
+            &TimeGrid { dt, horizon: limit },
+        )?;
         let moving = traj.duration().min(limit);
         let mut path = self.inner.arm.follow(&traj, dt, moving)?;
         // Lift the racket 0.8 m over 0.4 s (minimum jerk) out of the ball's way.
@@ -306,14 +297,10 @@ impl Task for Tetherball {
         0
     }
     fn param_dim(&self) -> usize {
-        2 * self.inner.arm.robot.dof() + 1
+        self.inner.names.len()
     }
     fn param_names(&self) -> Vec<String> {
-        let names = self.inner.arm.robot.joint_names();
-        let mut out: Vec<String> = names.iter().map(|n| format!("swing.goal[{n}]")).collect();
-        out.extend(names.iter().map(|n| format!("hit.goal[{n}]")));
-        out.push("hit.tau".into());
-        out
+        self.inner.names.clone()
     }
     fn sample_context(&self, _rng: &mut Rng) -> Vector {
         Vector::zeros(0)
