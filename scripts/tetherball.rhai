@@ -1,8 +1,11 @@
 // Tetherball (Daniel et al. 2012; tasks.md): the Barrett WAM swings in and hits a
-// ball on a string so that it winds around the pole. θ = swing-in joint goals,
-// hitting joint goals and the hit's temporal scaling; reward = mean winding speed
+// ball on a string (anchored to the ceiling beside the pole) so that it winds
+// around the pole. θ = swing-in joint goals, hitting joint goals and the hit's
+// temporal scaling; reward = mean winding speed over the window after the hit
 // (rad/s). Two solutions: hitting from either side. This script rolls out the
-// demonstration, its mirror image and samples of the initial policy around each.
+// demonstration, its mirror image and samples of the initial policy around each,
+// and prints how the string wound (free length left), how high the ball rose
+// (the ceiling is at 2 m) and how much the string stretched.
 //
 //   modpol run scripts/tetherball.rhai                     demo, mirror + 10 samples each
 //   modpol run scripts/tetherball.rhai -- --quick          reduced mode (used by the tests)
@@ -20,6 +23,7 @@ let sides = [["demo", task.demo_theta()], ["mirrored", task.mirrored_theta()]];
 for side in sides {
     let o = task.rollout([], side[1]);
     print(`  ${side[0]}: reward ${o.reward} rad/s, wound ${o.direction} (${o.winding} rad), first hit at ${o.hit_time} s`);
+    print(`    free string ${o.free_length} m of 1.1 m, ball top at most ${o.max_height} m, string stretch ${o.max_stretch * 100.0} %`);
     task.render(o, `${out}/tetherball_${side[0]}.png`);
     if !quick && side[0] == "demo" { task.animate(o, `${out}/tetherball_demo.gif`); }
 }
@@ -29,11 +33,18 @@ seed(3);
 for side in sides {
     let policy = linear_gaussian(#{ mean: side[1], std: 0.03, context_dim: 0, features: "constant" });
     let total = 0.0;
+    let squares = 0.0;
+    let top = 0.0;
     let dirs = #{};
     for i in 0..n {
         let o = task.rollout([], policy.sample());
         total += o.reward;
+        squares += o.reward * o.reward;
+        if o.max_height > top { top = o.max_height; }
         dirs[o.direction] = (dirs[o.direction] ?? 0) + 1;
     }
-    print(`  ${n} samples around the ${side[0]} θ: mean reward ${total / n}, directions ${dirs}`);
+    let mean = total / n;
+    let variance = if n > 1 { (squares - n * mean * mean) / (n - 1) } else { 0.0 };
+    let sd = if variance > 0.0 { variance.sqrt() } else { 0.0 };
+    print(`  ${n} samples around the ${side[0]} θ: reward ${mean} ± ${sd} rad/s, highest ball top ${top} m, directions ${dirs}`);
 }

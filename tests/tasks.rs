@@ -1,5 +1,5 @@
-//! Acceptance tests of issue 5: the hockey and tetherball worlds (physics), the
-//! tasks built on them, their bindings and scripts.
+//! Acceptance tests of issue 5: the hockey world (physics), the
+//! tasks built on it, their bindings and scripts (tetherball: tests/tetherball.rs).
 
 mod common;
 use common::run_script;
@@ -152,49 +152,10 @@ fn hockey_physics_is_bit_identical_across_runs() {
     assert_eq!(go(), go());
 }
 
-// ---------------------------------------------------------- tetherball ----
-
-use modpol::sim::tetherball::{self, TetherScene};
-
-/// Pushed tangentially, the ball winds around the pole (more than a full turn in
-/// 3 s) in the push's direction, and the string (a chain of links) never stretches.
-#[test]
-fn tetherball_ball_winds_around_the_pole_both_ways() {
-    let scene = TetherScene::default();
-    let mut speeds = Vec::new();
-    for v in [-8.0, -5.0, -3.0, 3.0, 5.0, 8.0] {
-        let run = tetherball::simulate(&scene, None, &Vector3::new(0.0, v, 0.0)).unwrap();
-        let anchor = scene.anchor();
-        let max_len = run
-            .ball
-            .iter()
-            .map(|p| (p - anchor).norm())
-            .fold(0.0, f64::max);
-        let r_end = run.ball.last().unwrap().xy().norm();
-        eprintln!(
-            "v = {v}: winding {:.2} rad, speed {:.2} rad/s, max len {:.3}, r_end {:.3}, min z {:.3}",
-            run.total_winding(),
-            run.winding_speed(),
-            max_len,
-            r_end,
-            run.ball.iter().map(|p| p.z).fold(9.0, f64::min)
-        );
-        assert!(max_len < scene.string_length + scene.ball_radius + 0.02);
-        assert_eq!(run.total_winding().signum(), v.signum());
-        assert!(run.total_winding().abs() > 2.0 * std::f64::consts::PI);
-        speeds.push(run.winding_speed());
-    }
-    // Mirror symmetry of the scene about the x-z plane: ±v wind at opposite, equal rates.
-    for (a, b) in speeds.iter().zip(speeds.iter().rev()).take(3) {
-        assert!((a + b).abs() < 0.05 * a.abs(), "{speeds:?}");
-    }
-}
-
 // ------------------------------------------------------------ hockey tasks ----
 
 use modpol::math::Vector;
 use modpol::task::hockey::{HockeyOptions, HockeySequential, HockeyTarget};
-use modpol::task::tetherball::{TetherOptions, Tetherball};
 use modpol::task::{SequentialTask, Task};
 
 fn rng() -> modpol::rng::Rng {
@@ -284,48 +245,6 @@ fn hockey_sequential_game_and_its_episodic_face() {
     assert_eq!(opts.zone_of(&nalgebra::Vector2::new(3.2, -0.3)), 0);
 }
 
-/// The demonstration hits from one side and its hand-set mirror image from
-/// the other: the ball winds both ways; the reward is the winding speed, so
-/// the faster wind of several θ earns the higher reward.
-#[test]
-fn tetherball_winds_both_ways_and_rewards_speed() {
-    let task = Tetherball::new(TetherOptions::default()).unwrap();
-    let s = Vector::zeros(0);
-    let a = task.rollout(&s, &task.demo_theta(), &mut rng()).unwrap();
-    let b = task
-        .rollout(&s, &task.mirrored_theta(), &mut rng())
-        .unwrap();
-    let dir = |o: &modpol::task::Outcome| {
-        o.notes
-            .iter()
-            .find(|(k, _)| k == "direction")
-            .unwrap()
-            .1
-            .clone()
-    };
-    assert_eq!(dir(&a), "anticlockwise");
-    assert_eq!(dir(&b), "clockwise");
-    assert!(a.term("winding").unwrap() > std::f64::consts::PI);
-    assert!(b.term("winding").unwrap() < -std::f64::consts::PI);
-    let mut slow = task.demo_theta();
-    let n = slow.len();
-    slow[n - 1] = 1.6; // a slower hit
-    let c = task.rollout(&s, &slow, &mut rng()).unwrap();
-    let mut all = [a, b, c];
-    all.sort_by(|x, y| x.reward.partial_cmp(&y.reward).unwrap());
-    for w in all.windows(2) {
-        let (s0, s1) = (
-            w[0].term("winding_speed").unwrap().abs(),
-            w[1].term("winding_speed").unwrap().abs(),
-        );
-        assert!(
-            s0 < s1,
-            "reward order disagrees with winding speed: {s0} vs {s1}"
-        );
-    }
-    assert!(all.iter().all(|o| o.reward > 0.5));
-}
-
 #[test]
 fn same_theta_and_seed_give_bit_identical_outcomes() {
     let h = HockeyTarget::new(HockeyOptions::default()).unwrap();
@@ -335,12 +254,6 @@ fn same_theta_and_seed_give_bit_identical_outcomes() {
     assert_eq!(
         h.rollout(&s, &th, &mut rng()).unwrap(),
         h.rollout(&s, &th, &mut rng()).unwrap()
-    );
-    let t = Tetherball::new(TetherOptions::default()).unwrap();
-    let e = Vector::zeros(0);
-    assert_eq!(
-        t.rollout(&e, &t.demo_theta(), &mut rng()).unwrap(),
-        t.rollout(&e, &t.demo_theta(), &mut rng()).unwrap()
     );
     let q = HockeySequential::new(HockeyOptions::default()).unwrap();
     let pol = q.initial_step_policy(&[0.05]).unwrap();
@@ -385,16 +298,6 @@ fn bad_input_is_a_clear_error_and_limits_are_clamped_and_reported() {
     assert!(o.term("clamped_steps").unwrap() > 0.0);
     let note = &o.notes.iter().find(|(k, _)| k == "clamped").unwrap().1;
     assert!(note.contains("a2"), "{note}");
-    let t = Tetherball::new(TetherOptions::default()).unwrap();
-    let e = t
-        .rollout(&Vector::from_vec(vec![1.0]), &t.demo_theta(), &mut r)
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("no context"), "{e}");
-    let mut th = t.demo_theta();
-    let n = th.len();
-    th[n - 1] = -1.0;
-    assert!(t.rollout(&Vector::zeros(0), &th, &mut r).is_err());
     let q = HockeySequential::new(HockeyOptions::default()).unwrap();
     let e = q
         .step(
@@ -497,11 +400,4 @@ fn the_hockey_target_script_runs_in_reduced_mode() {
 fn the_hockey_sequential_script_runs_in_reduced_mode() {
     let d = run_script("hockey_sequential.rhai");
     assert!(d.path().join("hockey_sequential.png").exists());
-}
-
-#[test]
-fn the_tetherball_script_runs_in_reduced_mode() {
-    let d = run_script("tetherball.rhai");
-    assert!(d.path().join("tetherball_demo.png").exists());
-    assert!(d.path().join("tetherball_mirrored.png").exists());
 }

@@ -1,12 +1,13 @@
 //! Task scenes, drawn from a rollout's [`Outcome`] paths: the hockey field seen
 //! from above (robot base, target zones, puck and stick paths, final pucks) and
-//! the tetherball's ball path around the pole (top view and the winding angle
-//! φ(t)). [`animate`] turns the same drawing into a GIF, one frame per slice of
+//! the tetherball's ball path and string around the pole (top view, side view
+//! with floor and ceiling, and the winding angle φ(t)). [`animate`] turns the same drawing into a GIF, one frame per slice of
 //! time, the trails growing.
 //!
 //! Path conventions (rows = time steps): hockey `control_puck*`, `target_puck*`
 //! (t, x, y) and `stick*` (t, x, y, z), several strikes numbered by suffix;
-//! tetherball `ball` (t, x, y, z, φ) and `racket` (t, x, y, z).
+//! tetherball `ball` (t, x, y, z, φ, free string length), `racket` (t, x, y, z)
+//! and `string` (t, then x, y, z of each joint point from anchor to ball).
 
 use super::{draw_err, palette, save_figure, Figure};
 use crate::error::{Error, Result};
@@ -47,6 +48,10 @@ pub enum SceneKind {
         ball_radius: f64,
         /// The robot's base (x, y), to mark.
         base: (f64, f64),
+        /// Height of the pole's top (m).
+        pole_height: f64,
+        /// Height of the ceiling (m).
+        ceiling: f64,
     },
 }
 
@@ -261,6 +266,7 @@ impl Scene<'_> {
                 pole_radius,
                 ball_radius,
                 base,
+                ..
             } => {
                 let pole = circle_pts(0.0, 0.0, *pole_radius, 0.0, 6.3, 24);
                 chart
@@ -289,6 +295,10 @@ impl Scene<'_> {
                                 PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
                             });
                         if name == "ball" {
+                            let string = self.string_at(0, 1);
+                            chart
+                                .draw_series(LineSeries::new(string, BLACK.stroke_width(1)))
+                                .map_err(draw_err)?;
                             if let Some(&p) = pts.last() {
                                 let ring = circle_pts(p.0, p.1, *ball_radius, 0.0, 6.3, 24);
                                 chart
@@ -314,7 +324,97 @@ impl Scene<'_> {
         Ok(())
     }
 
-    /// Tetherball's second panel: φ(t).
+    /// The string's joint points at the last recorded time up to `until`,
+    /// coordinates `a` and `b` of each (0 = x, 1 = y, 2 = z).
+    fn string_at(&self, a: usize, b: usize) -> Vec<(f64, f64)> {
+        let Some(m) = self.outcome.path("string").filter(|m| m.nrows() > 0) else {
+            return Vec::new();
+        };
+        let i = (0..m.nrows())
+            .take_while(|&i| m[(i, 0)] <= self.until)
+            .last()
+            .unwrap_or(0);
+        (0..(m.ncols() - 1) / 3)
+            .map(|k| (m[(i, 1 + 3 * k + a)], m[(i, 1 + 3 * k + b)]))
+            .collect()
+    }
+
+    /// Tetherball's side view (x–z): floor, ceiling, pole, the ball's path
+    /// and the string at the frame's time.
+    fn draw_side<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+    ) -> std::result::Result<(), String> {
+        let SceneKind::Tetherball {
+            pole_radius,
+            ball_radius,
+            pole_height,
+            ceiling,
+            ..
+        } = self.kind
+        else {
+            return Ok(());
+        };
+        let ball = self.outcome.path("ball").filter(|m| m.ncols() >= 4);
+        let xs = ball
+            .map(|m| (0..m.nrows()).map(|i| m[(i, 1)]).collect::<Vec<_>>())
+            .unwrap_or_default();
+        let (x0, x1) = super::padded_range(xs.into_iter().chain([-0.3, 0.3]));
+        let (z0, z1) = (-0.1, ceiling + 0.1);
+        let mut chart = ChartBuilder::on(area)
+            .caption("side view", ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(45)
+            .build_cartesian_2d(x0..x1, z0..z1)
+            .map_err(draw_err)?;
+        chart
+            .configure_mesh()
+            .x_desc("x (m)")
+            .y_desc("z (m)")
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(draw_err)?;
+        let grey = RGBColor(120, 120, 120);
+        for (za, zb) in [(z0, 0.0), (*ceiling, z1)] {
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(x0, za), (x1, zb)],
+                    grey.mix(0.5).filled(),
+                )))
+                .map_err(draw_err)?;
+        }
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(-pole_radius, 0.0), (*pole_radius, *pole_height)],
+                BLACK.filled(),
+            )))
+            .map_err(draw_err)?;
+        if let Some(m) = ball {
+            let pts: Vec<(f64, f64)> = (0..m.nrows())
+                .take_while(|&i| m[(i, 0)] <= self.until)
+                .map(|i| (m[(i, 1)], m[(i, 3)]))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(pts.clone(), palette(0).stroke_width(1)))
+                .map_err(draw_err)?;
+            if let Some(&(x, z)) = pts.last() {
+                let ring = circle_pts(x, z, *ball_radius, 0.0, 6.3, 24);
+                chart
+                    .draw_series(std::iter::once(Polygon::new(
+                        ring,
+                        palette(0).mix(0.8).filled(),
+                    )))
+                    .map_err(draw_err)?;
+            }
+        }
+        chart
+            .draw_series(LineSeries::new(self.string_at(0, 2), BLACK.stroke_width(2)))
+            .map_err(draw_err)?;
+        Ok(())
+    }
+
+    /// Tetherball's third panel: φ(t).
     fn draw_winding<DB: DrawingBackend>(
         &self,
         area: &DrawingArea<DB, Shift>,
@@ -371,9 +471,11 @@ impl Figure for Scene<'_> {
             SceneKind::Hockey { .. } => self.draw_top(root, &caption),
             SceneKind::Tetherball { .. } => {
                 let (w, _) = root.dim_in_pixel();
-                let (a, b) = root.split_horizontally(w / 2);
+                let (a, rest) = root.split_horizontally(w / 3);
+                let (b, c) = rest.split_horizontally(w / 3);
                 self.draw_top(&a, &caption)?;
-                self.draw_winding(&b)
+                self.draw_side(&b)?;
+                self.draw_winding(&c)
             }
         }
     }
@@ -391,7 +493,7 @@ fn check_paths(o: &Outcome) -> Result<()> {
 fn size_for(kind: &SceneKind) -> (u32, u32) {
     match kind {
         SceneKind::Hockey { .. } => (800, 800),
-        SceneKind::Tetherball { .. } => (1200, 600),
+        SceneKind::Tetherball { .. } => (1500, 500),
     }
 }
 

@@ -101,10 +101,11 @@ const ZONE_KEYS: &[&str] = &["zones", "zone_depth", "zone_sector"];
 const TETHER_KEYS: &[&str] = &[
     "dt",
     "duration",
+    "window",
     "pole_radius",
     "pole_height",
     "ceiling",
-    "anchor_offset",
+    "anchor_gap",
     "string_length",
     "segments",
     "string_mass",
@@ -174,10 +175,11 @@ fn tether_options(o: &Opts) -> RResult<TetherOptions> {
         scene: TetherScene {
             dt: o.positive("dt", s.dt)?,
             duration: o.positive("duration", s.duration)?,
+            window: o.positive("window", s.window)?,
             pole_radius: o.positive("pole_radius", s.pole_radius)?,
             pole_height: o.positive("pole_height", s.pole_height)?,
             ceiling: o.positive("ceiling", s.ceiling)?,
-            anchor_offset: o.f64("anchor_offset", s.anchor_offset)?,
+            anchor_gap: o.f64("anchor_gap", s.anchor_gap)?,
             string_length: o.positive("string_length", s.string_length)?,
             segments: o.usize("segments", s.segments)?,
             string_mass: o.positive("string_mass", s.string_mass)?,
@@ -275,6 +277,8 @@ impl ScriptTask for Tetherball {
             pole_radius: s.pole_radius,
             ball_radius: s.ball_radius,
             base: (b.x, b.y),
+            pole_height: s.pole_height,
+            ceiling: s.ceiling,
         }
     }
 }
@@ -415,8 +419,8 @@ pub fn register(r: &mut Registrar) {
         });
     r.func(
         "tetherball",
-        "tetherball(#{ dt: 0.005, duration: 3, pole_radius: 0.03, pole_height: 1.6, ceiling: 2, anchor_offset: 0, string_length: 1.1, segments: 10, string_mass: 0.1, string_radius: 0.006, ball_radius: 0.07, ball_mass: 0.25, restitution: 0.5, damping: 0.05, gravity: 9.81, solver_iterations: 12, swing_duration: 0.8, hit_duration: 0.5, sweep: 0.45, basis: 10 }) -> Tetherball",
-        "Barrett WAM tetherball: theta = swing-in goals, hitting goals, hitting tau; R = mean winding speed of the ball about the pole (rad/s), o.direction says which way",
+        "tetherball(#{ dt: 0.005, duration: 3, window: 1, pole_radius: 0.03, pole_height: 2, ceiling: 2, anchor_gap: 0.004, string_length: 1.1, segments: 44, string_mass: 0.1, string_radius: 0.006, ball_radius: 0.07, ball_mass: 0.25, restitution: 0.5, damping: 0.05, gravity: 9.81, solver_iterations: 12, swing_duration: 0.8, hit_duration: 0.5, sweep: 0.45, basis: 10 }) -> Tetherball",
+        "Barrett WAM tetherball: theta = swing-in goals, hitting goals, hitting tau; R = mean winding speed of the ball about the pole over `window` s after the hit (rad/s), o.direction says which way",
         |m: Map| -> RResult<Tetherball> {
             guard(|| {
                 let o = Opts::new(&m, "tetherball", TETHER_KEYS)?;

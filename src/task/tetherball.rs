@@ -8,9 +8,9 @@
 //! After the hit the racket is lifted 0.8 m out of the ball's way. The task has
 //! no context (context_dim = 0).
 //!
-//! Reward: the mean winding speed |φ̇| of the ball about the pole after the
-//! first racket contact, (|φ(T) − φ(t_hit)|)/(T − t_hit) in rad/s, 0 without a
-//! hit; the outcome notes `direction`: "anticlockwise" (φ grows, seen from
+//! Reward: the mean winding speed |φ̇| of the ball about the pole over the
+//! scene's `window` after the first racket contact, |φ(t_hit + W) − φ(t_hit)|/W
+//! in rad/s, 0 without a hit (the rollout stops at t_hit + W); the outcome notes `direction`: "anticlockwise" (φ grows, seen from
 //! above), "clockwise" or "none". Two solutions exist: hitting from either side.
 //!
 //! The demonstration hits from the robot's left (a1 goes +A → −A, the racket
@@ -323,11 +323,29 @@ impl Task for Tetherball {
             "clockwise"
         };
         let t = &r.times;
-        let ball = Matrix::from_fn(t.len(), 5, |i, j| match j {
+        let ball = Matrix::from_fn(t.len(), 6, |i, j| match j {
             0 => t[i],
             4 => r.winding[i],
+            5 => r.free_length[i],
             _ => r.ball[i][j - 1],
         });
+        // The string every 0.05 s (and at the end): enough for pictures and
+        // animations without storing every step's chain in the outcome.
+        let every = ((0.05 / self.inner.opts.scene.dt).round() as usize).max(1);
+        let rows: Vec<usize> = (0..t.len())
+            .filter(|i| i % every == 0 || *i == t.len() - 1)
+            .collect();
+        let nodes = r.string[0].len();
+        let string = Matrix::from_fn(rows.len(), 1 + 3 * nodes, |i, j| {
+            let k = rows[i];
+            if j == 0 {
+                t[k]
+            } else {
+                r.string[k][(j - 1) / 3][(j - 1) % 3]
+            }
+        });
+        let top =
+            r.ball.iter().map(|p| p.z).fold(f64::MIN, f64::max) + self.inner.opts.scene.ball_radius;
         let racket = Matrix::from_fn(r.racket.len(), 4, |i, j| {
             if j == 0 {
                 t[i]
@@ -343,8 +361,15 @@ impl Task for Tetherball {
                 ("winding".into(), r.total_winding()),
                 ("hit_time".into(), r.hit.unwrap_or(-1.0)),
                 ("clamped_steps".into(), worst as f64),
+                ("free_length".into(), r.free_length[r.free_length.len() - 1]),
+                ("max_stretch".into(), r.max_stretch),
+                ("max_height".into(), top),
             ],
-            paths: vec![("ball".into(), ball), ("racket".into(), racket)],
+            paths: vec![
+                ("ball".into(), ball),
+                ("racket".into(), racket),
+                ("string".into(), string),
+            ],
             notes: vec![("direction".into(), direction.into())],
         };
         if !note.is_empty() {
