@@ -5,7 +5,8 @@
 //! time, the trails growing.
 //!
 //! Path conventions (rows = time steps): hockey `control_puck*`, `target_puck*`
-//! (t, x, y) and `stick*` (t, x, y, z), several strikes numbered by suffix;
+//! (t, x, y), `stick*` (t, x, y, z) and `arm*` (t, then x, y of each point of
+//! the arm's posture, base to blade), several strikes numbered by suffix;
 //! tetherball `ball` (t, x, y, z, φ) and `racket` (t, x, y, z).
 
 use super::{draw_err, palette, save_figure, Figure};
@@ -222,6 +223,35 @@ impl Scene<'_> {
                             RED.stroke_width(2),
                         )))
                         .map_err(draw_err)?;
+                }
+                // The arm's postures along each strike (top view), about a
+                // dozen per strike, the last one drawn darker.
+                let offs = offsets(o, "control_puck");
+                for (i, (_, m)) in series(o, "arm").iter().enumerate() {
+                    let t0 = offs.get(i).copied().unwrap_or(0.0);
+                    let rows: Vec<usize> = (0..m.nrows())
+                        .filter(|&r| t0 + m[(r, 0)] <= self.until)
+                        .collect();
+                    let every = (m.nrows() / 12).max(1);
+                    let colour = RGBColor(70, 90, 140);
+                    for (n, &r) in rows.iter().enumerate() {
+                        if r % every != 0 && n + 1 != rows.len() {
+                            continue;
+                        }
+                        let pts: Vec<(f64, f64)> = (0..(m.ncols() - 1) / 2)
+                            .map(|j| (m[(r, 1 + 2 * j)], m[(r, 2 + 2 * j)]))
+                            .filter(|(x, y)| x.is_finite() && y.is_finite())
+                            .collect();
+                        let fade = if n + 1 == rows.len() { 0.8 } else { 0.25 };
+                        let sr = chart
+                            .draw_series(LineSeries::new(pts, colour.mix(fade).stroke_width(2)))
+                            .map_err(draw_err)?;
+                        if i == 0 && n == 0 {
+                            sr.label("arm postures").legend(move |(x, y)| {
+                                PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
+                            });
+                        }
+                    }
                 }
                 for (prefix, colour, label) in [
                     ("stick", RGBColor(150, 150, 150), "stick blade"),

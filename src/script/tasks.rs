@@ -94,6 +94,8 @@ const HOCKEY_KEYS: &[&str] = &[
     "strike_duration",
     "stick_restitution",
     "basis",
+    "stick_substeps",
+    "brake_time",
 ];
 
 const ZONE_KEYS: &[&str] = &["zones", "zone_depth", "zone_sector"];
@@ -138,7 +140,9 @@ fn hockey_options(o: &Opts) -> RResult<HockeyOptions> {
             rest_steps: o.usize("rest_steps", s.rest_steps)?,
             max_time: o.positive("max_time", s.max_time)?,
             solver_iterations: o.usize("solver_iterations", s.solver_iterations)?,
+            stick_substeps: o.usize("stick_substeps", s.stick_substeps)?,
         },
+        brake_time: o.f64("brake_time", d.brake_time)?,
         strike_duration: o.positive("strike_duration", d.strike_duration)?,
         stick_restitution: o.f64("stick_restitution", d.stick_restitution)?,
         basis: o.usize("basis", d.basis)?,

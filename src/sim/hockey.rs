@@ -41,6 +41,10 @@ pub struct HockeyScene {
     pub max_time: f64,
     /// Rapier solver iterations per step.
     pub solver_iterations: usize,
+    /// Physics steps per time step while the stick moves (the stick's poses
+    /// are given this finely): the contact with a puck then starts within
+    /// dt / substeps of the continuous time of impact.
+    pub stick_substeps: usize,
 }
 
 impl Default for HockeyScene {
@@ -58,6 +62,7 @@ impl Default for HockeyScene {
             rest_steps: 5,
             max_time: 8.0,
             solver_iterations: 4,
+            stick_substeps: 1,
         }
     }
 }
@@ -89,6 +94,12 @@ impl HockeyScene {
                 self.restitution
             )));
         }
+        if !(1..=100).contains(&self.stick_substeps) {
+            return Err(Error::invalid(format!(
+                "hockey scene option `stick_substeps` must lie in [1, 100], got {}",
+                self.stick_substeps
+            )));
+        }
         if self.dt > 0.05 {
             return Err(Error::invalid(format!(
                 "hockey scene option `dt` must be at most 0.05 s for stable contacts, got {}",
@@ -114,12 +125,18 @@ pub struct HockeyRun {
     pub times: Vec<f64>,
     /// Control-puck positions (x, y).
     pub control: Vec<Vector2<f64>>,
+    /// Control-puck velocities (ẋ, ẏ), one per recorded state.
+    pub control_vel: Vec<Vector2<f64>>,
     /// Target-puck positions (x, y); empty if there was no target puck.
     pub target: Vec<Vector2<f64>>,
+    /// Target-puck velocities, one per recorded state (empty without a target puck).
+    pub target_vel: Vec<Vector2<f64>>,
     /// Stick tip positions (x, y, z).
     pub stick: Vec<Vector3<f64>>,
     /// Time of the first stick–control-puck contact.
     pub stick_hit: Option<f64>,
+    /// Time of the last physics step with a stick–control-puck contact.
+    pub stick_last: Option<f64>,
     /// Time of the first control–target contact.
     pub puck_hit: Option<f64>,
     /// True if both pucks came to rest before `max_time`.
@@ -200,6 +217,25 @@ pub fn simulate(
     stick: Option<(&Stick, &[Isometry3<f64>])>,
     control_vel: &Vector2<f64>,
 ) -> Result<HockeyRun> {
+    simulate_strike(scene, control_xy, target_xy, stick, 1, control_vel)
+}
+
+/// [`simulate`] with the stick's motion resolved finer than the recording:
+/// `stick_poses` are `substeps` per time step `scene.dt` (pose k at the end of
+/// physics step k of length dt / substeps), and while they last the world
+/// steps at dt / substeps, so that the stick moves little per physics step and
+/// its contact with a puck begins at nearly the continuous time of impact
+/// (with the face's normal of that instant) instead of at the end of a coarse
+/// step. States are recorded every dt; once the stick holds still the world
+/// steps at dt.
+pub fn simulate_strike(
+    scene: &HockeyScene,
+    control_xy: &Vector2<f64>,
+    target_xy: Option<&Vector2<f64>>,
+    stick: Option<(&Stick, &[Isometry3<f64>])>,
+    substeps: usize,
+    control_vel: &Vector2<f64>,
+) -> Result<HockeyRun> {
     scene.validate()?;
     let finite = |v: &Vector2<f64>| v.iter().all(|x| x.is_finite());
     if !finite(control_xy) || !target_xy.is_none_or(finite) || !finite(control_vel) {
@@ -214,15 +250,17 @@ pub fn simulate(
             ));
         }
     }
+    let sub = substeps.max(1);
     let (mut w, control, target) = build(scene, control_xy, target_xy);
     w.set_velocity(control, &Vector3::new(control_vel.x, control_vel.y, 0.0));
+    let h = scene.dt / sub as f64;
     let stick_body = stick.map(|(s, poses)| {
         let start = poses.first().copied().unwrap_or_else(Isometry3::identity);
         // Swept CCD does not cover kinematic bodies: predict contacts along the
         // stick's path instead, as far as it may move in one step (10 m/s).
         let mut spec = BodySpec::new(Motion::Kinematic, start)
             .ccd(true)
-            .soft_ccd(10.0 * scene.dt);
+            .soft_ccd(10.0 * h);
         for p in &s.parts {
             spec = spec.part(p.clone());
         }
@@ -234,49 +272,80 @@ pub fn simulate(
             None => Vector3::zeros(),
         }
     };
+    let vel = |w: &World, id| xy(w.velocity(id));
     let mut run = HockeyRun {
         times: vec![0.0],
         control: vec![xy(w.position(control))],
+        control_vel: vec![vel(&w, control)],
         target: target.map(|t| vec![xy(w.position(t))]).unwrap_or_default(),
+        target_vel: target.map(|t| vec![vel(&w, t)]).unwrap_or_default(),
         stick: if stick_body.is_some() {
             vec![tip_of(&w)]
         } else {
             Vec::new()
         },
         stick_hit: None,
+        stick_last: None,
         puck_hit: None,
         rested: false,
     };
     let n_poses = stick_body.as_ref().map(|(_, _, p)| p.len()).unwrap_or(0);
-    let max_steps = ((scene.max_time / scene.dt).ceil() as usize).max(n_poses + 1);
+    // Recorded steps while the stick moves, then until the time limit.
+    let moving_steps = n_poses.div_ceil(sub);
+    let max_steps = ((scene.max_time / scene.dt).ceil() as usize).max(moving_steps + 1);
+    if sub > 1 && moving_steps > 0 {
+        w.set_dt(h);
+    }
+    let n_fine = if sub > 1 { moving_steps * sub } else { 0 };
     let mut quiet = 0usize;
+    let mut physics_steps = 0usize;
     for k in 0..max_steps {
-        if let Some((id, _, poses)) = &stick_body {
-            if let Some(p) = poses.get(k) {
-                w.set_kinematic_target(*id, p);
+        if k == moving_steps && sub > 1 {
+            w.set_dt(scene.dt);
+        }
+        let inner = if k < moving_steps { sub } else { 1 };
+        for _ in 0..inner {
+            if let Some((id, _, poses)) = &stick_body {
+                if let Some(p) = poses.get(physics_steps) {
+                    w.set_kinematic_target(*id, p);
+                }
+            }
+            w.step();
+            physics_steps += 1;
+            // Time from the step count (the step length changes once).
+            let now = if physics_steps <= n_fine {
+                physics_steps as f64 * h
+            } else {
+                n_fine as f64 * h + (physics_steps - n_fine) as f64 * scene.dt
+            };
+            if let Some((id, _, _)) = &stick_body {
+                if w.touching(*id, control) {
+                    run.stick_hit.get_or_insert(now);
+                    run.stick_last = Some(now);
+                }
+            }
+            if let Some(tg) = target {
+                if run.puck_hit.is_none() && w.touching(control, tg) {
+                    run.puck_hit = Some(now);
+                }
             }
         }
-        w.step();
-        let t = w.time();
+        let t = (k + 1) as f64 * scene.dt;
         run.times.push(t);
         run.control.push(xy(w.position(control)));
+        run.control_vel.push(vel(&w, control));
         if let Some(tg) = target {
             run.target.push(xy(w.position(tg)));
-            if run.puck_hit.is_none() && w.touching(control, tg) {
-                run.puck_hit = Some(t);
-            }
+            run.target_vel.push(vel(&w, tg));
         }
-        if let Some((id, _, _)) = &stick_body {
+        if stick_body.is_some() {
             run.stick.push(tip_of(&w));
-            if run.stick_hit.is_none() && w.touching(*id, control) {
-                run.stick_hit = Some(t);
-            }
         }
-        let speed = |id| xy(w.velocity(id)).norm();
+        let speed = |id| vel(&w, id).norm();
         let resting = speed(control) < scene.rest_speed
             && target.is_none_or(|tg| speed(tg) < scene.rest_speed);
         quiet = if resting { quiet + 1 } else { 0 };
-        if k + 1 >= n_poses && quiet >= scene.rest_steps {
+        if k + 1 >= moving_steps && quiet >= scene.rest_steps {
             run.rested = true;
             break;
         }
@@ -285,10 +354,12 @@ pub fn simulate(
         .control
         .iter()
         .chain(run.target.iter())
+        .chain(run.control_vel.iter())
+        .chain(run.target_vel.iter())
         .any(|p| !p.iter().all(|x| x.is_finite()));
     if bad {
         return Err(Error::numerical(
-            "hockey: the simulation produced a non-finite puck position",
+            "hockey: the simulation produced a non-finite puck state",
         ));
     }
     Ok(run)

@@ -363,6 +363,13 @@ impl World {
         self.steps += 1;
     }
 
+    /// Change the time step (s) for the following steps (e.g. finer while a
+    /// kinematic body moves fast). [`World::time`] counts steps × the current
+    /// step, so a caller that changes the step keeps its own clock.
+    pub fn set_dt(&mut self, dt: f64) {
+        self.w.integration_parameters.dt = dt as f32;
+    }
+
     /// The time step (s).
     pub fn dt(&self) -> f64 {
         self.w.integration_parameters.dt as f64

@@ -22,9 +22,10 @@
 //! reported: term `clamped_steps` and note `clamped` list the joints affected.
 
 mod arm;
+mod drive;
 mod sequential;
 
-pub use arm::{check_theta, initial_policy, min_jerk, tool_from_world, Arm, ArmPath};
+pub use arm::{check_theta, initial_policy, min_jerk, tool_from_world, Arm, ArmPath, Drive, Floor};
 pub use sequential::{Game, HockeySequential, STRIKES};
 
 use super::{Outcome, Task};
@@ -35,7 +36,7 @@ use crate::policy::linear_gaussian::LinearGaussian;
 use crate::primitives::dmp::{Dmp, DmpKind, DmpOptions, DmpParam, RolloutSpec};
 use crate::primitives::trajectory::Trajectory;
 use crate::rng::Rng;
-use crate::sim::hockey::{simulate, HockeyRun, HockeyScene, Stick};
+use crate::sim::hockey::{simulate_strike, HockeyRun, HockeyScene, Stick};
 use crate::sim::physics::{Part, Shape};
 use crate::sim::robot::Robot;
 use arm::{check_context, path_matrix, uniform_box};
@@ -61,6 +62,9 @@ pub struct HockeyOptions {
     pub zone_depth: f64,
     /// Angular sector of the zones about the base, (from, to) in radians.
     pub zone_sector: (f64, f64),
+    /// Time (s) over which the arm decelerates to rest after the strike's
+    /// movement ends moving (shortened to stay within the joint limits).
+    pub brake_time: f64,
 }
 
 impl Default for HockeyOptions {
@@ -73,6 +77,7 @@ impl Default for HockeyOptions {
             zones: [2.3, 2.7, 3.1],
             zone_depth: 0.4,
             zone_sector: (0.0, 0.9),
+            brake_time: 0.3,
         }
     }
 }
@@ -91,6 +96,12 @@ impl HockeyOptions {
             return Err(Error::invalid(format!(
                 "hockey option `stick_restitution` must lie in [0, 1], got {}",
                 self.stick_restitution
+            )));
+        }
+        if !(self.brake_time.is_finite() && (0.0..=5.0).contains(&self.brake_time)) {
+            return Err(Error::invalid(format!(
+                "hockey option `brake_time` must lie in [0, 5] s, got {}",
+                self.brake_time
             )));
         }
         if self.basis < 2 || self.basis > 100 {
@@ -148,6 +159,8 @@ pub struct HockeyRig {
     demo: Dmp,
     /// The blade's radius about the base axis.
     blade_radius: f64,
+    /// The blade's bottom corners (tool frame): they ride on the ice.
+    floor: Floor,
 }
 
 /// One strike's simulation and its arm path.
@@ -197,6 +210,19 @@ impl HockeyRig {
             .restitution(opts.stick_restitution),
         ];
         let stick = tool_from_world(&flange, parts, blade_c);
+        // The blade's four bottom corners, in the tool frame: the points that
+        // meet the ice first (the shaft ends above the blade).
+        let inv = flange.inverse();
+        let floor = Floor {
+            points: [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)]
+                .iter()
+                .map(|(a, b)| {
+                    let c = blade_c + Vector3::new(a * 0.08, b * BLADE_HALF, -blade_h);
+                    (inv * nalgebra::Point3::from(c)).coords
+                })
+                .collect(),
+            z: 0.0,
+        };
         let arm = Arm {
             robot,
             base: Isometry3::identity(),
@@ -241,6 +267,7 @@ impl HockeyRig {
             control_start,
             demo,
             blade_radius,
+            floor,
         })
     }
 
@@ -287,22 +314,105 @@ impl HockeyRig {
         self.blade_radius
     }
 
-    /// Roll out `dmp`, drive the stick along it and simulate the pucks.
-    pub fn strike(&self, dmp: &Dmp, target: Option<&Vector2<f64>>) -> Result<Strike> {
+    /// The height above the ice of the blade's lowest corner when the
+    /// demonstration meets the puck (the arc's centre, half-way through the
+    /// movement), for the movement `theta` selects (no limits, no ice).
+    fn blade_height(&self, theta: &Vector, select: &[DmpParam]) -> Result<f64> {
+        let dmp = self.demo.with_params(theta, select)?;
+        let t = 0.5 * dmp.duration();
         let dt = self.opts.scene.dt;
-        // Longer movements than the time limit are cut by the limit.
-        let duration = dmp.duration().min(self.opts.scene.max_time);
         let traj = dmp.rollout(&RolloutSpec {
             dt: Some(dt),
+            duration: Some(t),
+            ..Default::default()
+        })?;
+        let q: Vec<f64> = traj.at(t)?.iter().copied().collect();
+        let f = self.arm.robot.fk_pose(&q)?;
+        Ok(self
+            .floor
+            .points
+            .iter()
+            .map(|p| (f * nalgebra::Point3::from(*p)).z)
+            .fold(f64::INFINITY, f64::min))
+    }
+
+    /// The initial policy N(θ_demo, Σ) whose exploration keeps the blade at the
+    /// puck's height. An isotropic σ² I would lift the blade over the puck: a
+    /// few joints (the pitch joints a2, a4, a6 and, through the timing, τ) move
+    /// it vertically by centimetres per 0.05 rad. So Σ keeps σ² in every
+    /// direction of θ except g = ∂h/∂θ, the gradient of the blade's height h
+    /// at the moment of impact, along which the height's standard deviation
+    /// is σ_h = puck height / 4 (a 2σ lift leaves half the puck's height to
+    /// strike): Σ = σ² (I − n nᵀ) + (σ_h / ‖g‖)² n nᵀ, n = g / ‖g‖, when
+    /// σ ‖g‖ > σ_h (otherwise σ² I). Per-entry standard deviations (one per θ
+    /// entry) give the diagonal N(θ_demo, diag(std²)) unchanged.
+    pub(crate) fn exploration(
+        &self,
+        mean: Vector,
+        select: &[DmpParam],
+        std: &[f64],
+        context_dim: usize,
+    ) -> Result<LinearGaussian> {
+        if std.len() != 1 {
+            return initial_policy(mean, std, context_dim, Features::Linear);
+        }
+        let sigma = std[0];
+        if !(sigma.is_finite() && sigma > 0.0) {
+            return Err(Error::invalid(format!(
+                "initial_policy: std must be positive and finite, got {sigma}"
+            )));
+        }
+        let n = mean.len();
+        // Central differences of h; ε small against σ, large against round-off.
+        let eps = 1e-4;
+        let mut g = Vector::zeros(n);
+        for i in 0..n {
+            let (mut up, mut down) = (mean.clone(), mean.clone());
+            up[i] += eps;
+            down[i] -= eps;
+            g[i] =
+                (self.blade_height(&up, select)? - self.blade_height(&down, select)?) / (2.0 * eps);
+        }
+        let sigma_h = 0.25 * self.opts.scene.puck_height;
+        let gn = g.norm();
+        let mut cov = Matrix::identity(n, n) * (sigma * sigma);
+        if sigma * gn > sigma_h {
+            let u = &g / gn;
+            let along = (sigma_h / gn).powi(2);
+            cov += &u * u.transpose() * (along - sigma * sigma);
+        }
+        LinearGaussian::from_mean(mean, cov, context_dim, Features::Linear)
+    }
+
+    /// Roll out `dmp` at the physics step while the stick moves (dt /
+    /// `stick_substeps`), execute it on the arm ([`Arm::drive`]: velocity and
+    /// position limits, braking after the movement, the blade riding on the
+    /// ice) and simulate the pucks.
+    pub fn strike(&self, dmp: &Dmp, target: Option<&Vector2<f64>>) -> Result<Strike> {
+        let scene = &self.opts.scene;
+        let sub = scene.stick_substeps;
+        let h = scene.dt / sub as f64;
+        // Longer movements than the time limit are cut by the limit.
+        let duration = dmp.duration().min(scene.max_time);
+        let traj = dmp.rollout(&RolloutSpec {
+            dt: Some(h),
             duration: Some(duration),
             ..Default::default()
         })?;
-        let arm = self.arm.follow(&traj, dt, duration)?;
-        let run = simulate(
-            &self.opts.scene,
+        let arm = self.arm.drive(
+            &traj,
+            &Drive {
+                dt: h,
+                brake_time: self.opts.brake_time,
+                floor: Some(self.floor.clone()),
+            },
+        )?;
+        let run = simulate_strike(
+            scene,
             &self.control_start,
             target,
             Some((&self.stick, &arm.poses)),
+            sub,
             &Vector2::zeros(),
         )?;
         Ok(Strike { run, arm })
@@ -325,12 +435,53 @@ impl HockeyRig {
             format!("stick{suffix}"),
             path_matrix(&r.times, r.stick.iter().map(|p| [p.x, p.y, p.z])),
         ));
+        // The arm's postures once per time step (top view: base, each joint,
+        // the flange, and the blade), rows [t, x₀, y₀, x₁, y₁, ...].
+        let sub = self.opts.scene.stick_substeps;
+        let dt = self.opts.scene.dt;
+        let rows: Vec<(f64, Vec<f64>)> = strike
+            .arm
+            .joints
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| (i + 1) % sub == 0)
+            .filter_map(|(i, q)| {
+                let mut pts = self.arm.robot.link_positions(q).ok()?;
+                let f = self.arm.robot.fk_pose(q).ok()?;
+                pts.push((f * nalgebra::Point3::from(self.stick.tip)).coords);
+                let xy: Vec<f64> = pts.iter().flat_map(|p| [p.x, p.y]).collect();
+                Some(((i + 1) as f64 / sub as f64 * dt, xy))
+            })
+            .collect();
+        if let Some((_, first)) = rows.first() {
+            let w = first.len();
+            let m = Matrix::from_fn(rows.len(), w + 1, |i, j| {
+                if j == 0 {
+                    rows[i].0
+                } else {
+                    rows[i].1[j - 1]
+                }
+            });
+            out.paths.push((format!("arm{suffix}"), m));
+        }
         let (note, worst) = self.arm.clamp_report(&strike.arm);
         out.terms
             .push((format!("clamped_steps{suffix}"), worst as f64));
         if !note.is_empty() {
             out.notes.push((format!("clamped{suffix}"), note));
         }
+        let (note, worst) = self.arm.speed_report(&strike.arm);
+        out.terms
+            .push((format!("speed_limited_steps{suffix}"), worst as f64));
+        if !note.is_empty() {
+            out.notes.push((format!("speed_limited{suffix}"), note));
+        }
+        // How far the commanded blade would have gone into the ice, and for how
+        // many physics steps the ice held it up.
+        out.terms
+            .push((format!("ice_depth{suffix}"), strike.arm.floor_depth));
+        out.terms
+            .push((format!("ice_steps{suffix}"), strike.arm.floor_steps as f64));
         out.notes.push((
             format!("stick_hit{suffix}"),
             if r.stick_hit.is_some() { "yes" } else { "no" }.into(),
@@ -378,9 +529,12 @@ impl HockeyTarget {
         self.rig.demo.params(&TARGET_SELECT)
     }
 
-    /// The initial policy N(θ_demo, std² I) with linear context features (A = 0).
+    /// The initial policy N(θ_demo, Σ) with linear context features (A = 0):
+    /// with one `std`, σ² in every direction but the one that lifts the blade
+    /// (see [`HockeyRig::exploration`]); with one std per θ entry, diag(std²).
     pub fn initial_policy(&self, std: &[f64]) -> Result<LinearGaussian> {
-        initial_policy(self.demo_theta(), std, 3, Features::Linear)
+        self.rig
+            .exploration(self.demo_theta(), &TARGET_SELECT, std, 3)
     }
 
     /// The mean context [2.0, 0.75, 0.5].

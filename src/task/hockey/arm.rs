@@ -32,6 +32,36 @@ pub struct ArmPath {
     pub clamped: Vec<usize>,
     /// The clamped joint angles (rows = steps).
     pub joints: Vec<Vec<f64>>,
+    /// Per joint: the number of steps at which the commanded speed exceeded the
+    /// URDF velocity limit (and was clamped to it); zeros from [`Arm::follow`].
+    pub speed_limited: Vec<usize>,
+    /// The largest depth (m) by which the tool would have passed below the
+    /// floor before [`Arm::drive`] lifted it back onto the surface (0 if never).
+    pub floor_depth: f64,
+    /// The number of steps at which the tool was lifted onto the floor.
+    pub floor_steps: usize,
+}
+
+/// A surface the tool cannot pass below (the ice): points of the tool (in the
+/// tool frame) that must stay at or above the height `z` of the surface.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Floor {
+    /// Tool-frame points that touch the surface first (e.g. a blade's bottom corners).
+    pub points: Vec<Vector3<f64>>,
+    /// The surface height in the world frame (m).
+    pub z: f64,
+}
+
+/// How [`Arm::drive`] executes a joint movement on the robot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Drive {
+    /// Control step (s): one commanded posture per step.
+    pub dt: f64,
+    /// Time over which the arm decelerates to rest after the movement ends
+    /// (constant deceleration, shortened so that no joint passes its limit).
+    pub brake_time: f64,
+    /// The surface the tool rests on, if any.
+    pub floor: Option<Floor>,
 }
 
 impl Arm {
@@ -53,6 +83,9 @@ impl Arm {
             poses: Vec::with_capacity(n),
             clamped: vec![0; dof],
             joints: Vec::with_capacity(n),
+            speed_limited: vec![0; dof],
+            floor_depth: 0.0,
+            floor_steps: 0,
         };
         for k in 0..n {
             let mut q: Vec<f64> = traj.at(t0 + (k + 1) as f64 * dt)?.iter().copied().collect();
@@ -70,15 +103,24 @@ impl Arm {
 
     /// The note and count that report clamping (empty note when nothing was clamped).
     pub fn clamp_report(&self, path: &ArmPath) -> (String, usize) {
+        self.count_report(&path.clamped)
+    }
+
+    /// The note and count that report velocity limiting (empty note when no
+    /// joint reached its limit).
+    pub fn speed_report(&self, path: &ArmPath) -> (String, usize) {
+        self.count_report(&path.speed_limited)
+    }
+
+    fn count_report(&self, counts: &[usize]) -> (String, usize) {
         let names = self.robot.joint_names();
-        let parts: Vec<String> = path
-            .clamped
+        let parts: Vec<String> = counts
             .iter()
             .enumerate()
             .filter(|(_, &c)| c > 0)
             .map(|(j, c)| format!("{} ({c} steps)", names[j]))
             .collect();
-        let worst = path.clamped.iter().copied().max().unwrap_or(0);
+        let worst = counts.iter().copied().max().unwrap_or(0);
         (parts.join(", "), worst)
     }
 }

@@ -60,16 +60,28 @@ impl HockeySequential {
         self.rig.demo.params(&[DmpParam::Goal])
     }
 
-    /// The episodic initial policy N(θ_demo ×3, std² I), linear features of the
-    /// target puck's start.
+    /// The episodic initial policy N(θ_demo ×3, Σ), linear features of the
+    /// target puck's start: each strike explores as [`Self::initial_step_policy`].
     pub fn initial_policy(&self, std: &[f64]) -> Result<LinearGaussian> {
-        initial_policy(self.demo_theta(), std, 2, Features::Linear)
+        let one = self.initial_step_policy(std)?;
+        if std.len() != 1 {
+            return initial_policy(self.demo_theta(), std, 2, Features::Linear);
+        }
+        // The per-strike exploration, once per strike (strikes independent).
+        let n = one.dim();
+        let mut cov = crate::math::Matrix::zeros(n * STRIKES, n * STRIKES);
+        for k in 0..STRIKES {
+            cov.view_mut((k * n, k * n), (n, n)).copy_from(one.cov());
+        }
+        LinearGaussian::from_mean(self.demo_theta(), cov, 2, Features::Linear)
     }
 
-    /// The per-step initial policy N(g_demo, std² I), linear features of the
-    /// target puck's position (for `play` and sequential learners).
+    /// The per-step initial policy N(g_demo, Σ), linear features of the target
+    /// puck's position (for `play` and sequential learners); Σ explores every
+    /// direction but the one that lifts the blade, as target shooting does.
     pub fn initial_step_policy(&self, std: &[f64]) -> Result<LinearGaussian> {
-        initial_policy(self.demo_step_theta(), std, 2, Features::Linear)
+        self.rig
+            .exploration(self.demo_step_theta(), &[DmpParam::Goal], std, 2)
     }
 
     /// Play one game: at each step draw θ_k ~ π(θ|s_k) and strike. Returns the
