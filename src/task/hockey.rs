@@ -314,6 +314,21 @@ impl HockeyRig {
         self.blade_radius
     }
 
+    /// The height above the ice of the blade's lowest corner for a tool
+    /// (flange) pose: negative if the blade would be inside the ice.
+    pub fn blade_clearance(&self, pose: &Isometry3<f64>) -> f64 {
+        self.floor
+            .points
+            .iter()
+            .map(|p| (pose * nalgebra::Point3::from(*p)).z - self.floor.z)
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// The robot arm carrying the stick.
+    pub fn arm(&self) -> &Arm {
+        &self.arm
+    }
+
     /// The height above the ice of the blade's lowest corner when the
     /// demonstration meets the puck (the arc's centre, half-way through the
     /// movement), for the movement `theta` selects (no limits, no ice).

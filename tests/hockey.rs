@@ -1,0 +1,648 @@
+//! Robot hockey: the world's physics (friction, momentum, no tunnelling,
+//! determinism), the arm executing a strike (velocity and position limits,
+//! braking, the blade on the ice), the learnability of target shooting (the
+//! exploration touches the puck, the outcome is smooth in θ), the sequential
+//! game, the scene picture, and the scripts.
+
+mod common;
+use common::run_script;
+use modpol::math::Vector;
+use modpol::sim::hockey::{simulate, HockeyScene, Stick};
+use modpol::sim::physics::{Part, Shape};
+use modpol::task::hockey::{HockeyOptions, HockeySequential, HockeyTarget};
+use modpol::task::{Outcome, SequentialTask, Task};
+use nalgebra::{Isometry3, Vector2, Vector3};
+
+fn rng() -> modpol::rng::Rng {
+    modpol::rng::from_seed(7)
+}
+
+fn note<'a>(o: &'a Outcome, n: &str) -> Option<&'a str> {
+    o.notes
+        .iter()
+        .find(|(k, _)| k == n)
+        .map(|(_, v)| v.as_str())
+}
+
+// ------------------------------------------------------------ physics ----
+
+/// A free puck decelerates at μ g, so from speed v it slides v²/(2 μ g).
+#[test]
+fn struck_puck_stops_within_its_friction_distance() {
+    for (mu, v0) in [(0.05, 1.5), (0.1, 2.0), (0.2, 1.0)] {
+        let scene = HockeyScene {
+            friction: mu,
+            ..Default::default()
+        };
+        let run = simulate(
+            &scene,
+            &Vector2::new(0.0, 0.0),
+            None,
+            None,
+            &Vector2::new(v0, 0.0),
+        )
+        .unwrap();
+        assert!(run.rested, "μ = {mu}: the puck did not stop");
+        let d = run.control_final().norm();
+        let expect = v0 * v0 / (2.0 * mu * 9.81);
+        // 5 %: the contact solver's friction is exact Coulomb up to the time step.
+        assert!(
+            (d - expect).abs() < 0.05 * expect,
+            "μ = {mu}, v0 = {v0}: slid {d:.3} m, v²/(2μg) = {expect:.3} m"
+        );
+        // Slowing monotonically: no speed-up along the path.
+        let xs: Vec<f64> = run.control.iter().map(|p| p.x).collect();
+        let steps: Vec<f64> = xs.windows(2).map(|w| (w[1] - w[0]).abs()).collect();
+        if let Some(i) = steps.windows(2).position(|s| s[1] > s[0] + 1e-5) {
+            panic!(
+                "μ = {mu}: speed-up at step {i}: {:?}",
+                &steps[i.saturating_sub(2)..(i + 4).min(steps.len())]
+            );
+        }
+        // The recorded velocities are the path's: |v| falls by μ g per second.
+        let k = 20;
+        let dv = run.control_vel[k].norm() - run.control_vel[k + 10].norm();
+        assert!(
+            (dv - mu * 9.81 * 10.0 * scene.dt).abs() < 0.05 * dv,
+            "μ = {mu}: speed fell by {dv} in 0.1 s"
+        );
+    }
+}
+
+/// A head-on hit passes the control puck's momentum to the target puck.
+#[test]
+fn momentum_passes_to_the_target_puck() {
+    let scene = HockeyScene::default();
+    let m = scene.control_mass;
+    let run = simulate(
+        &scene,
+        &Vector2::new(0.0, 0.0),
+        Some(&Vector2::new(0.5, 0.0)),
+        None,
+        &Vector2::new(2.0, 0.0),
+    )
+    .unwrap();
+    let hit = run.puck_hit.expect("the pucks never touched");
+    let k = run.times.iter().position(|&t| t >= hit).unwrap();
+    let dt = scene.dt;
+    let vel = |path: &[Vector2<f64>], i: usize| (path[i + 1] - path[i]) / dt;
+    // Momentum a few steps before and after the contact (friction changes it by μ g Δt per step).
+    let before = m * vel(&run.control, k - 3).x;
+    let after = m * vel(&run.control, k + 3).x + scene.target_mass * vel(&run.target, k + 3).x;
+    let friction_loss = 2.0 * m * scene.friction * 9.81 * 6.0 * dt;
+    assert!(
+        (before - after).abs() < friction_loss + 0.03 * before,
+        "momentum before {before:.4}, after {after:.4}"
+    );
+    // The target took over most of it (e = 0.6: it gets (1+e)/2 = 80 %).
+    let target_share = scene.target_mass * vel(&run.target, k + 3).x / before;
+    assert!(
+        target_share > 0.6 && target_share < 1.0,
+        "share {target_share}"
+    );
+    assert!(run.target_final().unwrap().x > 0.5 + 0.5);
+}
+
+fn blade() -> Stick {
+    Stick {
+        parts: vec![Part::new(Shape::Cuboid {
+            half: Vector3::new(0.005, 0.15, 0.03),
+        })
+        .friction(0.1)
+        .restitution(0.6)],
+        tip: Vector3::zeros(),
+    }
+}
+
+/// A thin blade swept at 8 m/s (8 cm, twice the puck's radius, per step) must hit
+/// the puck, not pass through it; a fast puck must not pass through the other.
+#[test]
+fn nothing_tunnels_at_arm_speeds() {
+    let scene = HockeyScene::default();
+    for speed in [2.0, 5.0, 8.0] {
+        let n = (1.0 / speed / scene.dt) as usize;
+        let poses: Vec<Isometry3<f64>> = (0..=n)
+            .map(|k| Isometry3::translation(-0.5 + speed * scene.dt * (k + 1) as f64, 0.0, 0.03))
+            .collect();
+        let s = blade();
+        let run = simulate(
+            &scene,
+            &Vector2::new(0.0, 0.0),
+            None,
+            Some((&s, &poses)),
+            &Vector2::zeros(),
+        )
+        .unwrap();
+        assert!(run.stick_hit.is_some(), "{speed} m/s: no contact recorded");
+        // The blade ends at x = 0.5; the puck must be ahead of it, moving at ≥ the blade's speed.
+        let k = run
+            .times
+            .iter()
+            .position(|&t| t > run.stick_hit.unwrap() + 0.03)
+            .unwrap();
+        let v = (run.control[k + 1].x - run.control[k].x) / scene.dt;
+        assert!(v > 0.9 * speed, "{speed} m/s: puck speed after the hit {v}");
+        assert!(
+            run.control_final().x > 0.5,
+            "{speed} m/s: puck behind the blade"
+        );
+    }
+    // Puck on puck at 15 m/s (15 cm per step, more than the 8 cm of both radii).
+    let run = simulate(
+        &scene,
+        &Vector2::new(0.0, 0.0),
+        Some(&Vector2::new(1.0, 0.0)),
+        None,
+        &Vector2::new(15.0, 0.0),
+    )
+    .unwrap();
+    assert!(run.puck_hit.is_some());
+    assert!(run.target_final().unwrap().x > run.control_final().x);
+}
+
+#[test]
+fn hockey_physics_is_bit_identical_across_runs() {
+    let scene = HockeyScene::default();
+    let go = || {
+        simulate(
+            &scene,
+            &Vector2::new(0.0, 0.0),
+            Some(&Vector2::new(0.7, 0.05)),
+            None,
+            &Vector2::new(2.0, 0.1),
+        )
+        .unwrap()
+    };
+    assert_eq!(go(), go());
+}
+
+// ------------------------------------------------------- the arm's strike ----
+
+/// For the mean context the demonstrated strike hits the control puck, which
+/// travels towards b (its path passes within 10 cm of b; heading within 10°)
+/// and knocks the target puck away.
+#[test]
+fn initial_hockey_strike_hits_the_control_puck_towards_the_target() {
+    let task = HockeyTarget::new(HockeyOptions::default()).unwrap();
+    let s = task.mean_context();
+    let out = task.rollout(&s, &task.demo_theta(), &mut rng()).unwrap();
+    assert_eq!(note(&out, "stick_hit"), Some("yes"));
+    assert!(out.term("min_distance").unwrap() < 0.1, "{:?}", out.terms);
+    assert!(
+        out.term("target_displacement").unwrap() > 0.1,
+        "{:?}",
+        out.terms
+    );
+    let c = out.path("control_puck").unwrap();
+    let start = Vector2::new(c[(0, 1)], c[(0, 2)]);
+    let k = (0..c.nrows())
+        .find(|&i| (Vector2::new(c[(i, 1)], c[(i, 2)]) - start).norm() > 0.3)
+        .expect("the control puck never left");
+    let heading = Vector2::new(c[(k, 1)], c[(k, 2)]) - start;
+    let to_b = Vector2::new(s[0], s[1]) - start;
+    let angle = (heading.dot(&to_b) / heading.norm() / to_b.norm()).acos();
+    assert!(angle < 10f64.to_radians(), "heading off by {angle} rad");
+    assert_eq!(out.term("clamped_steps"), Some(0.0));
+    assert_eq!(out.term("speed_limited_steps"), Some(0.0));
+}
+
+/// The blade never passes below the ice: θ that push it down (the pitch
+/// joints' goals) are lifted back onto the surface, and the lift is reported.
+#[test]
+fn the_blade_rides_on_the_ice_and_never_sinks() {
+    let task = HockeyTarget::new(HockeyOptions::default()).unwrap();
+    let rig = task.rig();
+    let names = task.param_names();
+    let mut pushed_down = 0;
+    for (i, d) in [
+        (1, 0.08),
+        (1, -0.08),
+        (3, 0.08),
+        (3, -0.08),
+        (5, 0.08),
+        (5, -0.08),
+    ] {
+        let mut th = task.demo_theta();
+        th[i] += d;
+        let dmp = rig
+            .demo_dmp()
+            .with_params(
+                &th,
+                &[
+                    modpol::primitives::dmp::DmpParam::Goal,
+                    modpol::primitives::dmp::DmpParam::GoalVel,
+                    modpol::primitives::dmp::DmpParam::Tau,
+                ],
+            )
+            .unwrap();
+        let st = rig.strike(&dmp, None).unwrap();
+        let lowest = st
+            .arm
+            .poses
+            .iter()
+            .map(|p| rig.blade_clearance(p))
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            lowest > -1e-6,
+            "{} {d:+}: blade {lowest} m below the ice",
+            names[i]
+        );
+        if st.arm.floor_depth > 0.005 {
+            pushed_down += 1;
+            // Lifted onto the surface, not left hovering: the lowest corner touches it.
+            assert!(
+                lowest < 1e-6,
+                "{} {d:+}: lowest corner at {lowest}",
+                names[i]
+            );
+            assert!(st.arm.floor_steps > 0);
+        }
+    }
+    assert!(pushed_down >= 2, "no θ pushed the blade into the ice");
+}
+
+/// At the default exploration (std 0.05, the blade-lifting direction kept to
+/// σ_h = puck height / 4), at least 90 % of strikes at the mean context touch
+/// the control puck (isotropic std 0.05 touched it in 73 % before the blade
+/// rode on the ice).
+#[test]
+fn strikes_at_the_default_exploration_touch_the_control_puck() {
+    let task = HockeyTarget::new(HockeyOptions::default()).unwrap();
+    let pol = task.initial_policy(&[0.05]).unwrap();
+    let s = task.mean_context();
+    let mut r = modpol::rng::from_seed(11);
+    let n = 60;
+    let mut hits = 0;
+    for _ in 0..n {
+        let th = pol.sample(&s, &mut r).unwrap();
+        let o = task.rollout(&s, &th, &mut r).unwrap();
+        hits += (note(&o, "stick_hit") == Some("yes")) as usize;
+    }
+    assert!(
+        hits * 10 >= n * 9,
+        "only {hits}/{n} strikes touched the puck"
+    );
+    // The exploration keeps σ in the other directions: its trace is close to 15 σ².
+    let tr = pol.cov().trace();
+    assert!(tr > 13.5 * 0.05 * 0.05, "trace {tr}");
+}
+
+/// Sweeping each θ entry in 0.001 steps around the demonstration, the target
+/// puck's displacement and the control puck's end position never jump by a
+/// centimetre from one step to the next.
+#[test]
+fn the_outcome_is_smooth_in_theta() {
+    let task = HockeyTarget::new(HockeyOptions::default()).unwrap();
+    let s = task.mean_context();
+    let names = task.param_names();
+    let th0 = task.demo_theta();
+    let mut worst = (0.0, String::new());
+    for i in 0..th0.len() {
+        let mut prev: Option<(f64, Vector2<f64>)> = None;
+        for k in -4..=4 {
+            let mut th = th0.clone();
+            th[i] += 0.001 * k as f64;
+            let o = task.rollout(&s, &th, &mut rng()).unwrap();
+            let d = o.term("target_displacement").unwrap();
+            let c = o.path("control_puck").unwrap();
+            let end = Vector2::new(c[(c.nrows() - 1, 1)], c[(c.nrows() - 1, 2)]);
+            if let Some((pd, pe)) = prev {
+                let jump = (d - pd).abs().max((end - pe).norm());
+                if jump > worst.0 {
+                    worst = (jump, format!("{} at step {k}", names[i]));
+                }
+            }
+            prev = Some((d, end));
+        }
+    }
+    assert!(
+        worst.0 < 0.01,
+        "largest jump {:.4} m ({})",
+        worst.0,
+        worst.1
+    );
+}
+
+/// A final-velocity end does not stop the arm dead: the joint keeps the
+/// movement's end velocity, then slows at a constant rate to rest, within the
+/// position limits.
+#[test]
+fn the_arm_decelerates_after_a_moving_end() {
+    let task = HockeyTarget::new(HockeyOptions::default()).unwrap();
+    let rig = task.rig();
+    let mut th = task.demo_theta();
+    th[7] = 1.0; // a1 ends moving at 1 rad/s
+    let dmp = rig
+        .demo_dmp()
+        .with_params(
+            &th,
+            &[
+                modpol::primitives::dmp::DmpParam::Goal,
+                modpol::primitives::dmp::DmpParam::GoalVel,
+                modpol::primitives::dmp::DmpParam::Tau,
+            ],
+        )
+        .unwrap();
+    let st = rig.strike(&dmp, None).unwrap();
+    let opts = rig.options();
+    let h = opts.scene.dt / opts.scene.stick_substeps as f64;
+    let a1: Vec<f64> = st.arm.joints.iter().map(|q| q[0]).collect();
+    let v: Vec<f64> = a1.windows(2).map(|w| (w[1] - w[0]) / h).collect();
+    let m = (dmp.duration() / h).round() as usize - 1; // last step of the movement
+    let v_end = v[m - 1];
+    assert!(v_end > 0.5, "a1's end speed {v_end}");
+    // No dead stop: the step after the movement is as fast as the one before.
+    assert!(
+        (v[m] - v_end).abs() < 0.05 * v_end,
+        "{} then {}",
+        v_end,
+        v[m]
+    );
+    // Then a constant deceleration v_T / T_b to rest.
+    let decel: Vec<f64> = v[m..].windows(2).map(|w| (w[0] - w[1]) / h).collect();
+    let rate = v_end / opts.brake_time;
+    for (k, d) in decel.iter().enumerate().take(decel.len() - 1) {
+        assert!(
+            (d - rate).abs() < 0.02 * rate,
+            "step {k}: deceleration {d}, expected {rate}"
+        );
+    }
+    assert!(v.last().unwrap().abs() < 1e-9);
+    let (lo, hi) = rig.arm().robot.limits()[0];
+    assert!(a1.iter().all(|x| *x >= lo && *x <= hi));
+}
+
+/// Joint speeds never exceed the URDF's velocity limits: a strike commanded
+/// at twice the demonstration's speed is limited, and the limiting reported.
+#[test]
+fn joint_velocity_limits_are_enforced_and_reported() {
+    let task = HockeyTarget::new(HockeyOptions::default()).unwrap();
+    let s = task.mean_context();
+    let rig = task.rig();
+    let mut th = task.demo_theta();
+    th[14] *= 0.3; // τ: the strike three times as fast
+    let o = task.rollout(&s, &th, &mut rng()).unwrap();
+    assert!(
+        o.term("speed_limited_steps").unwrap() > 0.0,
+        "{:?}",
+        o.terms
+    );
+    assert!(note(&o, "speed_limited").unwrap().contains("a1"));
+    let dmp = rig
+        .demo_dmp()
+        .with_params(
+            &th,
+            &[
+                modpol::primitives::dmp::DmpParam::Goal,
+                modpol::primitives::dmp::DmpParam::GoalVel,
+                modpol::primitives::dmp::DmpParam::Tau,
+            ],
+        )
+        .unwrap();
+    let st = rig.strike(&dmp, None).unwrap();
+    let opts = rig.options();
+    let h = opts.scene.dt / opts.scene.stick_substeps as f64;
+    let vmax = rig.arm().robot.velocity_limits();
+    for w in st.arm.joints.windows(2) {
+        for j in 0..7 {
+            // The ice may lift a posture after limiting; a1 (vertical axis) never.
+            let tol = if j == 0 { 1e-9 } else { 0.05 };
+            assert!(
+                ((w[1][j] - w[0][j]) / h).abs() <= vmax[j] * (1.0 + 1e-6) + tol,
+                "joint {j} at {} rad/s, limit {}",
+                (w[1][j] - w[0][j]) / h,
+                vmax[j]
+            );
+        }
+    }
+}
+
+// -------------------------------------------------------- reward terms ----
+
+/// The reward's terms agree with the recorded puck paths: the closest
+/// approach to b (to within the distance travelled in one recorded step), the
+/// target puck's displacement from its path's ends, and R = −min − |d_T − d*|.
+#[test]
+fn the_reward_terms_agree_with_the_recorded_paths() {
+    let task = HockeyTarget::new(HockeyOptions::default()).unwrap();
+    let pol = task.initial_policy(&[0.05]).unwrap();
+    let mut r = rng();
+    let mut seen_hit = false;
+    for _ in 0..8 {
+        let s = task.sample_context(&mut r);
+        let th = pol.sample(&s, &mut r).unwrap();
+        let o = task.rollout(&s, &th, &mut r).unwrap();
+        let b = Vector2::new(s[0], s[1]);
+        let c = o.path("control_puck").unwrap();
+        let pts: Vec<Vector2<f64>> = (0..c.nrows())
+            .map(|i| Vector2::new(c[(i, 1)], c[(i, 2)]))
+            .collect();
+        let step = pts
+            .windows(2)
+            .map(|w| (w[1] - w[0]).norm())
+            .fold(0.0, f64::max);
+        let min_path = pts
+            .iter()
+            .map(|p| (p - b).norm())
+            .fold(f64::INFINITY, f64::min);
+        let min_d = o.term("min_distance").unwrap();
+        assert!(
+            min_d <= min_path + 1e-9 && min_d >= min_path - step - 1e-9,
+            "min distance {min_d}, path's {min_path}, step {step}"
+        );
+        let t = o.path("target_puck").unwrap();
+        let n = t.nrows() - 1;
+        let d_path = ((t[(n, 1)] - t[(0, 1)]).powi(2) + (t[(n, 2)] - t[(0, 2)]).powi(2)).sqrt();
+        let d_t = o.term("target_displacement").unwrap();
+        assert!(
+            (d_t - d_path).abs() < 0.005,
+            "displacement {d_t} vs path {d_path}"
+        );
+        seen_hit |= d_path > 0.05;
+        let err = o.term("displacement_error").unwrap();
+        assert!((err - (d_t - s[2]).abs()).abs() < 1e-12);
+        assert!((o.reward + min_d + err).abs() < 1e-12);
+    }
+    assert!(seen_hit, "no sampled strike moved the target puck");
+}
+
+// ---------------------------------------------------------- determinism ----
+
+#[test]
+fn same_theta_and_seed_give_bit_identical_hockey_outcomes() {
+    let h = HockeyTarget::new(HockeyOptions::default()).unwrap();
+    let s = h.mean_context();
+    let mut th = h.demo_theta();
+    th[0] += 0.01;
+    assert_eq!(
+        h.rollout(&s, &th, &mut rng()).unwrap(),
+        h.rollout(&s, &th, &mut rng()).unwrap()
+    );
+    let q = HockeySequential::new(HockeyOptions::default()).unwrap();
+    let pol = q.initial_step_policy(&[0.05]).unwrap();
+    let g1 = q.play(&pol, &mut modpol::rng::from_seed(3)).unwrap();
+    let g2 = q.play(&pol, &mut modpol::rng::from_seed(3)).unwrap();
+    assert_eq!(g1.outcomes, g2.outcomes);
+    assert_eq!(g1.final_reward, g2.final_reward);
+}
+
+// ------------------------------------------------------ sequential game ----
+
+#[test]
+fn hockey_sequential_game_and_its_episodic_face() {
+    let task = HockeySequential::new(HockeyOptions::default()).unwrap();
+    assert_eq!(task.horizon(), 3);
+    assert_eq!(task.step_param_dim(), 7);
+    assert_eq!(Task::param_dim(&task), 21);
+    let mut r = rng();
+    let s = task.initial_context(&mut r);
+    let st = task.step(0, &s, &task.demo_step_theta(), &mut r).unwrap();
+    // The demonstrated strike aims at the start box's centre: it reaches the target puck.
+    assert!(st.reward > -0.5, "step reward {}", st.reward);
+    assert!(
+        (&st.next_context - &s).norm() > 0.05,
+        "the target puck did not move"
+    );
+    let ep = task.rollout(&s, &task.demo_theta(), &mut r).unwrap();
+    let steps: f64 = (1..=3)
+        .map(|k| ep.term(&format!("step_reward{k}")).unwrap())
+        .sum();
+    assert!((ep.reward - steps - ep.term("zone").unwrap()).abs() < 1e-12);
+    assert!(ep.path("target_puck3").is_some());
+    let pol = task.initial_step_policy(&[0.02]).unwrap();
+    let g = task.play(&pol, &mut r).unwrap();
+    assert_eq!(g.contexts.len(), 4);
+    assert_eq!(g.rewards.len(), 3);
+    assert!(g.rewards.iter().all(|x| x.is_finite()));
+    assert!([0.0, 1.0, 2.0, 3.0].contains(&g.final_reward));
+    let opts = task.rig().options();
+    let z = opts.zones;
+    let mid = |k: usize| z[k] + 0.5 * opts.zone_depth;
+    let a = 0.5 * (opts.zone_sector.0 + opts.zone_sector.1);
+    for k in 0..3 {
+        let p = Vector2::new(mid(k) * a.cos(), mid(k) * a.sin());
+        assert_eq!(opts.zone_of(&p), k + 1);
+    }
+    assert_eq!(opts.zone_of(&Vector2::new(mid(2), -0.3)), 0);
+}
+
+// ------------------------------------------------------------ bad input ----
+
+#[test]
+fn bad_hockey_input_is_a_clear_error_and_limits_are_clamped_and_reported() {
+    let h = HockeyTarget::new(HockeyOptions::default()).unwrap();
+    let s = h.mean_context();
+    let mut r = rng();
+    let e = h
+        .rollout(&s, &Vector::zeros(3), &mut r)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("15 entries"), "{e}");
+    let mut th = h.demo_theta();
+    th[2] = f64::NAN;
+    let e = h.rollout(&s, &th, &mut r).unwrap_err().to_string();
+    assert!(e.contains("theta[2]"), "{e}");
+    let e = h
+        .rollout(
+            &Vector::from_vec(vec![3.0, 0.7, 0.5]),
+            &h.demo_theta(),
+            &mut r,
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("b_x") && e.contains("outside"), "{e}");
+    let e = h
+        .rollout(&Vector::zeros(2), &h.demo_theta(), &mut r)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("3 entries"), "{e}");
+    // a2's goal far beyond its ±2.094 rad limit: clamped and reported.
+    let mut th = h.demo_theta();
+    th[1] = 3.5;
+    let o = h.rollout(&s, &th, &mut r).unwrap();
+    assert!(o.term("clamped_steps").unwrap() > 0.0);
+    assert!(note(&o, "clamped").unwrap().contains("a2"));
+    let q = HockeySequential::new(HockeyOptions::default()).unwrap();
+    let e = q
+        .step(
+            0,
+            &Vector::from_vec(vec![f64::NAN, 0.0]),
+            &q.demo_step_theta(),
+            &mut r,
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("step context"), "{e}");
+    assert!(q
+        .step(3, &Vector::zeros(2), &q.demo_step_theta(), &mut r)
+        .is_err());
+    let bad = HockeyOptions {
+        zones: [2.0, 1.0, 3.0],
+        ..Default::default()
+    };
+    assert!(HockeyTarget::new(bad).is_err());
+    let bad = HockeyOptions {
+        brake_time: -1.0,
+        ..Default::default()
+    };
+    assert!(HockeyTarget::new(bad)
+        .unwrap_err()
+        .to_string()
+        .contains("brake_time"));
+}
+
+// -------------------------------------------------------------- pictures ----
+
+/// The scene picture draws the arm's postures: decoded, it has the asked
+/// size, is not blank, and differs from the same scene without the arm in
+/// many pixels near the robot.
+#[test]
+fn the_scene_picture_draws_the_arm_postures() {
+    use modpol::plot::scenes::{render, SceneKind};
+    let task = HockeyTarget::new(HockeyOptions::default()).unwrap();
+    let s = task.mean_context();
+    let o = task.rollout(&s, &task.demo_theta(), &mut rng()).unwrap();
+    assert!(o.path("arm").is_some());
+    let dir = tempfile::tempdir().unwrap();
+    let kind = SceneKind::Hockey {
+        puck_radius: 0.04,
+        zones: None,
+        target: Some((s[0], s[1])),
+    };
+    let with = dir.path().join("with.png");
+    let without = dir.path().join("without.png");
+    render(&o, &kind, &with).unwrap();
+    let mut bare = o.clone();
+    bare.paths.retain(|(n, _)| n != "arm");
+    render(&bare, &kind, &without).unwrap();
+    let a = image::open(&with).unwrap().to_rgb8();
+    let b = image::open(&without).unwrap().to_rgb8();
+    assert_eq!(a.dimensions(), b.dimensions());
+    assert!(a.width() >= 400 && a.height() >= 400);
+    let non_white = a.pixels().filter(|p| p.0 != [255, 255, 255]).count();
+    assert!(non_white > 5000, "{non_white} non-white pixels");
+    let differ = a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count();
+    assert!(differ > 500, "the arm changed only {differ} pixels");
+}
+
+// ------------------------------------------------------------- scripts ----
+
+#[test]
+fn the_hockey_target_script_runs_in_reduced_mode() {
+    let d = run_script("hockey_target.rhai");
+    for f in ["hockey_target_best.png", "hockey_target_sample.png"] {
+        let img = image::open(d.path().join(f)).unwrap().to_rgb8();
+        assert!(img.width() >= 400, "{f}");
+        assert!(img.pixels().any(|p| p.0 != [255, 255, 255]), "{f} is blank");
+    }
+}
+
+#[test]
+fn the_hockey_sequential_script_runs_in_reduced_mode() {
+    let d = run_script("hockey_sequential.rhai");
+    let img = image::open(d.path().join("hockey_sequential.png"))
+        .unwrap()
+        .to_rgb8();
+    assert!(img.width() >= 400);
+    assert!(img.pixels().any(|p| p.0 != [255, 255, 255]));
+}
