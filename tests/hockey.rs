@@ -646,3 +646,52 @@ fn the_hockey_sequential_script_runs_in_reduced_mode() {
     assert!(img.width() >= 400);
     assert!(img.pixels().any(|p| p.0 != [255, 255, 255]));
 }
+
+// ------------------------------------------------------------ task model ----
+
+/// The task model's known parts match the simulation: replaying a rollout's
+/// recorded stages through `predict_outcome` asks each stage with the
+/// recorded input and gives the simulated reward to 1e-9, over contexts and θ
+/// with hits and misses.
+#[test]
+fn the_task_model_reproduces_the_simulated_reward_from_recorded_stages() {
+    use modpol::task::replay;
+    let task = HockeyTarget::new(HockeyOptions::default()).unwrap();
+    let model = task.model().expect("hockey_target offers a task model");
+    let names: Vec<String> = model.stages().into_iter().map(|s| s.name).collect();
+    assert_eq!(names, ["strike", "slide", "contact"]);
+    let pol = task.initial_policy(&[0.05]).unwrap();
+    let mut r = rng();
+    let (mut hits, mut misses) = (0, 0);
+    let mut cases: Vec<(Vector, Vector)> = (0..6)
+        .map(|_| {
+            let s = task.sample_context(&mut r);
+            let th = pol.sample(&s, &mut r).unwrap();
+            (s, th)
+        })
+        .collect();
+    // A sure miss: the strike's arc turned away by 0.4 rad.
+    let mut away = task.demo_theta();
+    away[0] -= 0.4;
+    cases.push((task.mean_context(), away));
+    cases.push((task.mean_context(), task.demo_theta()));
+    for (s, th) in cases {
+        let o = task.rollout(&s, &th, &mut r).unwrap();
+        assert!(!o.stages.is_empty());
+        if o.stages.iter().any(|x| x.stage == "contact") {
+            hits += 1;
+        } else {
+            misses += 1;
+        }
+        let mut p = replay(model, &o.stages, 1e-12);
+        let m = model.predict_outcome(&s, &th, &mut p).unwrap();
+        assert!(
+            (m.reward - o.reward).abs() < 1e-9,
+            "model {} vs simulation {}",
+            m.reward,
+            o.reward
+        );
+        assert_eq!(m.stages.len(), o.stages.len());
+    }
+    assert!(hits >= 1 && misses >= 1, "{hits} hits, {misses} misses");
+}

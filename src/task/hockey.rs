@@ -23,12 +23,13 @@
 
 mod arm;
 mod drive;
+pub mod model;
 mod sequential;
 
 pub use arm::{check_theta, initial_policy, min_jerk, tool_from_world, Arm, ArmPath, Drive, Floor};
 pub use sequential::{Game, HockeySequential, STRIKES};
 
-use super::{Outcome, Task};
+use super::{Outcome, StagePredictor, StageSpec, Task, TaskModel};
 use crate::error::{Error, Result};
 use crate::math::features::Features;
 use crate::math::{Matrix, Vector};
@@ -504,13 +505,6 @@ impl HockeyRig {
     }
 }
 
-/// The minimum over the path of ‖x_t − b‖.
-fn min_distance(path: &[Vector2<f64>], b: &Vector2<f64>) -> f64 {
-    path.iter()
-        .map(|x| (x - b).norm())
-        .fold(f64::INFINITY, f64::min)
-}
-
 // -------------------------------------------------------- target shooting ----
 
 /// The θ layout of target shooting.
@@ -558,7 +552,45 @@ impl HockeyTarget {
     }
 }
 
+impl HockeyTarget {
+    /// The outcome's reward and terms from the chain's quantities.
+    fn outcome_of(&self, s: &Vector, ch: model::Chained) -> Outcome {
+        let err = (ch.target_displacement - s[2]).abs();
+        Outcome {
+            reward: -ch.min_distance - err,
+            terms: vec![
+                ("min_distance".into(), ch.min_distance),
+                ("displacement_error".into(), err),
+                ("target_displacement".into(), ch.target_displacement),
+            ],
+            stages: ch.stages,
+            ..Default::default()
+        }
+    }
+}
+
+impl TaskModel for HockeyTarget {
+    fn stages(&self) -> Vec<StageSpec> {
+        model::stages(self.param_names())
+    }
+    fn predict_outcome(
+        &self,
+        s: &Vector,
+        theta: &Vector,
+        predict: &mut StagePredictor<'_>,
+    ) -> Result<Outcome> {
+        check_context(s, &TARGET_SUPPORT, &["b_x", "b_y", "d*"], "hockey_target")?;
+        check_theta(theta, self.param_dim(), "hockey_target")?;
+        let b = Vector2::new(s[0], s[1]);
+        let ch = model::chain(&self.rig, b, theta, predict)?;
+        Ok(self.outcome_of(s, ch))
+    }
+}
+
 impl Task for HockeyTarget {
+    fn model(&self) -> Option<&dyn TaskModel> {
+        Some(self)
+    }
     fn name(&self) -> String {
         "hockey_target".into()
     }
@@ -584,19 +616,11 @@ impl Task for HockeyTarget {
         let dmp = self.rig.demo.with_params(theta, &TARGET_SELECT)?;
         let b = Vector2::new(s[0], s[1]);
         let strike = self.rig.strike(&dmp, Some(&b))?;
-        let r = &strike.run;
-        let min_d = min_distance(&r.control, &b);
-        let d_t = (r.target_final().unwrap_or(b) - b).norm();
-        let err = (d_t - s[2]).abs();
-        let mut out = Outcome {
-            reward: -min_d - err,
-            terms: vec![
-                ("min_distance".into(), min_d),
-                ("displacement_error".into(), err),
-                ("target_displacement".into(), d_t),
-            ],
-            ..Default::default()
-        };
+        // The reward from the stage states measured in the simulation, the
+        // same function of them that the task model computes (see `model`).
+        let mut sim = model::Simulated::new(&self.rig, &strike.run, b);
+        let ch = model::chain(&self.rig, b, theta, &mut |i, x| sim.answer(i, x))?;
+        let mut out = self.outcome_of(s, ch);
         self.rig.describe(&strike, "", &mut out);
         Ok(out)
     }
