@@ -22,24 +22,6 @@ use std::collections::BTreeSet;
 /// which are being converted. Empty this list as they are; the test fails on
 /// an entry here that has become documented, so the list cannot go stale.
 const NOT_YET_DOCUMENTED: &[&str] = &[
-    // src/script/learn/tasks.rs: `run.episodes` (RunValue) is registered
-    // with `r.engine.register_get` and missing from the entry beside it.
-    "get$episodes",
-    // src/script/learn/tasks.rs: Run's display pair (`r.display` documents it).
-    "to_string(Run)",
-    "to_debug(Run)",
-    // src/script/learn.rs: the display pairs of Features, LinearGaussian,
-    // CrkrPolicy, Samples and Learner.
-    "to_string(Features)",
-    "to_debug(Features)",
-    "to_string(LinearGaussian)",
-    "to_debug(LinearGaussian)",
-    "to_string(CrkrPolicy)",
-    "to_debug(CrkrPolicy)",
-    "to_string(Samples)",
-    "to_debug(Samples)",
-    "to_string(Learner)",
-    "to_debug(Learner)",
 ];
 
 /// The engine's names for what a doc entry documents.

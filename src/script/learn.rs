@@ -248,12 +248,16 @@ fn register_features(r: &mut Registrar) {
             })
         },
     );
-    r.engine.register_fn("to_string", |f: &mut Features| {
+    r.display(
+        "f",
+        "how a Features prints",
+        |f: &mut Features| {
         format!("Features({})", f.name())
-    });
-    r.engine.register_fn("to_debug", |f: &mut Features| {
+    },
+        |f: &mut Features| {
         format!("Features({})", f.name())
-    });
+    },
+    );
 }
 
 fn register_policy(r: &mut Registrar) {
@@ -290,7 +294,10 @@ fn register_policy(r: &mut Registrar) {
         "the gain A (dim θ × dim φ)",
         |p: &mut LinearGaussian| -> Matrix { p.gain().clone() },
     );
-    r.engine.register_fn("to_string", |p: &mut LinearGaussian| {
+    r.display(
+        "p",
+        "how a LinearGaussian prints",
+        |p: &mut LinearGaussian| {
         format!(
             "LinearGaussian(dim θ = {}, context_dim = {}, features = {}, entropy = {:.4})",
             p.dim(),
@@ -298,10 +305,11 @@ fn register_policy(r: &mut Registrar) {
             p.features().name(),
             p.entropy()
         )
-    });
-    r.engine.register_fn("to_debug", |p: &mut LinearGaussian| {
+    },
+        |p: &mut LinearGaussian| {
         format!("LinearGaussian(dim θ = {})", p.dim())
-    });
+    },
+    );
 
     r.func(
         "cov",
@@ -317,16 +325,20 @@ fn register_policy(r: &mut Registrar) {
         "the number of samples the CrKR policy holds",
         |p: &mut CrkrPolicy| -> i64 { p.len() as i64 },
     );
-    r.engine.register_fn("to_string", |p: &mut CrkrPolicy| {
+    r.display(
+        "p",
+        "how a CrkrPolicy prints",
+        |p: &mut CrkrPolicy| {
         format!(
             "CrkrPolicy(dim θ = {}, {} samples)",
             Policy::dim(p),
             p.len()
         )
-    });
-    r.engine.register_fn("to_debug", |p: &mut CrkrPolicy| {
+    },
+        |p: &mut CrkrPolicy| {
         format!("CrkrPolicy({} samples)", p.len())
-    });
+    },
+    );
 
     r.ty::<Samples>("Samples").saveable::<Samples>("Samples");
     r.func(
@@ -362,17 +374,21 @@ fn register_policy(r: &mut Registrar) {
     );
     r.doc("params", "x.params -> Matrix", "the samples' θ (rows)");
     r.doc("returns", "x.returns -> Vector", "the samples' returns");
-    r.engine.register_fn("to_string", |s: &mut Samples| {
+    r.display(
+        "s",
+        "how a Samples prints",
+        |s: &mut Samples| {
         format!(
             "Samples({} × (s: {}, θ: {}))",
             s.len(),
             s.context_dim(),
             s.param_dim()
         )
-    });
-    r.engine.register_fn("to_debug", |s: &mut Samples| {
+    },
+        |s: &mut Samples| {
         format!("Samples({})", s.len())
-    });
+    },
+    );
 }
 
 fn register_learners(r: &mut Registrar) {
@@ -460,8 +476,10 @@ fn register_learners(r: &mut Registrar) {
         "the learner's label",
         |l: &mut LearnerValue| -> String { l.0.name() },
     );
-    r.engine
-        .register_fn("to_string", |l: &mut LearnerValue| l.0.name());
-    r.engine
-        .register_fn("to_debug", |l: &mut LearnerValue| l.0.name());
+    r.display(
+        "l",
+        "how a LearnerValue prints",
+        |l: &mut LearnerValue| l.0.name(),
+        |l: &mut LearnerValue| l.0.name(),
+    );
 }

@@ -632,6 +632,11 @@ pub(super) fn register_learn(r: &mut Registrar) {
     r.engine
         .register_get("episodes", |r: &mut RunValue| r.0.episodes as i64);
     r.doc(
+        "episodes",
+        "run.episodes -> int",
+        "the episodes per iteration the run used",
+    );
+    r.doc(
         "curve",
         "run.curve -> Curve",
         "mean ± std over trials of the mean action's return vs real interactions",
@@ -656,7 +661,10 @@ pub(super) fn register_learn(r: &mut Registrar) {
         "run.trial_stats -> array",
         "per trial, per iteration, the learner's statistics",
     );
-    r.engine.register_fn("to_string", |r: &mut RunValue| {
+    r.display(
+        "r",
+        "how a RunValue prints",
+        |r: &mut RunValue| {
         let last = r.0.curve.mean.last().copied().unwrap_or(f64::NAN);
         format!(
             "Run(\"{}\", {} trials, {} points, final return {last:.4})",
@@ -664,8 +672,9 @@ pub(super) fn register_learn(r: &mut Registrar) {
             r.0.policies.len(),
             r.0.curve.len()
         )
-    });
-    r.engine.register_fn("to_debug", |r: &mut RunValue| {
+    },
+        |r: &mut RunValue| {
         format!("Run(\"{}\")", r.0.curve.label)
-    });
+    },
+    );
 }
