@@ -1,25 +1,30 @@
 //! Dynamic movement primitives (Ijspeert et al. 2013): the discrete DMP with
-//! goal g, temporal scaling τ and the (g − y₀) amplitude scaling; the
-//! final-velocity (hitting) variant of Kober et al. 2010 / Mülling et al. 2013,
-//! whose attractor moves so that the movement reaches g with velocity ġ; and
-//! the rhythmic DMP with von Mises bases over a periodic phase. Several degrees
-//! of freedom share one phase. Imitation fits the weights by ridge regression,
-//! rollout integrates exactly (see [`Dmp::rollout`]), and [`Dmp::params`] /
-//! [`Dmp::with_params`] pack the parts a learner may adapt into θ.
+//! goal g and temporal scaling τ; the final-velocity (hitting) variant of
+//! Kober et al. 2010 / Mülling et al. 2013, whose attractor moves so that the
+//! movement reaches g with velocity ġ; and the rhythmic DMP with von Mises
+//! bases over a periodic phase. Several degrees of freedom share one phase.
+//! Imitation fits the weights by ridge regression in one pass over the
+//! demonstration, rollout integrates exactly (`dmp_rollout.rs`), and
+//! [`Dmp::params`] / [`Dmp::with_params`] pack the parts a learner may adapt into θ.
 //!
 //! Transformation system per degree of freedom, with τₑ the time constant:
-//!   τₑ ẏ = z,   τₑ ż = α(β(g_m − y) + τₑ ġ − z) + f,
+//!   τₑ ẏ = z,   τₑ ż = α(β(g_m − y) + τₑ ġ − z) + F,
 //! where g_m = g − ġ(τₑ − t) moves linearly and reaches g at t = τₑ (ġ = 0 and
 //! g_m = g for the discrete and rhythmic kinds).
 //! Stroke movements: τₑ = τT (T the demonstration's duration), canonical phase
-//! x = exp(−αₓ t/τₑ) with αₓ = α/3, forcing f = ψ(s)·w · x · (g − y₀) where the
-//! Gaussian bases ψ are spread evenly over s = −ln(x)/αₓ = t/τₑ ∈ [0, 1]
-//! (evenly spaced in time, which is the usual exp(−αₓcᵢ) spacing over x).
+//! x = exp(−αₓ t/τₑ) with αₓ = α/3, f = ψ(s)·w · x with Gaussian bases ψ spread
+//! evenly over s = −ln(x)/αₓ = t/τₑ ∈ [0, 1] (evenly spaced in time, which is
+//! the usual exp(−αₓcᵢ) spacing over x). y₀ is the rollout's own start, and
+//! [`DmpFormulation`] says how F follows a new start or goal:
+//!   Ijspeert: F = f · (g − y₀)  (the movement is the demonstration mapped
+//!             affinely: scaled, mirrored; it vanishes as g → y₀),
+//!   Pastor:   F = f − αβ(g_m(0) − y₀) x  (Pastor et al. 2009: translated, never
+//!             degenerate, but not scaled or mirrored).
 //! Rhythmic movements: period τP, τₑ = τP/2π, von Mises bases over the phase
-//! t/(τP) (one period = 1), forcing f = ψ·w.
+//! t/(τP) (one period = 1), forcing F = ψ·w.
 
-use super::basis::{BasisKind, BasisSet};
-use super::trajectory::{finite_differences, Trajectory};
+use super::basis::BasisSet;
+use super::trajectory::Trajectory;
 use crate::error::{Error, Result};
 use crate::math::linalg::spd_solve;
 use crate::math::{Matrix, Vector};
@@ -28,6 +33,9 @@ use serde::{Deserialize, Serialize};
 #[path = "dmp_params.rs"]
 mod params;
 pub use params::DmpParam;
+
+#[path = "dmp_rollout.rs"]
+mod rollout;
 
 /// The three DMP formulations.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -63,6 +71,50 @@ impl DmpKind {
     }
 }
 
+/// How a stroke's forcing term follows a rollout's start y₀ and goal g (both
+/// measured from the rollout's own start; rhythmic DMPs have no such scaling).
+///
+/// No formulation that is continuous in g can both mirror the stroke for a
+/// goal across the start and keep a stroke for a goal at the start: between
+/// the factors +1 (demonstration) and −1 (mirror) it must pass through 0.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum DmpFormulation {
+    /// F = f·(g − y₀) (Ijspeert et al. 2013): the rollout is the demonstration
+    /// mapped affinely onto [y₀, g], scaled and, for a goal on the other side
+    /// of the start, mirrored. It shrinks to nothing as g → y₀. DOFs whose
+    /// demonstration barely moves (start-to-goal distance under 10 % of the
+    /// range) keep the demonstration's amplitude instead.
+    #[default]
+    Ijspeert,
+    /// F = f − αβ(g_m(0) − y₀)x (Pastor et al. 2009): the attractor slides from
+    /// y₀ to g with the phase, and f, not scaled, adds the demonstrated shape.
+    /// The rollout is the demonstration translated, plus the spring's own
+    /// transition for the change of start-to-goal offset: never degenerate,
+    /// but a goal across the start does not mirror the stroke.
+    Pastor,
+}
+
+impl DmpFormulation {
+    /// The script name: "ijspeert" or "pastor".
+    pub fn name(&self) -> &'static str {
+        match self {
+            DmpFormulation::Ijspeert => "ijspeert",
+            DmpFormulation::Pastor => "pastor",
+        }
+    }
+
+    /// Parse a script name.
+    pub fn parse(s: &str) -> Result<DmpFormulation> {
+        match s {
+            "ijspeert" => Ok(DmpFormulation::Ijspeert),
+            "pastor" => Ok(DmpFormulation::Pastor),
+            other => Err(Error::invalid(format!(
+                "DMP formulation must be \"ijspeert\" or \"pastor\", got \"{other}\""
+            ))),
+        }
+    }
+}
+
 /// Options of [`Dmp::fit`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct DmpOptions {
@@ -70,6 +122,8 @@ pub struct DmpOptions {
     pub basis: usize,
     /// Which formulation.
     pub kind: DmpKind,
+    /// How a stroke's forcing term follows a new start or goal.
+    pub formulation: DmpFormulation,
     /// Spring gain α (also sets the canonical decay αₓ = α/3).
     pub alpha: f64,
     /// Damping ratio β; β = α/4 is critically damped.
@@ -83,6 +137,7 @@ impl Default for DmpOptions {
         DmpOptions {
             basis: 10,
             kind: DmpKind::Discrete,
+            formulation: DmpFormulation::default(),
             alpha: 25.0,
             beta: 25.0 / 4.0,
             ridge: 1e-8,
@@ -113,15 +168,18 @@ pub struct RolloutSpec {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Dmp {
     kind: DmpKind,
+    /// Files saved before the option existed used (g − y₀) scaling.
+    #[serde(default)]
+    formulation: DmpFormulation,
     alpha: f64,
     beta: f64,
     alpha_x: f64,
     basis: BasisSet,
     /// dof × bases.
     weights: Matrix,
-    /// Whether each DOF's forcing term is scaled by (g − y₀); off for DOFs
-    /// whose demonstration barely moved from start to goal, where the scaling
-    /// would blow the weights up.
+    /// Whether each DOF's forcing term is scaled by (g − y₀) (Ijspeert only);
+    /// off for DOFs whose demonstration barely moved from start to goal,
+    /// where the scaling would blow the weights up.
     scaled: Vec<bool>,
     start: Vector,
     start_vel: Vector,
@@ -151,6 +209,36 @@ fn check_vec(v: &Vector, n: usize, what: &str) -> Result<()> {
         return Err(Error::invalid(format!("{what} contains NaN or infinity")));
     }
     Ok(())
+}
+
+/// d/dt of each column of the column-major n × dof samples `x` at `times`:
+/// the three-point formula inside (as `trajectory::finite_differences`) and
+/// the second-order one-sided three-point formula at both ends.
+///
+/// The ends matter to a DMP: the final-velocity kind takes ġ from the last
+/// sample, and a first-order end difference is off by h·ẍ/2 there (0.049 for
+/// cos πt at h = 0.01), which the rollout then carries into its final velocity.
+fn derivative(times: &[f64], x: &[f64], dof: usize) -> Vec<f64> {
+    let n = times.len();
+    debug_assert!(n >= 3 && x.len() == n * dof);
+    let mut out = vec![0.0; n * dof];
+    let (a1, a2) = (times[1] - times[0], times[2] - times[1]);
+    let (b1, b2) = (times[n - 1] - times[n - 2], times[n - 2] - times[n - 3]);
+    for d in 0..dof {
+        let c = &x[d * n..(d + 1) * n];
+        let o = &mut out[d * n..(d + 1) * n];
+        o[0] = -(2.0 * a1 + a2) / (a1 * (a1 + a2)) * c[0] + (a1 + a2) / (a1 * a2) * c[1]
+            - a1 / (a2 * (a1 + a2)) * c[2];
+        o[n - 1] = (2.0 * b1 + b2) / (b1 * (b1 + b2)) * c[n - 1] - (b1 + b2) / (b1 * b2) * c[n - 2]
+            + b1 / (b2 * (b1 + b2)) * c[n - 3];
+        for i in 1..n - 1 {
+            let hm = times[i] - times[i - 1];
+            let hp = times[i + 1] - times[i];
+            o[i] = (hm * hm * c[i + 1] - hp * hp * c[i - 1] + (hp * hp - hm * hm) * c[i])
+                / (hm * hp * (hm + hp));
+        }
+    }
+    out
 }
 
 impl Dmp {
@@ -189,29 +277,31 @@ impl Dmp {
                 demo.len()
             )));
         }
-        let demo = demo.from_zero();
         let times = demo.times();
+        let t0 = times[0];
         let n = demo.len();
         let dof = demo.dof();
         let duration = demo.duration();
-        let y = demo.positions();
-        let v = demo.velocities();
-        let a = finite_differences(times, &v);
+        // Column-major n × dof: DOF d's samples are y[d·n .. (d+1)·n].
+        let y = demo.positions().as_slice();
+        let v_given = demo.given_velocities().map(|v| v.as_slice().to_vec());
+        let v = v_given.unwrap_or_else(|| derivative(times, y, dof));
+        let a = derivative(times, &v, dof);
         let (alpha, beta) = (opts.alpha, opts.beta);
-        let start = y.row(0).transpose();
+        let row = |m: &[f64], k: usize| Vector::from_fn(dof, |d, _| m[d * n + k]);
+        let start = row(y, 0);
         let kind = opts.kind;
         let (basis, period, goal, goal_vel, start_vel) = match kind {
             DmpKind::Discrete | DmpKind::FinalVelocity => {
-                let goal = y.row(n - 1).transpose();
                 let goal_vel = if kind == DmpKind::FinalVelocity {
-                    v.row(n - 1).transpose()
+                    row(&v, n - 1)
                 } else {
                     Vector::zeros(dof)
                 };
                 (
                     BasisSet::gaussian(opts.basis, None)?,
                     duration,
-                    goal,
+                    row(y, n - 1),
                     goal_vel,
                     Vector::zeros(dof),
                 )
@@ -224,30 +314,26 @@ impl Dmp {
                             "a rhythmic DMP's period must be positive, got {p}"
                         )))
                     }
-                    None => super::dmp_rhythmic::estimate_period(&demo)?,
+                    None => super::dmp_rhythmic::estimate_period(demo)?,
                 };
                 // The goal is the centre of the oscillation: the mean over whole periods.
                 let whole = ((duration / p).floor() * p).max(p.min(duration));
-                let mut g = Vector::zeros(dof);
-                let mut cnt = 0.0;
-                for (i, t) in times.iter().enumerate() {
-                    if *t <= whole {
-                        g += y.row(i).transpose();
-                        cnt += 1.0;
-                    }
-                }
-                g /= cnt;
+                let within = times.iter().take_while(|t| **t - t0 <= whole).count();
+                let g = Vector::from_fn(dof, |d, _| {
+                    y[d * n..d * n + within].iter().sum::<f64>() / within as f64
+                });
                 (
                     BasisSet::von_mises(opts.basis, None)?,
                     p,
                     g,
                     Vector::zeros(dof),
-                    v.row(0).transpose(),
+                    row(&v, 0),
                 )
             }
         };
         let mut dmp = Dmp {
             kind,
+            formulation: opts.formulation,
             alpha,
             beta,
             alpha_x: alpha / 3.0,
@@ -263,59 +349,98 @@ impl Dmp {
             length: duration,
             dt: duration / (n - 1) as f64,
         };
-        if kind != DmpKind::Rhythmic {
+        if kind != DmpKind::Rhythmic && opts.formulation == DmpFormulation::Ijspeert {
             for d in 0..dof {
-                let col = y.column(d);
-                let range = col.max() - col.min();
+                let col = &y[d * n..(d + 1) * n];
+                let (lo, hi) = col
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| {
+                        (l.min(x), h.max(x))
+                    });
                 let amp = (dmp.goal[d] - dmp.start[d]).abs();
-                dmp.scaled[d] = range > 0.0 && amp >= SCALE_THRESHOLD * range;
+                dmp.scaled[d] = hi - lo > 0.0 && amp >= SCALE_THRESHOLD * (hi - lo);
             }
         }
-        // Target forcing term F = τₑ² ÿ − α(β(g_m − y) + τₑ(ġ − ẏ)), divided by
-        // the DOF's amplitude scale; regressors Φ_ti = ψ_i(t)·x(t) (stroke) or ψ_i(t).
-        let te = dmp.time_constant(1.0);
-        let nb = opts.basis;
-        // Normal equations accumulated row by row over each sample's window of
-        // non-negligible bases (Φ is banded), then a ridge and a Cholesky solve.
-        let mut gram = Matrix::zeros(nb, nb);
-        let mut rhs = Matrix::zeros(nb, dof);
+        dmp.weights = dmp.regress(times, y, &v, &a, opts.ridge)?;
+        Ok(dmp)
+    }
+
+    /// The weights by ridge regression of the target forcing term, in one pass
+    /// over the demonstration: the bases are shared by all DOFs, so each
+    /// sample adds its ψψᵀ (upper triangle) to one Gram matrix and ψ·F_d to
+    /// each DOF's right-hand side, and one Cholesky factor solves for all DOFs.
+    ///
+    /// Target F = τₑ² ÿ − α(β(g_m − y) + τₑ(ġ − ẏ)), minus the formulation's
+    /// own term (Pastor: + αβ(g_m(0) − y₀)x) and divided by its amplitude
+    /// (Ijspeert: g − y₀ for scaled DOFs); regressors ψ_i·x (strokes) or ψ_i.
+    fn regress(
+        &self,
+        times: &[f64],
+        y: &[f64],
+        v: &[f64],
+        a: &[f64],
+        ridge: f64,
+    ) -> Result<Matrix> {
+        let n = times.len();
+        let dof = self.dof();
+        let nb = self.basis.len();
+        let te = self.time_constant(1.0);
+        let (alpha, beta) = (self.alpha, self.beta);
+        let t0 = times[0];
+        let spacing = self.basis.uniform_spacing();
+        let goal_vel = self.goal_vel.as_slice();
+        let gm0: Vec<f64> = (0..dof).map(|d| self.moving_goal(d, 0.0, 1.0)).collect();
+        let inv_amp: Vec<f64> = (0..dof)
+            .map(|d| 1.0 / self.amplitude(d, self.start[d], self.goal[d]))
+            .collect();
+        let pastor = self.formulation == DmpFormulation::Pastor && self.kind != DmpKind::Rhythmic;
+        let mut gram = vec![0.0; nb * nb];
+        let mut rhs = vec![0.0; dof * nb];
         let mut psi = vec![0.0; nb];
-        let amp: Vec<f64> = (0..dof).map(|d| dmp.amplitude(d, &dmp.goal)).collect();
         let mut f = vec![0.0; dof];
-        for (k, &t) in times.iter().enumerate() {
-            let (lo, hi, sc) = dmp.features_into(t, 1.0, &mut psi);
+        for k in 0..n {
+            let t = times[k] - t0;
+            let sc = self.features(t, 1.0, spacing, &mut psi);
             for (d, fd) in f.iter_mut().enumerate() {
-                let gm = dmp.moving_goal(d, t, 1.0);
-                *fd = (te * te * a[(k, d)]
-                    - alpha * (beta * (gm - y[(k, d)]) + te * (dmp.goal_vel[d] - v[(k, d)])))
-                    / amp[d];
+                let i = d * n + k;
+                let gm = gm0[d] + goal_vel[d] * t;
+                let mut target =
+                    te * te * a[i] - alpha * (beta * (gm - y[i]) + te * (goal_vel[d] - v[i]));
+                if pastor {
+                    target += alpha * beta * (gm0[d] - self.start[d]) * sc;
+                }
+                *fd = target * inv_amp[d];
             }
-            for i in lo..hi {
-                let pi = psi[i] * sc;
-                if pi == 0.0 {
-                    continue;
+            for p in psi.iter_mut() {
+                *p *= sc;
+            }
+            for i in 0..nb {
+                let pi = psi[i];
+                let g = &mut gram[i * nb..(i + 1) * nb];
+                for j in i..nb {
+                    g[j] += pi * psi[j];
                 }
-                for j in lo..hi {
-                    gram[(i, j)] += pi * psi[j] * sc;
-                }
-                for (d, fd) in f.iter().enumerate() {
-                    rhs[(i, d)] += pi * fd;
+            }
+            for (d, fd) in f.iter().enumerate() {
+                for (r, p) in rhs[d * nb..(d + 1) * nb].iter_mut().zip(&psi) {
+                    *r += p * fd;
                 }
             }
         }
-        let mean_diag = gram.trace() / nb as f64;
-        let lambda = (opts.ridge * mean_diag).max(1e-14 * mean_diag.max(1e-300));
+        let mut g = Matrix::from_fn(nb, nb, |i, j| gram[i.min(j) * nb + i.max(j)]);
+        let mean_diag = g.trace() / nb as f64;
+        let lambda = (ridge * mean_diag).max(1e-14 * mean_diag.max(1e-300));
         for i in 0..nb {
-            gram[(i, i)] += lambda;
+            g[(i, i)] += lambda;
         }
-        let w = spd_solve(&gram, &rhs, "the DMP weight regression matrix")?;
-        dmp.weights = w.transpose();
-        if dmp.weights.iter().any(|x| !x.is_finite()) {
+        let b = Matrix::from_column_slice(nb, dof, &rhs);
+        let w = spd_solve(&g, &b, "the DMP weight regression matrix")?.transpose();
+        if w.iter().any(|x| !x.is_finite()) {
             return Err(Error::numerical(
                 "the DMP weight regression produced NaN; is the demonstration degenerate?",
             ));
         }
-        Ok(dmp)
+        Ok(w)
     }
 
     /// τₑ for temporal scaling `tau`.
@@ -326,50 +451,17 @@ impl Dmp {
         }
     }
 
-    /// The normalised bases ψ(z(t)) written into `psi`, the index range
-    /// [lo, hi) outside which they are exactly 0, and the common factor of the
-    /// forcing term (the canonical phase x for strokes, 1 for rhythmic movements).
-    ///
-    /// Same values as [`BasisSet::eval`] (a softmax over log φ_i), except that
-    /// bases below e⁻⁴⁰ of the largest are set to 0 instead of exponentiated:
-    /// their share is under 1e-17, and skipping them makes a 50-basis
-    /// evaluation cost about ten exponentials.
-    fn features_into(&self, t: f64, tau: f64, psi: &mut [f64]) -> (usize, usize, f64) {
+    /// The normalised bases ψ(z(t)) written into `psi` (the basis set's own
+    /// evaluation: three exponentials for evenly spaced Gaussians), and the
+    /// common factor of the forcing term: the canonical phase x for strokes,
+    /// 1 for rhythmic movements. `spacing` is [`BasisSet::uniform_spacing`].
+    fn features(&self, t: f64, tau: f64, spacing: Option<f64>, psi: &mut [f64]) -> f64 {
         let z = t / (tau * self.period);
-        let centres = self.basis.centres();
-        let h = self.basis.width();
-        let n = centres.len();
-        let periodic = self.basis.kind() == BasisKind::VonMises;
-        let mut m = f64::NEG_INFINITY;
-        for (p, &c) in psi.iter_mut().zip(centres) {
-            *p = if periodic {
-                h * (2.0 * std::f64::consts::PI * (z - c)).cos()
-            } else {
-                -(z - c) * (z - c) / (2.0 * h)
-            };
-            m = m.max(*p);
+        self.basis.eval_into_spaced(z, psi, None, spacing);
+        match self.kind {
+            DmpKind::Rhythmic => 1.0,
+            _ => (-self.alpha_x * z).exp(),
         }
-        let (mut lo, mut hi, mut sum) = (n, 0, 0.0);
-        for (i, p) in psi.iter_mut().enumerate() {
-            let d = *p - m;
-            if d < -40.0 {
-                *p = 0.0;
-            } else {
-                *p = d.exp();
-                sum += *p;
-                lo = lo.min(i);
-                hi = i + 1;
-            }
-        }
-        for p in psi[lo..hi].iter_mut() {
-            *p /= sum;
-        }
-        let sc = if periodic {
-            1.0
-        } else {
-            (-self.alpha_x * z).exp()
-        };
-        (lo, hi, sc)
     }
 
     /// g_m(t) = g − ġ(τₑ − t) for DOF d (just g when ġ = 0).
@@ -377,150 +469,14 @@ impl Dmp {
         self.goal[d] - self.goal_vel[d] * (self.time_constant(tau) - t)
     }
 
-    /// The forcing term's amplitude factor for DOF d with goal `goal`.
-    fn amplitude(&self, d: usize, goal: &Vector) -> f64 {
+    /// The factor of the forcing term for DOF d from start y0 to goal g:
+    /// g − y₀ for an amplitude-scaled DOF of the Ijspeert formulation, else 1.
+    fn amplitude(&self, d: usize, y0: f64, g: f64) -> f64 {
         if self.scaled[d] {
-            goal[d] - self.start[d]
+            g - y0
         } else {
             1.0
         }
-    }
-
-    /// Integrate the DMP and return the movement, velocities filled in.
-    ///
-    /// The transformation system is linear in (y, ẏ) with a known input
-    /// u(t) = (αβ g_m(t) + ατₑ ġ + f(t))/τₑ², so each step is taken exactly
-    /// with the matrix exponential of the augmented system (first-order hold
-    /// on u between grid points): no integration drift, stable for any step.
-    /// Steps coarser than the bases are subdivided internally.
-    pub fn rollout(&self, spec: &RolloutSpec) -> Result<Trajectory> {
-        let dof = self.dof();
-        let start = spec.start.clone().unwrap_or_else(|| self.start.clone());
-        check_vec(&start, dof, "rollout start")?;
-        let goal = spec.goal.clone().unwrap_or_else(|| self.goal.clone());
-        check_vec(&goal, dof, "rollout goal")?;
-        let goal_vel = match &spec.goal_vel {
-            Some(gv) => {
-                if self.kind != DmpKind::FinalVelocity {
-                    return Err(Error::invalid(format!(
-                        "goal_vel needs a final_velocity DMP, but this one is {}",
-                        self.kind.name()
-                    )));
-                }
-                gv.clone()
-            }
-            None => self.goal_vel.clone(),
-        };
-        check_vec(&goal_vel, dof, "rollout goal_vel")?;
-        let tau = spec.tau.unwrap_or(self.tau);
-        if !(tau.is_finite() && tau > 0.0) {
-            return Err(Error::invalid(format!(
-                "temporal scaling tau must be positive, got {tau}"
-            )));
-        }
-        let duration = spec.duration.unwrap_or(self.length * tau);
-        if !(duration.is_finite() && duration > 0.0) {
-            return Err(Error::invalid(format!(
-                "rollout duration must be positive, got {duration}"
-            )));
-        }
-        let dt = spec.dt.unwrap_or(self.dt * tau);
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(Error::invalid(format!(
-                "rollout dt must be positive, got {dt}"
-            )));
-        }
-        let steps_f = (duration / dt).round().max(1.0);
-        if steps_f > 1e7 {
-            return Err(Error::invalid(format!(
-                "a rollout of {duration} s with dt = {dt} would take {steps_f} steps; at most 10 million are allowed"
-            )));
-        }
-        let steps = steps_f as usize;
-        let h_out = duration / steps as f64;
-        // Internal steps no coarser than an eighth of the basis spacing in time.
-        let spacing = tau * self.period / self.basis.len().max(1) as f64;
-        let sub = (h_out / (spacing / 8.0)).ceil().max(1.0) as usize;
-        let h = h_out / sub as f64;
-
-        let dmp = Dmp {
-            goal,
-            goal_vel,
-            ..self.clone()
-        };
-        let te = dmp.time_constant(tau);
-        let (alpha, beta) = (dmp.alpha, dmp.beta);
-        let k = alpha * beta / (te * te);
-        let c = alpha / te;
-        // exp of the augmented system [y, v, u, u̇]:
-        // ẏ = v, v̇ = −k y − c v + u, u̇ = const.
-        let mut m = Matrix::zeros(4, 4);
-        m[(0, 1)] = 1.0;
-        m[(1, 0)] = -k;
-        m[(1, 1)] = -c;
-        m[(1, 2)] = 1.0;
-        m[(2, 3)] = 1.0;
-        let e = (m * h).exp();
-        let amp: Vec<f64> = (0..dof).map(|d| dmp.amplitude(d, &dmp.goal)).collect();
-        let nb = dmp.basis.len();
-        let mut psi = vec![0.0; nb];
-        let w = &dmp.weights;
-        let mut input = |t: f64, out: &mut [f64]| {
-            let (lo, hi, sc) = dmp.features_into(t, tau, &mut psi);
-            for d in 0..dof {
-                let mut f = 0.0;
-                for i in lo..hi {
-                    f += w[(d, i)] * psi[i];
-                }
-                let gm = dmp.goal[d] - dmp.goal_vel[d] * (te - t);
-                out[d] = (alpha * beta * gm + alpha * te * dmp.goal_vel[d] + f * sc * amp[d])
-                    / (te * te);
-            }
-        };
-        let rows = steps + 1;
-        let mut pos = Matrix::zeros(rows, dof);
-        let mut vel = Matrix::zeros(rows, dof);
-        let mut yv: Vec<f64> = start.iter().copied().collect();
-        let mut vv: Vec<f64> = match dmp.kind {
-            DmpKind::Rhythmic => dmp.start_vel.iter().map(|x| x / tau).collect(),
-            _ => vec![0.0; dof],
-        };
-        let mut u0 = vec![0.0; dof];
-        let mut u1 = vec![0.0; dof];
-        input(0.0, &mut u0);
-        for d in 0..dof {
-            pos[(0, d)] = yv[d];
-            vel[(0, d)] = vv[d];
-        }
-        let mut times = Vec::with_capacity(rows);
-        times.push(0.0);
-        for s in 1..rows {
-            for j in 1..=sub {
-                let t1 = ((s - 1) * sub + j) as f64 * h;
-                input(t1, &mut u1);
-                for d in 0..dof {
-                    let du = (u1[d] - u0[d]) / h;
-                    let y1 =
-                        e[(0, 0)] * yv[d] + e[(0, 1)] * vv[d] + e[(0, 2)] * u0[d] + e[(0, 3)] * du;
-                    let v1 =
-                        e[(1, 0)] * yv[d] + e[(1, 1)] * vv[d] + e[(1, 2)] * u0[d] + e[(1, 3)] * du;
-                    yv[d] = y1;
-                    vv[d] = v1;
-                }
-                std::mem::swap(&mut u0, &mut u1);
-            }
-            times.push(s as f64 * h_out);
-            for d in 0..dof {
-                pos[(s, d)] = yv[d];
-                vel[(s, d)] = vv[d];
-            }
-        }
-        if pos.iter().any(|x| !x.is_finite()) {
-            return Err(Error::numerical(
-                "the DMP rollout diverged to NaN or infinity",
-            ));
-        }
-        Trajectory::with_velocities(times, pos, Some(vel))
     }
 
     /// Number of degrees of freedom.
@@ -558,9 +514,14 @@ impl Dmp {
         self.tau * self.period
     }
 
-    /// The formulation.
+    /// The kind: discrete, final-velocity or rhythmic.
     pub fn kind(&self) -> DmpKind {
         self.kind
+    }
+
+    /// How a stroke's forcing term follows a new start or goal.
+    pub fn formulation(&self) -> DmpFormulation {
+        self.formulation
     }
 
     /// Number of basis functions per degree of freedom.
@@ -579,40 +540,27 @@ mod tests {
     use super::*;
 
     #[test]
-    fn windowed_bases_match_the_basis_set() {
-        let n = 101;
-        let times: Vec<f64> = (0..n).map(|i| i as f64 / 50.0).collect();
-        let pos = Matrix::from_fn(n, 1, |i, _| (3.0 * times[i]).sin() + times[i]);
-        let demo = Trajectory::new(times, pos).unwrap();
-        for kind in [DmpKind::Discrete, DmpKind::Rhythmic] {
-            for nb in [1, 5, 50] {
-                let o = DmpOptions {
-                    basis: nb,
-                    kind,
-                    ..Default::default()
-                };
-                let d = Dmp::fit_with_period(&demo, &o, Some(0.7)).unwrap();
-                let mut psi = vec![0.0; nb];
-                for k in 0..40 {
-                    let t = k as f64 * 0.07;
-                    let (lo, hi, _) = d.features_into(t, 1.3, &mut psi);
-                    let want = d.basis.eval(t / (1.3 * d.period));
-                    assert!(lo < hi);
-                    for i in 0..nb {
-                        // BasisSet evaluates evenly spaced Gaussians by a
-                        // recurrence (a few ulps per basis of distance).
-                        assert!(
-                            (psi[i] - want[i]).abs() < 1e-14,
-                            "{kind:?} {nb} t={t} i={i}: {} vs {}",
-                            psi[i],
-                            want[i]
-                        );
-                        if i < lo || i >= hi {
-                            assert_eq!(psi[i], 0.0);
-                        }
-                    }
-                }
-            }
+    fn derivative_is_exact_for_quadratics_also_at_the_ends() {
+        // Uneven steps; x = 3t² − t + 2 has ẋ = 6t − 1 everywhere, which every
+        // three-point formula (inside and at both ends) reproduces exactly.
+        let times = [0.0, 0.1, 0.25, 0.3, 0.5, 0.8, 0.85];
+        let x: Vec<f64> = times.iter().map(|t| 3.0 * t * t - t + 2.0).collect();
+        let two: Vec<f64> = x
+            .iter()
+            .chain(x.iter().map(|v| -v).collect::<Vec<_>>().iter())
+            .copied()
+            .collect();
+        let d = derivative(&times, &two, 2);
+        for (k, t) in times.iter().enumerate() {
+            assert!((d[k] - (6.0 * t - 1.0)).abs() < 1e-12, "k={k}: {}", d[k]);
+            assert!((d[times.len() + k] + (6.0 * t - 1.0)).abs() < 1e-12);
         }
+        // A cubic is not: the ends carry the O(h²) term, which shows the
+        // test distinguishes the end formulas from a plain one-sided difference.
+        let c: Vec<f64> = times.iter().map(|t| t * t * t).collect();
+        let d = derivative(&times, &c, 1);
+        let n = times.len();
+        assert!((d[n - 1] - 3.0 * 0.85f64.powi(2)).abs() > 1e-6);
+        assert!((d[n - 1] - 3.0 * 0.85f64.powi(2)).abs() < 0.02);
     }
 }

@@ -1,4 +1,4 @@
-//! DMPs in scripts: `dmp_fit(traj, #{ basis, kind, alpha, beta, ridge, period })`,
+//! DMPs in scripts: `dmp_fit(traj, #{ basis, kind, formulation, alpha, beta, ridge, period })`,
 //! `d.rollout(#{ start, goal, goal_vel, tau, dt, duration })`, and the θ
 //! interface `d.params`, `d.with_params`, `d.param_names` with
 //! `#{ select: [...] }` out of "goal", "goal_vel", "tau", "weights".
@@ -10,7 +10,7 @@
 
 use super::core::{err, guard, vector, Opts, RResult, Registrar};
 use crate::math::Vector;
-use crate::primitives::dmp::{Dmp, DmpKind, DmpOptions, DmpParam, RolloutSpec};
+use crate::primitives::dmp::{Dmp, DmpFormulation, DmpKind, DmpOptions, DmpParam, RolloutSpec};
 use crate::primitives::trajectory::Trajectory;
 use rhai::{Array, Dynamic, Map, INT};
 
@@ -21,17 +21,31 @@ fn fit(traj: &Trajectory, map: &Map) -> RResult<Dmp> {
     let o = Opts::new(
         map,
         "dmp_fit",
-        &["basis", "kind", "alpha", "beta", "ridge", "period"],
+        &[
+            "basis",
+            "kind",
+            "formulation",
+            "alpha",
+            "beta",
+            "ridge",
+            "period",
+        ],
     )?;
     let kind = DmpKind::parse(&o.choice(
         "kind",
         &["discrete", "final_velocity", "rhythmic"],
         "discrete",
     )?)?;
+    let formulation = DmpFormulation::parse(&o.choice(
+        "formulation",
+        &["ijspeert", "pastor"],
+        DmpFormulation::default().name(),
+    )?)?;
     let alpha = o.positive("alpha", 25.0)?;
     let opts = DmpOptions {
         basis: o.usize("basis", 10)?,
         kind,
+        formulation,
         alpha,
         beta: o.positive("beta", alpha / 4.0)?,
         ridge: o.f64("ridge", DmpOptions::default().ridge)?,
@@ -85,8 +99,9 @@ fn select(map: &Map, func: &str) -> RResult<Vec<DmpParam>> {
 
 fn describe(d: &Dmp) -> String {
     format!(
-        "DMP({}, {} DOF, {} bases, tau {}, duration {} s)",
+        "DMP({}, {}, {} DOF, {} bases, tau {}, duration {} s)",
         d.kind().name(),
+        d.formulation().name(),
         d.dof(),
         d.basis_count(),
         d.tau(),
@@ -100,8 +115,8 @@ pub fn register(r: &mut Registrar) {
     r.ty::<Dmp>("DMP").saveable::<Dmp>("DMP");
     r.func(
         "dmp_fit",
-        "dmp_fit(traj, #{ basis, kind, alpha, beta, ridge, period }) -> DMP",
-        "imitate a demonstration; kind \"discrete\" | \"final_velocity\" | \"rhythmic\" (defaults: 10 bases, alpha 25, beta alpha/4)",
+        "dmp_fit(traj, #{ basis, kind, formulation, alpha, beta, ridge, period }) -> DMP",
+        "imitate a demonstration; kind \"discrete\" | \"final_velocity\" | \"rhythmic\"; formulation \"ijspeert\" (forcing × (g − y0): scales and mirrors, vanishes as the goal nears the start) | \"pastor\" (translates, never vanishes) (defaults: 10 bases, ijspeert, alpha 25, beta alpha/4)",
         |t: Trajectory, m: Map| -> RResult<Dmp> { guard(|| fit(&t, &m)) },
     );
     r.func(
@@ -216,6 +231,12 @@ pub fn register(r: &mut Registrar) {
         "d.period() -> float",
         "the period at the current tau (rhythmic DMPs)",
         |d: &mut Dmp| -> f64 { d.period() },
+    );
+    r.func(
+        "formulation",
+        "d.formulation() -> string",
+        "\"ijspeert\" or \"pastor\": how the forcing term follows a new start or goal",
+        |d: &mut Dmp| -> String { d.formulation().name().to_string() },
     );
     r.func(
         "kind",
