@@ -398,8 +398,8 @@ impl Dmp {
         let mut rhs = vec![0.0; dof * nb];
         let mut psi = vec![0.0; nb];
         let mut f = vec![0.0; dof];
-        for k in 0..n {
-            let t = times[k] - t0;
+        for (k, &tk) in times.iter().enumerate() {
+            let t = tk - t0;
             let sc = self.features(t, 1.0, spacing, &mut psi);
             for (d, fd) in f.iter_mut().enumerate() {
                 let i = d * n + k;
