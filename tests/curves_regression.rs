@@ -31,12 +31,15 @@ fn start(task: &Benchmark, std: f64, features: Features) -> LinearGaussian {
     .unwrap()
 }
 
+/// (name, task, learner, policy features, episodes per iteration).
+type Case<'a> = (&'a str, &'a Benchmark, Box<dyn Learner>, Features, usize);
+
 /// (name, curve mean bits, curve std bits) for every case.
 fn curves() -> BTreeMap<String, Vec<u64>> {
     let quad = Benchmark::contextual_quadratic(3, 10, 11, 0.0).unwrap();
     let nonlin = Benchmark::contextual_nonlinear(2, 4, 5, 0.0).unwrap();
     let sphere = Benchmark::sphere(6, 3, 0.0).unwrap();
-    let cases: Vec<(&str, &Benchmark, Box<dyn Learner>, Features, usize)> = vec![
+    let cases: Vec<Case> = vec![
         (
             "reps_quadratic",
             &quad,

@@ -21,8 +21,7 @@ use std::collections::BTreeSet;
 /// src/script/learn.rs, src/script/learn/tasks.rs and src/script/tasks.rs,
 /// which are being converted. Empty this list as they are; the test fails on
 /// an entry here that has become documented, so the list cannot go stale.
-const NOT_YET_DOCUMENTED: &[&str] = &[
-];
+const NOT_YET_DOCUMENTED: &[&str] = &[];
 
 /// The engine's names for what a doc entry documents.
 fn documented_names(name: &str, signature: &str) -> Vec<String> {

@@ -68,4 +68,3 @@ fn script_bindings_roll_out_render_and_reject_bad_input() {
         assert!(!e.message.contains("internal error"), "{code}: {}", e.message);
     }
 }
-

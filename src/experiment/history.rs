@@ -76,7 +76,7 @@ impl IterationRecord {
         }
         for (_, counts) in &mut notes {
             // Stable: ties keep their order of first appearance.
-            counts.sort_by(|a, b| b.1.cmp(&a.1));
+            counts.sort_by_key(|c| std::cmp::Reverse(c.1));
             if counts.len() > MAX_NOTE_VALUES {
                 let rest: usize = counts[MAX_NOTE_VALUES - 1..].iter().map(|(_, c)| c).sum();
                 counts.truncate(MAX_NOTE_VALUES - 1);
@@ -133,7 +133,7 @@ impl IterationRecord {
             }
         }
         for (_, counts) in &mut notes {
-            counts.sort_by(|a, b| b.1.cmp(&a.1));
+            counts.sort_by_key(|c| std::cmp::Reverse(c.1));
         }
         IterationRecord {
             iteration: first.iteration,

@@ -413,6 +413,26 @@ impl LinearGaussian {
     }
 }
 
+impl crate::policy::Policy for LinearGaussian {
+    crate::policy_plumbing!("linear_gaussian");
+
+    fn context_dim(&self) -> usize {
+        LinearGaussian::context_dim(self)
+    }
+    fn dim(&self) -> usize {
+        LinearGaussian::dim(self)
+    }
+    fn mean(&self, s: &Vector) -> Result<Vector> {
+        LinearGaussian::mean(self, s)
+    }
+    fn sample(&self, s: &Vector, rng: &mut Rng) -> Result<Vector> {
+        LinearGaussian::sample(self, s, rng)
+    }
+    fn log_density(&self, s: &Vector, theta: &Vector) -> Result<f64> {
+        self.log_pdf(s, theta)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -568,25 +588,5 @@ mod tests {
         let q: LinearGaussian = serde_json::from_str(&j).unwrap();
         assert_eq!(p, q);
         assert!((p.chol() - q.chol()).amax() < 1e-15);
-    }
-}
-
-impl crate::policy::Policy for LinearGaussian {
-    crate::policy_plumbing!("linear_gaussian");
-
-    fn context_dim(&self) -> usize {
-        LinearGaussian::context_dim(self)
-    }
-    fn dim(&self) -> usize {
-        LinearGaussian::dim(self)
-    }
-    fn mean(&self, s: &Vector) -> Result<Vector> {
-        LinearGaussian::mean(self, s)
-    }
-    fn sample(&self, s: &Vector, rng: &mut Rng) -> Result<Vector> {
-        LinearGaussian::sample(self, s, rng)
-    }
-    fn log_density(&self, s: &Vector, theta: &Vector) -> Result<f64> {
-        self.log_pdf(s, theta)
     }
 }

@@ -251,12 +251,8 @@ fn register_features(r: &mut Registrar) {
     r.display(
         "f",
         "how a Features prints",
-        |f: &mut Features| {
-        format!("Features({})", f.name())
-    },
-        |f: &mut Features| {
-        format!("Features({})", f.name())
-    },
+        |f: &mut Features| format!("Features({})", f.name()),
+        |f: &mut Features| format!("Features({})", f.name()),
     );
 }
 
@@ -298,17 +294,15 @@ fn register_policy(r: &mut Registrar) {
         "p",
         "how a LinearGaussian prints",
         |p: &mut LinearGaussian| {
-        format!(
-            "LinearGaussian(dim θ = {}, context_dim = {}, features = {}, entropy = {:.4})",
-            p.dim(),
-            LinearGaussian::context_dim(p),
-            p.features().name(),
-            p.entropy()
-        )
-    },
-        |p: &mut LinearGaussian| {
-        format!("LinearGaussian(dim θ = {})", p.dim())
-    },
+            format!(
+                "LinearGaussian(dim θ = {}, context_dim = {}, features = {}, entropy = {:.4})",
+                p.dim(),
+                LinearGaussian::context_dim(p),
+                p.features().name(),
+                p.entropy()
+            )
+        },
+        |p: &mut LinearGaussian| format!("LinearGaussian(dim θ = {})", p.dim()),
     );
 
     r.func(
@@ -329,15 +323,13 @@ fn register_policy(r: &mut Registrar) {
         "p",
         "how a CrkrPolicy prints",
         |p: &mut CrkrPolicy| {
-        format!(
-            "CrkrPolicy(dim θ = {}, {} samples)",
-            Policy::dim(p),
-            p.len()
-        )
-    },
-        |p: &mut CrkrPolicy| {
-        format!("CrkrPolicy({} samples)", p.len())
-    },
+            format!(
+                "CrkrPolicy(dim θ = {}, {} samples)",
+                Policy::dim(p),
+                p.len()
+            )
+        },
+        |p: &mut CrkrPolicy| format!("CrkrPolicy({} samples)", p.len()),
     );
 
     r.ty::<Samples>("Samples").saveable::<Samples>("Samples");
@@ -378,16 +370,14 @@ fn register_policy(r: &mut Registrar) {
         "s",
         "how a Samples prints",
         |s: &mut Samples| {
-        format!(
-            "Samples({} × (s: {}, θ: {}))",
-            s.len(),
-            s.context_dim(),
-            s.param_dim()
-        )
-    },
-        |s: &mut Samples| {
-        format!("Samples({})", s.len())
-    },
+            format!(
+                "Samples({} × (s: {}, θ: {}))",
+                s.len(),
+                s.context_dim(),
+                s.param_dim()
+            )
+        },
+        |s: &mut Samples| format!("Samples({})", s.len()),
     );
 }
 

@@ -371,7 +371,7 @@ fn free_length(scene: &TetherScene, pts: &[Vector3<f64>]) -> f64 {
         .skip(1)
         .filter(|(_, p)| p.xy().norm() <= touch && p.z <= scene.pole_height)
         .map(|(i, _)| i)
-        .last()
+        .next_back()
         .unwrap_or(0);
     (scene.segments - last.min(scene.segments)) as f64 * scene.link()
 }

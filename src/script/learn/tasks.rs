@@ -665,16 +665,14 @@ pub(super) fn register_learn(r: &mut Registrar) {
         "r",
         "how a RunValue prints",
         |r: &mut RunValue| {
-        let last = r.0.curve.mean.last().copied().unwrap_or(f64::NAN);
-        format!(
-            "Run(\"{}\", {} trials, {} points, final return {last:.4})",
-            r.0.curve.label,
-            r.0.policies.len(),
-            r.0.curve.len()
-        )
-    },
-        |r: &mut RunValue| {
-        format!("Run(\"{}\")", r.0.curve.label)
-    },
+            let last = r.0.curve.mean.last().copied().unwrap_or(f64::NAN);
+            format!(
+                "Run(\"{}\", {} trials, {} points, final return {last:.4})",
+                r.0.curve.label,
+                r.0.policies.len(),
+                r.0.curve.len()
+            )
+        },
+        |r: &mut RunValue| format!("Run(\"{}\")", r.0.curve.label),
     );
 }
