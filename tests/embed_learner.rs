@@ -6,17 +6,14 @@
 #[path = "../examples/embed_learner/ext.rs"]
 mod ext;
 
-use ext::{DiagGaussian, DiagRwr, Throw};
+use ext::{DiagGaussian, DiagRwr};
 use modpol::experiment::runner::{learn, LearnOptions};
 use modpol::learn::policy_kinds;
 use modpol::math::Vector;
 use modpol::policy::{downcast, TaggedPolicy};
-use modpol::script::core::{guard, RResult};
-use modpol::script::learn::LearnerValue;
 use modpol::task::benchmarks::Benchmark;
 use modpol::task::Task;
 use modpol::Runtime;
-use rhai::Map;
 
 fn options(iterations: usize, checkpoint: Option<std::path::PathBuf>) -> LearnOptions {
     LearnOptions {
@@ -100,43 +97,7 @@ fn a_host_policy_saves_and_loads_through_its_kind() {
 /// The runtime of a host: modpol's domains plus the three kinds of ext.rs.
 fn host_runtime() -> Runtime {
     let mut rt = Runtime::new();
-    rt.extend(|r| {
-        r.domain("host");
-        r.policy_kind::<DiagGaussian>("DiagGaussian", "diag_gaussian");
-        r.ty::<Throw>("Throw").task_type::<Throw>("Throw");
-        r.func(
-            "diag_gaussian",
-            "diag_gaussian(mean, context_dim, std) -> DiagGaussian",
-            "π(θ|s) = N(a + A s, diag σ²) with A = 0",
-            |a: rhai::Dynamic, k: i64, s: rhai::Dynamic| -> RResult<DiagGaussian> {
-                guard(|| {
-                    let a = modpol::script::core::vector(&a, "mean")?;
-                    let sd = modpol::script::core::vector(&s, "std")?;
-                    Ok(DiagGaussian::new(a, k as usize, sd)?)
-                })
-            },
-        );
-        r.func(
-            "diag_rwr",
-            "diag_rwr(#{ beta, min_std }) -> Learner",
-            "reward-weighted regression with per-dimension variances",
-            |m: Map| -> RResult<LearnerValue> {
-                guard(|| {
-                    let o = modpol::script::core::Opts::new(&m, "diag_rwr", &["beta", "min_std"])?;
-                    Ok(LearnerValue(Box::new(DiagRwr::new(
-                        o.f64("beta", 0.5)?,
-                        o.f64("min_std", 1e-3)?,
-                    )?)))
-                })
-            },
-        );
-        r.func(
-            "throw_task",
-            "throw_task() -> Throw",
-            "a ballistic throw to a target distance",
-            || Throw { gravity: 9.81 },
-        );
-    });
+    rt.extend(ext::register);
     rt
 }
 

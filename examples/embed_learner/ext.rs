@@ -2,17 +2,21 @@
 //! kind (a linear-Gaussian with a diagonal covariance, `DiagGaussian`), a
 //! learner (reward-weighted regression with per-dimension variances,
 //! `DiagRwr`) and a task (a ballistic throw to a target distance, `Throw`).
-//! `main.rs` registers all three with a `Runtime` and learns from a script;
-//! `tests/embed_learner.rs` includes this file to test them.
+//! [`register`] adds all three to a `Runtime` (`rt.extend(register)`);
+//! `main.rs` learns with them from a script, and `tests/embed_learner.rs`
+//! includes this file to test them.
 
 use modpol::learn::{Batch, Learner, Stats, UpdateContext};
 use modpol::math::{Matrix, Vector};
 use modpol::policy::{expect_kind, Policy};
 use modpol::rng::Rng;
+use modpol::script::core::{guard, vector, Opts, RResult, Registrar};
+use modpol::script::learn::LearnerValue;
 use modpol::task::{Outcome, Task};
 use modpol::{Error, Result};
 use rand::Rng as _;
 use rand_distr::{Distribution, StandardNormal};
+use rhai::{Dynamic, Map};
 use serde::{Deserialize, Serialize};
 
 /// π(θ|s) = N(a + A s, diag(σ²)): each θ entry explored independently.
@@ -235,4 +239,49 @@ impl Task for Throw {
             ..Default::default()
         })
     }
+}
+
+/// Register the three kinds and their constructors with a runtime, documented
+/// like modpol's own functions: `diag_gaussian(mean, context_dim, std)`,
+/// `diag_rwr(#{ beta, min_std })` and `throw_task()`.
+pub fn register(r: &mut Registrar) {
+    r.domain("host");
+    r.policy_kind::<DiagGaussian>("DiagGaussian", "diag_gaussian");
+    r.ty::<Throw>("Throw").task_type::<Throw>("Throw");
+    r.func(
+        "diag_gaussian",
+        "diag_gaussian(mean, context_dim, std) -> DiagGaussian",
+        "π(θ|s) = N(a + A s, diag σ²) with A = 0",
+        |a: Dynamic, k: i64, s: Dynamic| -> RResult<DiagGaussian> {
+            guard(|| {
+                let k = usize::try_from(k)
+                    .map_err(|_| modpol::script::core::err("context_dim must not be negative"))?;
+                Ok(DiagGaussian::new(
+                    vector(&a, "mean")?,
+                    k,
+                    vector(&s, "std")?,
+                )?)
+            })
+        },
+    );
+    r.func(
+        "diag_rwr",
+        "diag_rwr(#{ beta, min_std }) -> Learner",
+        "reward-weighted regression with per-dimension variances",
+        |m: Map| -> RResult<LearnerValue> {
+            guard(|| {
+                let o = Opts::new(&m, "diag_rwr", &["beta", "min_std"])?;
+                Ok(LearnerValue(Box::new(DiagRwr::new(
+                    o.f64("beta", 0.5)?,
+                    o.f64("min_std", 1e-3)?,
+                )?)))
+            })
+        },
+    );
+    r.func(
+        "throw_task",
+        "throw_task() -> Throw",
+        "a ballistic throw to a target distance d ∈ [1, 3] m; θ = [speed, angle]",
+        || Throw { gravity: 9.81 },
+    );
 }

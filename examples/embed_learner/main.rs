@@ -8,56 +8,11 @@
 
 mod ext;
 
-use ext::{DiagGaussian, DiagRwr, Throw};
-use modpol::script::core::{guard, vector, Opts, RResult};
-use modpol::script::learn::LearnerValue;
 use modpol::Runtime;
-use rhai::{Dynamic, Map};
 
 fn main() {
     let mut rt = Runtime::new();
-    rt.extend(|r| {
-        r.domain("host");
-        r.policy_kind::<DiagGaussian>("DiagGaussian", "diag_gaussian");
-        r.ty::<Throw>("Throw").task_type::<Throw>("Throw");
-        r.func(
-            "diag_gaussian",
-            "diag_gaussian(mean, context_dim, std) -> DiagGaussian",
-            "π(θ|s) = N(a + A s, diag σ²) with A = 0",
-            |a: Dynamic, k: i64, s: Dynamic| -> RResult<DiagGaussian> {
-                guard(|| {
-                    let k = usize::try_from(k).map_err(|_| {
-                        modpol::script::core::err("context_dim must not be negative")
-                    })?;
-                    Ok(DiagGaussian::new(
-                        vector(&a, "mean")?,
-                        k,
-                        vector(&s, "std")?,
-                    )?)
-                })
-            },
-        );
-        r.func(
-            "diag_rwr",
-            "diag_rwr(#{ beta, min_std }) -> Learner",
-            "reward-weighted regression with per-dimension variances",
-            |m: Map| -> RResult<LearnerValue> {
-                guard(|| {
-                    let o = Opts::new(&m, "diag_rwr", &["beta", "min_std"])?;
-                    Ok(LearnerValue(Box::new(DiagRwr::new(
-                        o.f64("beta", 0.5)?,
-                        o.f64("min_std", 1e-3)?,
-                    )?)))
-                })
-            },
-        );
-        r.func(
-            "throw_task",
-            "throw_task() -> Throw",
-            "a ballistic throw to a target distance d ∈ [1, 3] m; θ = [speed, angle]",
-            || Throw { gravity: 9.81 },
-        );
-    });
+    rt.extend(ext::register);
     let dir = std::env::temp_dir().join("modpol_embed_learner");
     rt.scope_mut().push("DIR", dir.display().to_string());
     let script = r#"
