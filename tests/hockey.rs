@@ -224,17 +224,7 @@ fn the_blade_rides_on_the_ice_and_never_sinks() {
     ] {
         let mut th = task.demo_theta();
         th[i] += d;
-        let dmp = rig
-            .demo_dmp()
-            .with_params(
-                &th,
-                &[
-                    modpol::primitives::dmp::DmpParam::Goal,
-                    modpol::primitives::dmp::DmpParam::GoalVel,
-                    modpol::primitives::dmp::DmpParam::Tau,
-                ],
-            )
-            .unwrap();
+        let dmp = strike_dmp(rig, &th);
         let st = rig.strike(&dmp, None).unwrap();
         let lowest = st
             .arm
@@ -333,17 +323,7 @@ fn the_arm_decelerates_after_a_moving_end() {
     let rig = task.rig();
     let mut th = task.demo_theta();
     th[7] = 1.0; // a1 ends moving at 1 rad/s
-    let dmp = rig
-        .demo_dmp()
-        .with_params(
-            &th,
-            &[
-                modpol::primitives::dmp::DmpParam::Goal,
-                modpol::primitives::dmp::DmpParam::GoalVel,
-                modpol::primitives::dmp::DmpParam::Tau,
-            ],
-        )
-        .unwrap();
+    let dmp = strike_dmp(rig, &th);
     let st = rig.strike(&dmp, None).unwrap();
     let opts = rig.options();
     let h = opts.scene.dt / opts.scene.stick_substeps as f64;
@@ -394,17 +374,7 @@ fn joint_velocity_limits_are_enforced_and_reported() {
         o.terms
     );
     assert!(note(&o, "speed_limited").unwrap().contains("a1"));
-    let dmp = rig
-        .demo_dmp()
-        .with_params(
-            &th,
-            &[
-                modpol::primitives::dmp::DmpParam::Goal,
-                modpol::primitives::dmp::DmpParam::GoalVel,
-                modpol::primitives::dmp::DmpParam::Tau,
-            ],
-        )
-        .unwrap();
+    let dmp = strike_dmp(rig, &th);
     let st = rig.strike(&dmp, None).unwrap();
     let opts = rig.options();
     let h = opts.scene.dt / opts.scene.stick_substeps as f64;
@@ -710,4 +680,15 @@ fn the_task_model_reproduces_the_simulated_reward_from_recorded_stages() {
         assert_eq!(m.stages.len(), o.stages.len());
     }
     assert!(hits >= 1 && misses >= 1, "{hits} hits, {misses} misses");
+}
+
+/// The strike DMP for θ = [goals, final velocities, τ] (hockey_target's layout).
+fn strike_dmp(
+    rig: &modpol::task::hockey::HockeyRig,
+    th: &modpol::math::Vector,
+) -> modpol::primitives::dmp::Dmp {
+    use modpol::primitives::dmp::DmpParam;
+    rig.demo_dmp()
+        .with_params(th, &[DmpParam::Goal, DmpParam::GoalVel, DmpParam::Tau])
+        .unwrap()
 }

@@ -225,8 +225,7 @@ impl Learner for Cmaes {
         batch: &Batch,
         _cx: &mut UpdateContext<'_>,
     ) -> Result<Box<dyn Policy>> {
-        let p = expect_kind::<LinearGaussian>(policy, "cmaes", "linear_gaussian")?;
-        Ok(Box::new(self.update_linear(p, &batch.samples)?))
+        super::update_linear_gaussian(policy, batch, "cmaes", |p, s| self.update_linear(p, s))
     }
 
     crate::learner_plumbing!("CMA-ES");

@@ -67,6 +67,20 @@ impl<'a> UpdateContext<'a> {
     }
 }
 
+/// The body of [`Learner::update`] for a learner that fits linear-Gaussian
+/// policies from samples alone (REPS, RWR, CMA-ES): the policy as a
+/// [`LinearGaussian`] (an error naming `who` otherwise), then `fit` on the
+/// batch's samples.
+pub fn update_linear_gaussian(
+    policy: &dyn Policy,
+    batch: &Batch,
+    who: &str,
+    fit: impl FnOnce(&LinearGaussian, &samples::Samples) -> Result<LinearGaussian>,
+) -> Result<Box<dyn Policy>> {
+    let p = crate::policy::expect_kind::<LinearGaussian>(policy, who, "linear_gaussian")?;
+    Ok(Box::new(fit(p, &batch.samples)?))
+}
+
 /// A policy-search learner: one update maps a policy and a batch of rollouts
 /// drawn from it to a new policy.
 ///

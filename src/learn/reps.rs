@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 use crate::math::dual::{Dual, DualOptions};
 use crate::math::features::Features;
 use crate::policy::linear_gaussian::{LinearGaussian, WeightedMl};
-use crate::policy::{expect_kind, Policy};
+use crate::policy::Policy;
 use serde::{Deserialize, Serialize};
 
 /// The REPS learner; options are validated once in [`Reps::new`].
@@ -93,8 +93,7 @@ impl Learner for Reps {
         batch: &Batch,
         _cx: &mut UpdateContext<'_>,
     ) -> Result<Box<dyn Policy>> {
-        let p = expect_kind::<LinearGaussian>(policy, "reps", "linear_gaussian")?;
-        Ok(Box::new(self.update_linear(p, &batch.samples)?))
+        super::update_linear_gaussian(policy, batch, "reps", |p, s| self.update_linear(p, s))
     }
 
     crate::learner_plumbing!("REPS");

@@ -9,7 +9,7 @@ use super::{Batch, Learner, Stats, UpdateContext};
 use crate::error::{Error, Result};
 use crate::math::dual::{ess, kl_uniform, lse_weights};
 use crate::policy::linear_gaussian::{LinearGaussian, WeightedMl};
-use crate::policy::{expect_kind, Policy};
+use crate::policy::Policy;
 use serde::{Deserialize, Serialize};
 
 /// The RWR learner.
@@ -86,8 +86,7 @@ impl Learner for Rwr {
         batch: &Batch,
         _cx: &mut UpdateContext<'_>,
     ) -> Result<Box<dyn Policy>> {
-        let p = expect_kind::<LinearGaussian>(policy, "rwr", "linear_gaussian")?;
-        Ok(Box::new(self.update_linear(p, &batch.samples)?))
+        super::update_linear_gaussian(policy, batch, "rwr", |p, s| self.update_linear(p, s))
     }
 
     crate::learner_plumbing!("RWR");

@@ -42,6 +42,20 @@ pub struct ArmPath {
     pub floor_steps: usize,
 }
 
+impl ArmPath {
+    /// An empty path of a `dof`-joint arm with room for `n` steps.
+    pub fn with_capacity(n: usize, dof: usize) -> Self {
+        ArmPath {
+            poses: Vec::with_capacity(n),
+            clamped: vec![0; dof],
+            joints: Vec::with_capacity(n),
+            speed_limited: vec![0; dof],
+            floor_depth: 0.0,
+            floor_steps: 0,
+        }
+    }
+}
+
 /// A surface the tool cannot pass below (the ice): points of the tool (in the
 /// tool frame) that must stay at or above the height `z` of the surface.
 #[derive(Clone, Debug, PartialEq)]
@@ -79,14 +93,7 @@ impl Arm {
         }
         let n = ((until / dt).ceil() as usize).max(1);
         let t0 = traj.times()[0];
-        let mut out = ArmPath {
-            poses: Vec::with_capacity(n),
-            clamped: vec![0; dof],
-            joints: Vec::with_capacity(n),
-            speed_limited: vec![0; dof],
-            floor_depth: 0.0,
-            floor_steps: 0,
-        };
+        let mut out = ArmPath::with_capacity(n, dof);
         for k in 0..n {
             let mut q: Vec<f64> = traj.at(t0 + (k + 1) as f64 * dt)?.iter().copied().collect();
             for (j, (x, (lo, hi))) in q.iter_mut().zip(self.robot.limits()).enumerate() {

@@ -65,14 +65,7 @@ impl Arm {
             q_end[j] + v_end[j] * s - 0.5 * a * s * s
         };
         let n = m - 1 + n_brake;
-        let mut out = ArmPath {
-            poses: Vec::with_capacity(n),
-            clamped: vec![0; dof],
-            joints: Vec::with_capacity(n),
-            speed_limited: vec![0; dof],
-            floor_depth: 0.0,
-            floor_steps: 0,
-        };
+        let mut out = ArmPath::with_capacity(n, dof);
         let mut prev: Vec<f64> = pos.row(0).iter().copied().collect();
         for k in 1..=n {
             let mut q: Vec<f64> = if k < m {
