@@ -267,6 +267,48 @@ fn doc_lists_functions_grouped_by_domain() {
     );
 }
 
+/// `modpol doc` lists a task's scene options under its constructor, one line
+/// per key with its default; the keys listed are exactly the keys the
+/// constructor accepts (read from its unknown-option error).
+#[test]
+fn doc_lists_each_scene_option_the_constructor_accepts() {
+    let d = tempfile::tempdir().unwrap();
+    for ctor in ["hockey_target", "hockey_sequential", "tetherball"] {
+        let o = run(&["doc", ctor]);
+        assert!(o.status.success());
+        let out = text(&o.stdout);
+        let entry = out
+            .split("\n  ")
+            .position(|l| l.starts_with(&format!("{ctor}(#{{ options }})")))
+            .unwrap_or_else(|| panic!("no {ctor} entry in\n{out}"));
+        let listed: Vec<String> = out
+            .split("\n  ")
+            .skip(entry + 1)
+            .map_while(|l| l.strip_prefix("    ").filter(|l| !l.starts_with(' ')))
+            .map(|l| l.split(':').next().unwrap().trim().to_string())
+            .collect();
+        let f = script(
+            d.path(),
+            "bad.rhai",
+            &format!("{ctor}(#{{ no_such_key: 1 }});\n"),
+        );
+        let o = run(&["run", f.to_str().unwrap()]);
+        let err = text(&o.stderr);
+        let accepted: Vec<String> = err
+            .split("accepted options are: ")
+            .nth(1)
+            .unwrap_or_else(|| panic!("{err}"))
+            .lines()
+            .next()
+            .unwrap()
+            .split(", ")
+            .map(|k| k.trim().to_string())
+            .collect();
+        assert!(listed.len() >= 15, "{ctor}: {listed:?}");
+        assert_eq!(listed, accepted, "{ctor}");
+    }
+}
+
 #[test]
 fn wrong_subcommand_exits_2() {
     assert_eq!(run(&["frobnicate"]).status.code(), Some(2));

@@ -1,6 +1,7 @@
 //! DMP acceptance: imitation, new goals, temporal scaling, the final-velocity
 //! variant, rhythmic reproduction over several periods, and the θ interface.
 
+mod pictures;
 use modpol::math::{Matrix, Vector};
 use modpol::primitives::dmp::{Dmp, DmpKind, DmpOptions, DmpParam, RolloutSpec};
 use modpol::primitives::trajectory::Trajectory;
@@ -479,13 +480,13 @@ mod script {
                 p.display()
             ))
             .unwrap();
-        let svg = std::fs::read_to_string(&p).unwrap();
-        assert!(svg.contains("<svg") && svg.contains("q2"));
+        let svg = crate::pictures::assert_svg(&p, 10);
+        assert!(svg.contains("q2"), "the legend names the plotted DOF");
         let png = dir.path().join("t.png");
         let _ = rt
             .eval(&format!(r#"plot_trajectories(a, "{}");"#, png.display()))
             .unwrap();
-        assert!(std::fs::metadata(&png).unwrap().len() > 1000);
+        crate::pictures::assert_drawn(&png, None);
         let e = err_of(
             &mut rt,
             &format!(

@@ -4,6 +4,7 @@
 //! published implementations.
 
 mod common;
+mod pictures;
 use modpol::experiment::runner::{learn, LearnOptions};
 use modpol::learn::cmaes::Cmaes;
 use modpol::learn::crkr::{Crkr, CrkrParams};
@@ -453,8 +454,8 @@ fn script_bindings_cover_policies_learners_and_tasks() {
 #[test]
 fn the_benchmark_script_runs_in_reduced_mode() {
     let dir = common::run_script("reps_benchmark.rhai");
-    assert!(dir.path().join("reps_benchmark_quadratic.png").exists());
-    assert!(dir.path().join("reps_benchmark_sphere.png").exists());
+    pictures::assert_drawn(&dir.path().join("reps_benchmark_quadratic.png"), None);
+    pictures::assert_drawn(&dir.path().join("reps_benchmark_sphere.png"), None);
 }
 
 #[test]

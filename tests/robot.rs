@@ -2,6 +2,7 @@
 //! DH tables, Jacobians against finite differences, inverse kinematics, and
 //! malformed URDFs rejected with a reason.
 
+mod pictures;
 use modpol::sim::robot::{IkOptions, Robot};
 use nalgebra::{Matrix4, Vector3};
 
@@ -415,7 +416,7 @@ mod script {
         assert!((v[1].as_float().unwrap() - 0.7).abs() < 5e-3);
         assert!((v[2].as_float().unwrap() - 1.1).abs() < 5e-3);
         assert!(v[3].as_bool().unwrap());
-        assert!(std::fs::read_to_string(&svg).unwrap().contains("<svg"));
+        crate::pictures::assert_svg(&svg, 10);
     }
 
     #[test]

@@ -1,6 +1,8 @@
 //! Samples for policy search: one row per episode (or decision step) with its
-//! context s_i, parameters θ_i and return R_i, plus room for the next context
-//! s'_i and the decision step k_i that the sequential learner needs.
+//! context s_i, parameters θ_i and return R_i, plus optional fields for the
+//! next context s'_i and the decision step k_i of sequential decision
+//! problems (kept and checked, but no learner reads them yet: sequential REPS
+//! is planned).
 
 use crate::error::{Error, Result};
 use crate::math::{Matrix, Vector};

@@ -1,10 +1,11 @@
 //! Bindings of policy search: context features, the linear-Gaussian and CrKR
-//! policies, samples and the learners (REPS, CrKR, RWR, CMA-ES). Tasks,
-//! `learn` and `evaluate` are in the [`tasks`] submodule.
+//! policies, samples and the learners (REPS, CrKR, RWR, CMA-ES). `learn`,
+//! `evaluate` and the `Run` value are in the [`run`] submodule; the tasks
+//! they take are in `script::tasks`.
 
-mod tasks;
+mod run;
 
-pub use tasks::{RunValue, ScriptTask, ScriptTaskSpec, TaskValue};
+pub use run::RunValue;
 
 use super::core::{
     err, guard, matrix, num, type_name, vector, Opts, RResult, Registrar, ScriptEnv,
@@ -202,8 +203,7 @@ pub fn register(r: &mut Registrar) {
     register_features(r);
     register_policy(r);
     register_learners(r);
-    tasks::register_tasks(r);
-    tasks::register_learn(r);
+    run::register(r);
 }
 
 fn register_features(r: &mut Registrar) {

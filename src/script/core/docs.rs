@@ -12,6 +12,20 @@ pub struct DocEntry {
     pub signature: String,
     /// One line of help.
     pub help: String,
+    /// The options map the function takes, when it is declared as a table
+    /// (the scene options of the simulated tasks): one line per key.
+    pub options: Vec<OptionDoc>,
+}
+
+/// One key of a function's options map, as `modpol doc` lists it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OptionDoc {
+    /// The key, as scripts write it (`friction`).
+    pub key: String,
+    /// Its default as a script literal (`0.05`, `[2.3, 2.7, 3.1]`).
+    pub default: String,
+    /// One line saying what it is, with its unit.
+    pub doc: String,
 }
 
 /// The documentation of every registered function, in registration order.
@@ -73,6 +87,16 @@ impl Docs {
                     ));
                 } else {
                     out.push_str(&format!("  {:width$}    {}\n", e.signature, e.help));
+                }
+                let key_width = e
+                    .options
+                    .iter()
+                    .map(|o| o.key.len() + o.default.len() + 2)
+                    .max()
+                    .unwrap_or(0);
+                for o in &e.options {
+                    let kv = format!("{}: {}", o.key, o.default);
+                    out.push_str(&format!("      {kv:key_width$}    {}\n", o.doc));
                 }
             }
             out.push('\n');

@@ -19,7 +19,7 @@ mod opts;
 mod registrar;
 
 pub use convert::*;
-pub use docs::{DocEntry, Docs};
+pub use docs::{DocEntry, Docs, OptionDoc};
 pub use env::{with_thread_rng, ScriptEnv};
 pub use guard::{guard, install_panic_hook};
 pub use opts::Opts;

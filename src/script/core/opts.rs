@@ -44,6 +44,11 @@ impl Opts {
         }
     }
 
+    /// The name of the function whose options these are.
+    pub fn func(&self) -> &str {
+        &self.func
+    }
+
     fn what(&self, key: &str) -> String {
         format!("{}: option `{key}`", self.func)
     }

@@ -1,7 +1,7 @@
 //! Registration: [`Registrar`] registers a native function together with its
 //! line in `modpol doc`, and [`Saveables`] are the types `save`/`load` know.
 
-use super::docs::{DocEntry, Docs};
+use super::docs::{DocEntry, Docs, OptionDoc};
 use super::env::ScriptEnv;
 use rhai::{Dynamic, Engine, RhaiNativeFunc, Variant};
 use serde::de::DeserializeOwned;
@@ -105,7 +105,17 @@ impl<'a> Registrar<'a> {
             name: name.to_string(),
             signature: signature.to_string(),
             help: help.to_string(),
+            options: Vec::new(),
         });
+        self
+    }
+
+    /// Attach the table of options (key, default, doc line) to the entry
+    /// added last, so that `modpol doc` lists them under it.
+    pub fn with_options(&mut self, options: Vec<OptionDoc>) -> &mut Self {
+        if let Some(e) = self.docs.entries.last_mut() {
+            e.options = options;
+        }
         self
     }
 

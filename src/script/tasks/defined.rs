@@ -1,5 +1,6 @@
-//! Tasks as script values and the learning loop's bindings: script-defined
-//! tasks, the built-in benchmarks, `learn`, `evaluate` and the `Run` value.
+//! Tasks a script defines or picks from the built-in benchmarks, as one
+//! script value ([`TaskValue`]): `task(#{ ... })` with closures,
+//! `contextual_quadratic`, `contextual_nonlinear`, `sphere`, and their methods.
 //!
 //! Script-defined tasks hold Rhai closures. `learn`/`evaluate` wrap them into a
 //! [`ScriptTask`] that borrows the calling engine and the running AST for the
@@ -9,25 +10,21 @@
 //! (`core::with_thread_rng`), so `rand()`/`randn()` inside them are
 //! reproducible at any thread count.
 //!
-//! Tasks of other modules (robot hockey, tetherball, a host program's) become
-//! usable by `learn` through `Registrar::task_type`, which records them in the
-//! runtime's own kinds (`script::kinds`).
+//! Tasks of other modules (robot hockey, tetherball, a host program's) are
+//! recognised through the runtime's own kinds (`script::kinds`): `task_arg`
+//! accepts them too.
 
 use super::super::core::{
     err, guard, type_name, vector, with_thread_rng, Opts, RResult, Registrar, ScriptEnv,
 };
-use super::{policy_arg, policy_value, stats_map, LearnerValue};
-use crate::experiment::history::IterationRecord;
-use crate::experiment::runner::{evaluate, learn, LearnOptions, Run};
+use super::outcome::outcome_of;
 use crate::math::Vector;
 use crate::rng::Rng;
 use crate::task::benchmarks::Benchmark;
 use crate::task::{Outcome, Task};
 use rand::RngCore;
-use rhai::{Array, Dynamic, Engine, FnPtr, Map, NativeCallContext, AST};
+use rhai::{Dynamic, Engine, FnPtr, Map, NativeCallContext, AST};
 use std::sync::Arc;
-
-// ---------------------------------------------------------------- tasks ----
 
 /// A task as a script value: built in (any Rust [`Task`]) or defined by closures.
 #[derive(Clone)]
@@ -126,71 +123,7 @@ impl Task for ScriptTask<'_> {
     }
 }
 
-/// The outcome a reward closure returned: a number (the reward), or a map
-/// `#{ reward, terms: #{ name: number }, notes: #{ name: string } }` whose
-/// terms and notes the learning loop keeps in `run.history`.
-fn outcome_of(d: Dynamic) -> crate::Result<Outcome> {
-    // `key`: where in a returned map the number was (None: the result itself).
-    let number = |d: &Dynamic, key: Option<&str>| -> crate::Result<f64> {
-        let at = key.map(|k| format!(" for `{k}`")).unwrap_or_default();
-        let r = if let Some(x) = d.clone().try_cast::<f64>() {
-            x
-        } else if let Some(i) = d.clone().try_cast::<i64>() {
-            i as f64
-        } else {
-            return Err(crate::Error::invalid(format!(
-                "the reward closure returned a {} ({d}){at}, expected a number",
-                type_name(d)
-            )));
-        };
-        if r.is_finite() {
-            Ok(r)
-        } else {
-            Err(crate::Error::invalid(format!(
-                "the reward closure returned {r}{at}, expected a finite number"
-            )))
-        }
-    };
-    let Some(m) = d.clone().try_cast::<Map>() else {
-        return Ok(Outcome::from_reward(number(&d, None)?));
-    };
-    for k in m.keys() {
-        if !["reward", "terms", "notes"].contains(&k.as_str()) {
-            return Err(crate::Error::invalid(format!(
-                "the reward closure's map has the unknown key `{k}`; it may have reward, terms, notes"
-            )));
-        }
-    }
-    let reward = m.get("reward").ok_or_else(|| {
-        crate::Error::invalid("the reward closure returned a map without `reward`")
-    })?;
-    let mut out = Outcome::from_reward(number(reward, Some("reward"))?);
-    let sub = |key: &str| -> crate::Result<Option<Map>> {
-        match m.get(key) {
-            None => Ok(None),
-            Some(v) => v.clone().try_cast::<Map>().map(Some).ok_or_else(|| {
-                crate::Error::invalid(format!(
-                    "the reward closure's `{key}` must be a map, got {}",
-                    type_name(v)
-                ))
-            }),
-        }
-    };
-    if let Some(terms) = sub("terms")? {
-        for (k, v) in terms {
-            let x = number(&v, Some(&format!("terms.{k}")))?;
-            out.terms.push((k.to_string(), x));
-        }
-    }
-    if let Some(notes) = sub("notes")? {
-        for (k, v) in notes {
-            out.notes.push((k.to_string(), v.to_string()));
-        }
-    }
-    Ok(out)
-}
-
-fn task_arg(env: &ScriptEnv, d: &Dynamic) -> RResult<TaskValue> {
+pub(crate) fn task_arg(env: &ScriptEnv, d: &Dynamic) -> RResult<TaskValue> {
     if let Some(t) = d.clone().try_cast::<TaskValue>() {
         return Ok(t);
     }
@@ -206,7 +139,7 @@ fn task_arg(env: &ScriptEnv, d: &Dynamic) -> RResult<TaskValue> {
 }
 
 /// Run `f` with the task as a `&dyn Task` (a script task borrows `engine`).
-fn with_task<R>(
+pub(crate) fn with_task<R>(
     engine: &Engine,
     env: &ScriptEnv,
     t: &TaskValue,
@@ -295,78 +228,15 @@ fn benchmark(m: &Map, func: &str, env: &ScriptEnv) -> RResult<TaskValue> {
     Ok(TaskValue::Bench(Arc::new(t)))
 }
 
-// ------------------------------------------------------------------ runs ----
-
-/// The result of `learn` as a script value.
-#[derive(Clone)]
-pub struct RunValue(pub Arc<Run>);
-
-fn learn_opts(m: &Map, env: &ScriptEnv) -> RResult<LearnOptions> {
-    let o = Opts::new(
-        m,
-        "learn",
-        &[
-            "iterations",
-            "episodes",
-            "trials",
-            "seed",
-            "checkpoint",
-            "eval_episodes",
-            "label",
-        ],
-    )?;
-    let d = LearnOptions::default();
-    Ok(LearnOptions {
-        iterations: o.usize("iterations", d.iterations)?,
-        episodes: o.usize_opt("episodes")?,
-        trials: o.usize("trials", d.trials)?,
-        seed: env.seed_from(&o, "seed")?,
-        eval_episodes: o.usize("eval_episodes", d.eval_episodes)?,
-        checkpoint: o.string_opt("checkpoint")?.map(Into::into),
-        label: o.string_opt("label")?,
-        kinds: env.kinds().policies.clone(),
-    })
-}
-
-fn do_learn(
-    ctx: &NativeCallContext,
-    env: &ScriptEnv,
-    t: Dynamic,
-    p: Dynamic,
-    l: Dynamic,
-    m: Map,
-) -> RResult<RunValue> {
-    let task = task_arg(env, &t)?;
-    let policy = policy_arg(env, &p, "learn: the policy")?;
-    let learner = l.try_cast::<LearnerValue>().ok_or_else(|| {
-        err("learn: the third argument must be a learner (reps(), crkr(), rwr(), cmaes())")
-    })?;
-    let o = learn_opts(&m, env)?;
-    let run = with_task(ctx.engine(), env, &task, |tk| {
-        learn(tk, policy.as_ref(), learner.0.as_ref(), &o)
-    })?;
-    Ok(RunValue(Arc::new(run)))
-}
-
-fn do_evaluate(
-    ctx: &NativeCallContext,
-    env: &ScriptEnv,
-    t: Dynamic,
-    p: Dynamic,
-    m: Map,
-) -> RResult<f64> {
-    let task = task_arg(env, &t)?;
-    let policy = policy_arg(env, &p, "evaluate: the policy")?;
-    let o = Opts::new(&m, "evaluate", &["episodes", "seed"])?;
-    let episodes = o.usize("episodes", 100)?;
-    let seed = env.seed_from(&o, "seed")?;
-    Ok(with_task(ctx.engine(), env, &task, |tk| {
-        evaluate(tk, policy.as_ref(), episodes, seed)
-    })?)
+fn bench_of(t: &TaskValue) -> RResult<Arc<Benchmark>> {
+    match t {
+        TaskValue::Bench(b) => Ok(b.clone()),
+        _ => Err(err("only the benchmark tasks know their optimum")),
+    }
 }
 
 /// Register this domain's functions.
-pub(super) fn register_tasks(r: &mut Registrar) {
+pub(super) fn register(r: &mut Registrar) {
     r.ty::<TaskValue>("Task");
     r.func(
         "task",
@@ -491,188 +361,5 @@ pub(super) fn register_tasks(r: &mut Registrar) {
         "t.optimal_return() -> float",
         "the optimal expected return of a benchmark task",
         |t: &mut TaskValue| -> RResult<f64> { guard(|| Ok(bench_of(t)?.optimal_return())) },
-    );
-}
-
-/// An iteration's record as a script map (keys: iteration, interactions,
-/// episodes, mean_reward, terms, notes).
-fn record_map(h: &IterationRecord) -> Map {
-    let mut m = Map::new();
-    m.insert("iteration".into(), Dynamic::from_int(h.iteration as i64));
-    m.insert(
-        "interactions".into(),
-        Dynamic::from_int(h.interactions as i64),
-    );
-    m.insert("episodes".into(), Dynamic::from_int(h.episodes as i64));
-    m.insert("mean_reward".into(), Dynamic::from_float(h.mean_reward));
-    let terms: Map = h
-        .terms
-        .iter()
-        .map(|(k, v)| (k.as_str().into(), Dynamic::from_float(*v)))
-        .collect();
-    m.insert("terms".into(), Dynamic::from_map(terms));
-    let notes: Map = h
-        .notes
-        .iter()
-        .map(|(k, counts)| {
-            let c: Map = counts
-                .iter()
-                .map(|(v, n)| (v.as_str().into(), Dynamic::from_int(*n as i64)))
-                .collect();
-            (k.as_str().into(), Dynamic::from_map(c))
-        })
-        .collect();
-    m.insert("notes".into(), Dynamic::from_map(notes));
-    m
-}
-
-fn bench_of(t: &TaskValue) -> RResult<Arc<Benchmark>> {
-    match t {
-        TaskValue::Bench(b) => Ok(b.clone()),
-        _ => Err(err("only the benchmark tasks know their optimum")),
-    }
-}
-
-pub(super) fn register_learn(r: &mut Registrar) {
-    r.ty::<RunValue>("Run");
-    let env = r.env();
-    r.func(
-        "learn",
-        "learn(task, policy, learner, #{ iterations, episodes, trials, seed, checkpoint, eval_episodes, label }) -> Run",
-        "run the learning loop (trials and episodes in parallel, bit-identical at any thread count); resumes from checkpoint",
-        move |ctx: NativeCallContext, t: Dynamic, p: Dynamic, l: Dynamic, m: Map| -> RResult<RunValue> {
-            guard(|| do_learn(&ctx, &env, t, p, l, m))
-        },
-    );
-    let env = r.env();
-    r.func(
-        "learn",
-        "learn(task, policy, learner) -> Run",
-        "learn with default options (50 iterations, 1 trial)",
-        move |ctx: NativeCallContext, t: Dynamic, p: Dynamic, l: Dynamic| -> RResult<RunValue> {
-            guard(|| do_learn(&ctx, &env, t, p, l, Map::new()))
-        },
-    );
-    let env = r.env();
-    r.func(
-        "evaluate",
-        "evaluate(task, policy, #{ episodes, seed }) -> float",
-        "the mean return of the policy's mean action over episodes contexts (no exploration; 100 by default)",
-        move |ctx: NativeCallContext, t: Dynamic, p: Dynamic, m: Map| -> RResult<f64> {
-            guard(|| do_evaluate(&ctx, &env, t, p, m))
-        },
-    );
-    let env = r.env();
-    r.func(
-        "evaluate",
-        "evaluate(task, policy) -> float",
-        "evaluate with 100 episodes",
-        move |ctx: NativeCallContext, t: Dynamic, p: Dynamic| -> RResult<f64> {
-            guard(|| do_evaluate(&ctx, &env, t, p, Map::new()))
-        },
-    );
-    r.engine
-        .register_get("curve", |r: &mut RunValue| r.0.curve.clone());
-    let env = r.env();
-    r.engine
-        .register_get("policy", move |r: &mut RunValue| -> RResult<Dynamic> {
-            policy_value(&env, r.0.policy())
-        });
-    let env = r.env();
-    r.engine
-        .register_get("policies", move |r: &mut RunValue| -> RResult<Array> {
-            r.0.policies
-                .iter()
-                .map(|p| policy_value(&env, p.as_ref()))
-                .collect()
-        });
-    r.engine
-        .register_get("history", |r: &mut RunValue| -> Array {
-            r.0.merged_history()
-                .iter()
-                .map(|h| Dynamic::from_map(record_map(h)))
-                .collect()
-        });
-    r.engine
-        .register_get("trial_history", |r: &mut RunValue| -> Array {
-            r.0.history
-                .iter()
-                .map(|t| {
-                    Dynamic::from_array(
-                        t.iter().map(|h| Dynamic::from_map(record_map(h))).collect(),
-                    )
-                })
-                .collect()
-        });
-    r.doc(
-        "history",
-        "run.history -> array of maps",
-        "per iteration, what the rollouts produced, merged over trials: #{ iteration, interactions, episodes, mean_reward, terms: #{ name: mean }, notes: #{ key: #{ value: count } } }",
-    );
-    r.doc(
-        "trial_history",
-        "run.trial_history -> array",
-        "per trial, per iteration, the same records as run.history",
-    );
-    r.engine.register_get("stats", |r: &mut RunValue| -> Array {
-        r.0.mean_stats()
-            .iter()
-            .map(|s| Dynamic::from_map(stats_map(s)))
-            .collect()
-    });
-    r.engine
-        .register_get("trial_stats", |r: &mut RunValue| -> Array {
-            r.0.stats
-                .iter()
-                .map(|t| {
-                    Dynamic::from_array(t.iter().map(|s| Dynamic::from_map(stats_map(s))).collect())
-                })
-                .collect()
-        });
-    r.engine
-        .register_get("episodes", |r: &mut RunValue| r.0.episodes as i64);
-    r.doc(
-        "episodes",
-        "run.episodes -> int",
-        "the episodes per iteration the run used",
-    );
-    r.doc(
-        "curve",
-        "run.curve -> Curve",
-        "mean ± std over trials of the mean action's return vs real interactions",
-    );
-    r.doc(
-        "policy",
-        "run.policy -> policy",
-        "the final policy of the first trial",
-    );
-    r.doc(
-        "policies",
-        "run.policies -> array",
-        "the final policy of every trial",
-    );
-    r.doc(
-        "stats",
-        "run.stats -> array of maps",
-        "per iteration, the learner's statistics averaged over trials",
-    );
-    r.doc(
-        "trial_stats",
-        "run.trial_stats -> array",
-        "per trial, per iteration, the learner's statistics",
-    );
-    r.display(
-        "r",
-        "how a RunValue prints",
-        |r: &mut RunValue| {
-            let last = r.0.curve.mean.last().copied().unwrap_or(f64::NAN);
-            format!(
-                "Run(\"{}\", {} trials, {} points, final return {last:.4})",
-                r.0.curve.label,
-                r.0.policies.len(),
-                r.0.curve.len()
-            )
-        },
-        |r: &mut RunValue| format!("Run(\"{}\")", r.0.curve.label),
     );
 }

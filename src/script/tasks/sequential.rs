@@ -1,0 +1,133 @@
+//! The sequential hockey game's own methods: `horizon`, `step`,
+//! `final_reward`, `initial_step_policy` and `play` (one game of three strikes
+//! with a per-step policy).
+
+use super::super::core::{count, err, guard, type_name, vector, Opts, RResult, Registrar};
+use super::outcome::outcome_to_map;
+use super::simulated::std_of;
+use crate::policy::linear_gaussian::LinearGaussian;
+use crate::task::hockey::HockeySequential;
+use crate::task::SequentialTask;
+use rhai::{Array, Dynamic, Map};
+
+/// Register the sequential game's methods.
+pub(super) fn register(r: &mut Registrar) {
+    r.overload("horizon", |t: &mut HockeySequential| -> i64 {
+        t.horizon() as i64
+    });
+    r.doc(
+        "horizon",
+        "t.horizon() -> int",
+        "number of strikes per game (3)",
+    );
+    r.overload(
+        "step",
+        |t: &mut HockeySequential, k: Dynamic, s: Dynamic, theta: Dynamic| -> RResult<Map> {
+            guard(|| {
+                let k = count(&k, "step: k")?;
+                let s = vector(&s, "step: the context s")?;
+                let theta = vector(&theta, "step: theta")?;
+                let mut rng = crate::rng::from_seed(0);
+                let st = t.step(k, &s, &theta, &mut rng)?;
+                let mut m = Map::new();
+                m.insert("reward".into(), Dynamic::from_float(st.reward));
+                m.insert("next_context".into(), Dynamic::from(st.next_context));
+                m.insert("outcome".into(), outcome_to_map(&st.outcome).into());
+                Ok(m)
+            })
+        },
+    );
+    r.doc(
+        "step",
+        "t.step(k, s, theta) -> #{ reward, next_context, outcome }",
+        "one strike (k = 0, 1, 2) of the sequential game from target puck position s",
+    );
+    r.overload(
+        "final_reward",
+        |t: &mut HockeySequential, s: Dynamic| -> RResult<f64> {
+            guard(|| Ok(t.final_reward(&vector(&s, "final_reward: s")?)))
+        },
+    );
+    r.doc(
+        "final_reward",
+        "t.final_reward(s) -> float",
+        "the zone (1, 2, 3; 0 outside) of target puck position s",
+    );
+    let step_policy = |t: &mut HockeySequential, m: Map| -> RResult<LinearGaussian> {
+        guard(|| {
+            let o = Opts::new(&m, "initial_step_policy", &["std"])?;
+            Ok(t.initial_step_policy(&std_of(&o, 0.05)?)?)
+        })
+    };
+    r.overload("initial_step_policy", step_policy);
+    r.overload(
+        "initial_step_policy",
+        move |t: &mut HockeySequential| -> RResult<LinearGaussian> { step_policy(t, Map::new()) },
+    );
+    r.doc(
+        "initial_step_policy",
+        "t.initial_step_policy(#{ std: 0.05 }) -> LinearGaussian",
+        "per-strike policy N(demo joint goals, std^2 I) over a 2-D context (for t.play; no sequential learner exists yet)",
+    );
+    let env_play = r.env();
+    let play = move |t: &mut HockeySequential, pol: Dynamic, m: Map| -> RResult<Map> {
+        guard(|| {
+            let o = Opts::new(&m, "play", &["seed"])?;
+            let pol = pol.clone().try_cast::<LinearGaussian>().ok_or_else(|| {
+                err(format!(
+                    "play: expected a LinearGaussian per-step policy, got {}",
+                    type_name(&pol)
+                ))
+            })?;
+            let mut rng = crate::rng::from_seed(env_play.seed_from(&o, "seed")?);
+            let g = t.play(&pol, &mut rng)?;
+            let mut out = Map::new();
+            let ret: f64 = g.rewards.iter().sum::<f64>() + g.final_reward;
+            out.insert(
+                "contexts".into(),
+                g.contexts
+                    .into_iter()
+                    .map(Dynamic::from)
+                    .collect::<Array>()
+                    .into(),
+            );
+            out.insert(
+                "thetas".into(),
+                g.thetas
+                    .into_iter()
+                    .map(Dynamic::from)
+                    .collect::<Array>()
+                    .into(),
+            );
+            out.insert(
+                "rewards".into(),
+                g.rewards
+                    .into_iter()
+                    .map(Dynamic::from_float)
+                    .collect::<Array>()
+                    .into(),
+            );
+            out.insert("final_reward".into(), Dynamic::from_float(g.final_reward));
+            out.insert("total".into(), Dynamic::from_float(ret));
+            out.insert(
+                "outcomes".into(),
+                g.outcomes
+                    .iter()
+                    .map(|o| Dynamic::from(outcome_to_map(o)))
+                    .collect::<Array>()
+                    .into(),
+            );
+            Ok(out)
+        })
+    };
+    r.overload("play", play.clone());
+    r.overload(
+        "play",
+        move |t: &mut HockeySequential, pol: Dynamic| -> RResult<Map> { play(t, pol, Map::new()) },
+    );
+    r.doc(
+        "play",
+        "t.play(step_policy, #{ seed }) -> #{ contexts, thetas, rewards, final_reward, total, outcomes }",
+        "one game of three strikes with theta_k drawn from the per-step policy at context s_k",
+    );
+}
