@@ -190,14 +190,19 @@ fn cos_demo() -> Trajectory {
     Trajectory::new(times, pos).unwrap()
 }
 
+/// The peer library asks its final-velocity DMP for 0.015 on the one-sided
+/// finite difference; with the goal path of Mülling et al. 2013 (the
+/// boundary conditions in the attractor, F's target zero at both ends) ten
+/// bases give y(T) to 1.1e-4, ẏ(T) to 1.2e-3 and the second-order difference
+/// to 2.1e-3 at every τ and ġ here (the linearly moving goal was off by
+/// 0.06–0.13 in ẏ(T)), so the bounds are a small multiple of those.
 #[test]
-#[ignore = "item 2 of issue 12 unfinished: with second-order end differences y(T) is still off by 2.4e-3 at tau 0.5"]
 fn final_velocity_dmp_ends_with_the_asked_velocity_also_under_tau() {
     for f in [DmpFormulation::Ijspeert, DmpFormulation::Pastor] {
         let dmp = fit(&cos_demo(), DmpKind::FinalVelocity, f, 10);
         // The demonstration's own end velocity (0), not a one-sided
         // difference's −0.049.
-        assert!(dmp.goal_vel().amax() < 2e-3, "{:?}", dmp.goal_vel());
+        assert!(dmp.goal_vel().amax() < 1e-4, "{:?}", dmp.goal_vel());
         for tau in [0.5, 1.0, 2.0] {
             for gv in [0.0, 1.0, 2.0] {
                 let h = 0.01 * tau;
@@ -215,11 +220,11 @@ fn final_velocity_dmp_ends_with_the_asked_velocity_also_under_tau() {
                 for d in 0..2 {
                     let g = dmp.goal()[d];
                     let ctx = format!("{f:?} tau {tau} ġ {gv} d{d}");
-                    assert!((p[(k, d)] - g).abs() < 2e-3, "{ctx}: y(T) {}", p[(k, d)]);
-                    assert!((v[(k, d)] - gv).abs() < 5e-3, "{ctx}: ẏ(T) {}", v[(k, d)]);
+                    assert!((p[(k, d)] - g).abs() < 5e-4, "{ctx}: y(T) {}", p[(k, d)]);
+                    assert!((v[(k, d)] - gv).abs() < 2.5e-3, "{ctx}: ẏ(T) {}", v[(k, d)]);
                     // From the positions alone: the second-order backward difference.
                     let fd = (3.0 * p[(k, d)] - 4.0 * p[(k - 1, d)] + p[(k - 2, d)]) / (2.0 * h);
-                    assert!((fd - gv).abs() < 0.015, "{ctx}: finite difference {fd}");
+                    assert!((fd - gv).abs() < 5e-3, "{ctx}: finite difference {fd}");
                 }
             }
         }

@@ -8,9 +8,12 @@
 //! [`Dmp::params`] / [`Dmp::with_params`] pack the parts a learner may adapt into θ.
 //!
 //! Transformation system per degree of freedom, with τₑ the time constant:
-//!   τₑ ẏ = z,   τₑ ż = α(β(g_m − y) + τₑ ġ − z) + F,
-//! where g_m = g − ġ(τₑ − t) moves linearly and reaches g at t = τₑ (ġ = 0 and
-//! g_m = g for the discrete and rhythmic kinds).
+//!   τₑ ẏ = z,   τₑ ż = α(β(g_m − y) + τₑ ġ_m − z) + F + τₑ² g̈_m,
+//! where g_m(t) is the goal path (`dmp_goal.rs`): g_m = g for the discrete and
+//! rhythmic kinds; for the final-velocity kind the fifth-order polynomial of
+//! Mülling et al. 2013 from y₀ (at rest, with the demonstration's start
+//! acceleration) to g with velocity ġ and the demonstration's end
+//! acceleration at t = τₑ.
 //! Stroke movements: τₑ = τT (T the demonstration's duration), canonical phase
 //! x = exp(−αₓ t/τₑ) with αₓ = α/3, f = ψ(s)·w · x with Gaussian bases ψ spread
 //! evenly over s = −ln(x)/αₓ = t/τₑ ∈ [0, 1] (evenly spaced in time, which is
@@ -19,7 +22,8 @@
 //!   Ijspeert: F = f · (g − y₀)  (the movement is the demonstration mapped
 //!             affinely: scaled, mirrored; it vanishes as g → y₀),
 //!   Pastor:   F = f − αβ(g_m(0) − y₀) x  (Pastor et al. 2009: translated, never
-//!             degenerate, but not scaled or mirrored).
+//!             degenerate, but not scaled or mirrored; the final-velocity
+//!             kind's g_m(0) = y₀ already, so there F = f).
 //! Rhythmic movements: period τP, τₑ = τP/2π, von Mises bases over the phase
 //! t/(τP) (one period = 1), forcing F = ψ·w.
 
@@ -37,12 +41,17 @@ pub use params::DmpParam;
 #[path = "dmp_rollout.rs"]
 mod rollout;
 
+#[path = "dmp_goal.rs"]
+mod goal;
+use goal::{End, GoalPath};
+
 /// The three DMP formulations.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum DmpKind {
     /// Point-to-point movement that comes to rest at the goal.
     Discrete,
-    /// Hitting/batting: reaches the goal g with the final velocity ġ at t = τT.
+    /// Hitting/batting: reaches the goal g with the final velocity ġ at t = τT
+    /// (Mülling et al. 2013: the attractor follows a fifth-order goal path).
     FinalVelocity,
     /// Periodic movement around the goal (the centre of the oscillation).
     Rhythmic,
@@ -185,6 +194,13 @@ pub struct Dmp {
     start_vel: Vector,
     goal: Vector,
     goal_vel: Vector,
+    /// The demonstration's acceleration at its start and end (τ = 1): the
+    /// boundary accelerations of a final-velocity DMP's goal path (zero for
+    /// the other kinds, and in files saved before the goal path existed).
+    #[serde(default)]
+    start_acc: Vector,
+    #[serde(default)]
+    goal_acc: Vector,
     tau: f64,
     /// Stroke: the demonstration's duration T; rhythmic: the period P.
     period: f64,
@@ -291,6 +307,11 @@ impl Dmp {
         let row = |m: &[f64], k: usize| Vector::from_fn(dof, |d, _| m[d * n + k]);
         let start = row(y, 0);
         let kind = opts.kind;
+        let (start_acc, goal_acc) = if kind == DmpKind::FinalVelocity {
+            (row(&a, 0), row(&a, n - 1))
+        } else {
+            (Vector::zeros(dof), Vector::zeros(dof))
+        };
         let (basis, period, goal, goal_vel, start_vel) = match kind {
             DmpKind::Discrete | DmpKind::FinalVelocity => {
                 let goal_vel = if kind == DmpKind::FinalVelocity {
@@ -344,6 +365,8 @@ impl Dmp {
             start_vel,
             goal,
             goal_vel,
+            start_acc,
+            goal_acc,
             tau: 1.0,
             period,
             length: duration,
@@ -370,9 +393,10 @@ impl Dmp {
     /// sample adds its ψψᵀ (upper triangle) to one Gram matrix and ψ·F_d to
     /// each DOF's right-hand side, and one Cholesky factor solves for all DOFs.
     ///
-    /// Target F = τₑ² ÿ − α(β(g_m − y) + τₑ(ġ − ẏ)), minus the formulation's
-    /// own term (Pastor: + αβ(g_m(0) − y₀)x) and divided by its amplitude
-    /// (Ijspeert: g − y₀ for scaled DOFs); regressors ψ_i·x (strokes) or ψ_i.
+    /// Target F = τₑ² ÿ − α(β(g_m − y) + τₑ(ġ_m − ẏ)) − τₑ² g̈_m, minus the
+    /// formulation's own term (Pastor: + αβ(g_m(0) − y₀)x) and divided by its
+    /// amplitude (Ijspeert: g − y₀ for scaled DOFs); regressors ψ_i·x
+    /// (strokes) or ψ_i.
     fn regress(
         &self,
         times: &[f64],
@@ -388,8 +412,10 @@ impl Dmp {
         let (alpha, beta) = (self.alpha, self.beta);
         let t0 = times[0];
         let spacing = self.basis.uniform_spacing();
-        let goal_vel = self.goal_vel.as_slice();
-        let gm0: Vec<f64> = (0..dof).map(|d| self.moving_goal(d, 0.0, 1.0)).collect();
+        let paths: Vec<GoalPath> = (0..dof)
+            .map(|d| self.goal_path(d, self.start[d], self.goal[d], self.goal_vel[d], 1.0))
+            .collect();
+        let gm0: Vec<f64> = paths.iter().map(|p| p.at(0.0).0).collect();
         let inv_amp: Vec<f64> = (0..dof)
             .map(|d| 1.0 / self.amplitude(d, self.start[d], self.goal[d]))
             .collect();
@@ -403,9 +429,9 @@ impl Dmp {
             let sc = self.features(t, 1.0, spacing, &mut psi);
             for (d, fd) in f.iter_mut().enumerate() {
                 let i = d * n + k;
-                let gm = gm0[d] + goal_vel[d] * t;
+                let (gm, gmd, gmdd) = paths[d].at(t);
                 let mut target =
-                    te * te * a[i] - alpha * (beta * (gm - y[i]) + te * (goal_vel[d] - v[i]));
+                    te * te * (a[i] - gmdd) - alpha * (beta * (gm - y[i]) + te * (gmd - v[i]));
                 if pastor {
                     target += alpha * beta * (gm0[d] - self.start[d]) * sc;
                 }
@@ -464,9 +490,35 @@ impl Dmp {
         }
     }
 
-    /// g_m(t) = g − ġ(τₑ − t) for DOF d (just g when ġ = 0).
-    fn moving_goal(&self, d: usize, t: f64, tau: f64) -> f64 {
-        self.goal[d] - self.goal_vel[d] * (self.time_constant(tau) - t)
+    /// The goal path g_m(t) of DOF d for a rollout from y0 to `goal` with
+    /// final velocity `goal_vel` at temporal scaling τ: fixed for the
+    /// discrete and rhythmic kinds; for the final-velocity kind the quintic
+    /// whose boundary accelerations are the demonstration's, time-scaled by
+    /// 1/τ² and, for an amplitude-scaled DOF, scaled with (g − y₀) as the
+    /// forcing term is (so the Ijspeert rollout stays the demonstration
+    /// mapped affinely when ġ is mapped too).
+    fn goal_path(&self, d: usize, y0: f64, goal: f64, goal_vel: f64, tau: f64) -> GoalPath {
+        if self.kind != DmpKind::FinalVelocity {
+            return GoalPath::fixed(goal);
+        }
+        let te = self.time_constant(tau);
+        let scale = self.amplitude(d, y0, goal)
+            / self.amplitude(d, self.start[d], self.goal[d])
+            / (tau * tau);
+        let acc = |v: &Vector| v.get(d).copied().unwrap_or(0.0) * scale;
+        GoalPath::quintic(
+            te,
+            End {
+                pos: y0,
+                vel: 0.0,
+                acc: acc(&self.start_acc),
+            },
+            End {
+                pos: goal,
+                vel: goal_vel,
+                acc: acc(&self.goal_acc),
+            },
+        )
     }
 
     /// The factor of the forcing term for DOF d from start y0 to goal g:

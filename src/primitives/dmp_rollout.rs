@@ -1,7 +1,7 @@
 //! The DMP rollout: the transformation system integrated exactly, step by
 //! step, with the matrix exponential of the augmented linear system.
 
-use super::{check_vec, Dmp, DmpFormulation, DmpKind, RolloutSpec};
+use super::{check_vec, Dmp, DmpFormulation, DmpKind, GoalPath, RolloutSpec};
 use crate::error::{Error, Result};
 use crate::math::Matrix;
 use crate::primitives::trajectory::Trajectory;
@@ -10,7 +10,7 @@ impl Dmp {
     /// Integrate the DMP and return the movement, velocities filled in.
     ///
     /// The transformation system is linear in (y, ẏ) with a known input
-    /// u(t) = (αβ g_m(t) + ατₑ ġ + F(t))/τₑ², so each step is taken exactly
+    /// u(t) = (αβ g_m(t) + ατₑ ġ_m(t) + F(t))/τₑ² + g̈_m(t), so each step is taken exactly
     /// with the matrix exponential of the augmented system (first-order hold
     /// on u between grid points): no integration drift, stable for any step.
     /// Steps coarser than the bases are subdivided internally. The forcing
@@ -90,10 +90,13 @@ impl Dmp {
         let amp: Vec<f64> = (0..dof)
             .map(|d| dmp.amplitude(d, start[d], dmp.goal[d]))
             .collect();
+        let paths: Vec<GoalPath> = (0..dof)
+            .map(|d| self.goal_path(d, start[d], dmp.goal[d], dmp.goal_vel[d], tau))
+            .collect();
         let shift: Vec<f64> = (0..dof)
             .map(|d| {
                 if pastor {
-                    alpha * beta * (dmp.moving_goal(d, 0.0, tau) - start[d])
+                    alpha * beta * (paths[d].at(0.0).0 - start[d])
                 } else {
                     0.0
                 }
@@ -110,11 +113,10 @@ impl Dmp {
                 for (i, p) in psi.iter().enumerate() {
                     f += w[(d, i)] * p;
                 }
-                let gm = dmp.goal[d] - dmp.goal_vel[d] * (te - t);
-                out[d] = (alpha * beta * gm
-                    + alpha * te * dmp.goal_vel[d]
-                    + (f * amp[d] - shift[d]) * sc)
-                    / (te * te);
+                let (gm, gmd, gmdd) = paths[d].at(t);
+                out[d] = (alpha * beta * gm + alpha * te * gmd + (f * amp[d] - shift[d]) * sc)
+                    / (te * te)
+                    + gmdd;
             }
         };
         let rows = steps + 1;
