@@ -25,12 +25,12 @@ for g in 0..games {
     let game = task.play(step_policy, #{ seed: g });
     total += game.total;
     let last = game.contexts[game.contexts.len() - 1];
-    print(`  game ${g}: step rewards ${game.rewards}, target puck ends at (${last[0]}, ${last[1]}), zone ${game.final_reward}`);
+    print(`  game ${g}: step rewards ${fmt(game.rewards, 4)}, target puck ends at (${fmt(last[0], 4)}, ${fmt(last[1], 4)}), zone ${fmt(game.final_reward, 4)}`);
 }
-print(`  mean return over ${games} games: ${total / games}`);
+print(`  mean return over ${games} games: ${fmt(total / games, 4)}`);
 
 // The episodic view: the demonstration repeated three times, from the start box's centre.
 let o = task.rollout([1.75, 0.75], task.demo_theta());
-print(`  episodic demo: reward ${o.reward} (zone ${o.zone})`);
+print(`  episodic demo: reward ${fmt(o.reward, 4)} (zone ${o.zone})`);
 task.render(o, `${out}/hockey_sequential.png`);
 if !quick { task.animate(o, `${out}/hockey_sequential.gif`); }

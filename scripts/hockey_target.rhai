@@ -25,7 +25,7 @@ for bx in xs {
     for by in ys {
         let s = [bx, by, 0.5];
         let o = task.rollout(s, policy.mean(s));
-        print(`  b = (${bx}, ${by}): reward ${o.reward}  (min distance ${o.min_distance}, displacement error ${o.displacement_error}, stick hit ${o.stick_hit})`);
+        print(`  b = (${bx}, ${by}): reward ${fmt(o.reward, 4)}  (min distance ${fmt(o.min_distance, 4)} m, displacement error ${fmt(o.displacement_error, 4)} m, stick hit ${o.stick_hit})`);
         if best == () || o.reward > best.reward { best = o; }
     }
 }
@@ -46,4 +46,4 @@ for i in 0..n {
         if !quick { task.animate(o, `${out}/hockey_target_sample.gif`); }
     }
 }
-print(`  ${n} sampled strikes: mean reward ${total / n}, ${hits} hit the puck`);
+print(`  ${n} sampled strikes: mean reward ${fmt(total / n, 4)}, ${hits} hit the puck`);

@@ -7,13 +7,15 @@
 // is fitted to each set; A is conditioned on a new target, and A and B are
 // co-activated (product in weight space) so that one movement passes both.
 //
-//   modpol run scripts/promp_via_points.rhai            full run
-//   modpol run scripts/promp_via_points.rhai --quick    reduced (the test suite)
+//   modpol run scripts/promp_via_points.rhai              full run
+//   modpol run scripts/promp_via_points.rhai --quick      reduced (the test suite)
+//   ... --out=DIR                                         where the pictures go (default results/)
 
 let quick = ARGS.contains("--quick");
 let n_demos = if quick { 20 } else { 40 };
 let n_samples = if quick { 50 } else { 300 };
-let out = if quick { "target/promp_via_points" } else { "results/promp_via_points" };
+let out = "results";
+for a in ARGS { if a.starts_with("--out=") { out = a.sub_string(6); } }
 
 let arm = robot("planar7");
 let T = 1.0;
@@ -82,21 +84,21 @@ let both = pa * pb;
 let err_a = ee_error(arm, both.mean(t_a), via_a);
 let err_b = ee_error(arm, both.mean(t_b), via_b);
 let err_t = ee_error(arm, both.mean(T), target);
-print(`co-activated ProMP: end-effector error ${err_a * 1000.0} mm at via-point A (t = ${t_a}), `
-      + `${err_b * 1000.0} mm at via-point B (t = ${t_b}), ${err_t * 1000.0} mm at the target`);
-print(`conditioned A: final posture error ${(pa_new.mean(T) - q_new).norm()} rad`);
+print(`co-activated ProMP: end-effector error ${fmt(err_a * 1000.0, 3)} mm at via-point A (t = ${t_a}), `
+      + `${fmt(err_b * 1000.0, 3)} mm at via-point B (t = ${t_b}), ${fmt(err_t * 1000.0, 3)} mm at the target`);
+print(`conditioned A: final posture error ${fmt((pa_new.mean(T) - q_new).norm(), 3)} rad`);
 
 let sa = spreads(arm, pa, t_a, n_samples);
 let sb = spreads(arm, pb, t_b, n_samples);
-print(`at via-point A: end-effector std ${sa.ee * 1000.0} mm, joint std ${sa.joints} rad`);
-print(`at via-point B: end-effector std ${sb.ee * 1000.0} mm, joint std ${sb.joints} rad`);
+print(`at via-point A: end-effector std ${fmt(sa.ee * 1000.0, 3)} mm, joint std ${fmt(sa.joints, 3)} rad`);
+print(`at via-point B: end-effector std ${fmt(sb.ee * 1000.0, 3)} mm, joint std ${fmt(sb.joints, 3)} rad`);
 
 let times = linspace(0.0, T, 101).to_array();
-plot_promp([pa, pb, both], `${out}/promp.png`, #{
+plot_promp([pa, pb, both], `${out}/promp_via_points.png`, #{
     times: times, samples: 3, labels: ["A", "B", "A x B"] });
-plot_arm(arm, [both.sample(1, #{ seed: 5, times: times })[0]], `${out}/arm.png`,
+plot_arm(arm, [both.sample(1, #{ seed: 5, times: times })[0]], `${out}/promp_via_points_arm.png`,
          #{ every: 10, points: [via_a, via_b, target], title: "A x B" });
-print(`figures in ${out}/`);
+print(`wrote ${out}/promp_via_points.png and ${out}/promp_via_points_arm.png`);
 
 #{ err_a: err_a, err_b: err_b, err_target: err_t,
    ee_std_a: sa.ee, joint_std_a: sa.joints, ee_std_b: sb.ee, joint_std_b: sb.joints }

@@ -28,9 +28,10 @@ for eps in [0.5, 1.0] {
     });
     let c = run.curve;
     let last = c.len() - 1;
-    print(`REPS ε = ${eps}: expected return ${c.mean[0]} -> ${c.mean[last]} after ${c.x[last]} episodes (optimum ${task.optimal_return()})`);
+    // fmt(x, n): x with n significant digits; counts print as integers.
+    print(`REPS ε = ${eps}: expected return ${fmt(c.mean[0], 4)} -> ${fmt(c.mean[last], 4)} after ${c.x[last].to_int()} episodes (optimum ${fmt(task.optimal_return(), 4)})`);
     let s = run.stats[run.stats.len() - 1];
-    print(`    last update: η = ${s.eta}, KL = ${s.kl} (bound ${eps})`);
+    print(`    last update: η = ${fmt(s.eta, 4)}, KL = ${fmt(s.kl, 7)} (bound ${fmt(eps, 7)})`);
     curves.push(c);
 }
 plot_curves(curves, out + "/quickstart.png",
@@ -54,8 +55,8 @@ for k in 0..10 {
 }
 let p = promp_fit(demos, #{ basis: 10 });
 let q = p.condition(0.6, [1.5, 0.0], 1e-4);
-print(`ProMP: std at t = 0.6 before ${p.std(0.6)}, after conditioning ${q.std(0.6)}`);
-print(`       mean at t = 0.6 after conditioning ${q.mean(0.6)} (asked for [1.5, 0.0])`);
+print(`ProMP: std at t = 0.6 before ${fmt(p.std(0.6), 4)}, after conditioning ${fmt(q.std(0.6), 4)}`);
+print(`       mean at t = 0.6 after conditioning ${fmt(q.mean(0.6), 4)} (asked for [1.5, 0.0])`);
 plot_promp([p, q], out + "/quickstart_promp.png",
            #{ labels: ["demonstrations", "through a via-point"], via_points: [#{ t: 0.6, pos: [1.5, 0.0] }] });
 print(`wrote ${out}/quickstart_promp.png`);

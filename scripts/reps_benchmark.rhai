@@ -23,7 +23,7 @@ fn run(task, policy, learner, episodes, budget, trials, label) {
     let r = learn(task, policy, learner, #{ iterations: iterations, episodes: episodes,
                                           trials: trials, seed: 7, eval_episodes: 30, label: label });
     let c = r.curve;
-    print(`  ${label}: ${c.mean[0]} -> ${c.mean[c.len() - 1]} after ${c.x[c.len() - 1]} interactions`);
+    print(`  ${label}: ${fmt(c.mean[0], 4)} -> ${fmt(c.mean[c.len() - 1], 4)} after ${c.x[c.len() - 1].to_int()} interactions`);
     c
 }
 

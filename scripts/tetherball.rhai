@@ -22,8 +22,8 @@ print(`tetherball: θ has ${task.param_dim()} entries, no context`);
 let sides = [["demo", task.demo_theta()], ["mirrored", task.mirrored_theta()]];
 for side in sides {
     let o = task.rollout([], side[1]);
-    print(`  ${side[0]}: reward ${o.reward} rad/s, wound ${o.direction} (${o.winding} rad), first hit at ${o.hit_time} s`);
-    print(`    free string ${o.free_length} m of 1.1 m, ball top at most ${o.max_height} m, string stretch ${o.max_stretch * 100.0} %`);
+    print(`  ${side[0]}: reward ${fmt(o.reward, 4)} rad/s, wound ${o.direction} (${fmt(o.winding, 4)} rad), first hit at ${fmt(o.hit_time, 3)} s`);
+    print(`    free string ${fmt(o.free_length, 3)} m of 1.1 m, ball top at most ${fmt(o.max_height, 4)} m, string stretch ${fmt(o.max_stretch * 100.0, 3)} %`);
     task.render(o, `${out}/tetherball_${side[0]}.png`);
     if !quick && side[0] == "demo" { task.animate(o, `${out}/tetherball_demo.gif`); }
 }
@@ -46,5 +46,5 @@ for side in sides {
     let mean = total / n;
     let variance = if n > 1 { (squares - n * mean * mean) / (n - 1) } else { 0.0 };
     let sd = if variance > 0.0 { variance.sqrt() } else { 0.0 };
-    print(`  ${n} samples around the ${side[0]} θ: reward ${mean} ± ${sd} rad/s, highest ball top ${top} m, directions ${dirs}`);
+    print(`  ${n} samples around the ${side[0]} θ: reward ${fmt(mean, 4)} ± ${fmt(sd, 3)} rad/s, highest ball top ${fmt(top, 4)} m, directions ${dirs}`);
 }

@@ -366,3 +366,30 @@ fn error_in_an_imported_module_names_the_module() {
     assert!(err.contains(":2:"), "{err}");
     assert!(err.contains("m.rhai:2:"), "{err}");
 }
+
+/// Every script in `scripts/` keeps the output convention (`--quick`,
+/// `--out=DIR`, nothing written elsewhere, numbers people read): each one is
+/// run through `common::run_script`, which checks it, by some test.
+#[test]
+fn every_shipped_script_is_run_by_a_test_that_checks_its_outputs() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut tests = String::new();
+    for entry in std::fs::read_dir(root.join("tests")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "rs") {
+            tests += &std::fs::read_to_string(&path).unwrap();
+        }
+    }
+    let mut scripts = 0;
+    for entry in std::fs::read_dir(root.join("scripts")).unwrap() {
+        let name = entry.unwrap().file_name().into_string().unwrap();
+        if name.ends_with(".rhai") {
+            scripts += 1;
+            assert!(
+                tests.contains(&format!("run_script(\"{name}\")")),
+                "no test runs scripts/{name} through common::run_script"
+            );
+        }
+    }
+    assert!(scripts >= 6, "{scripts} scripts");
+}

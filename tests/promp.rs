@@ -12,6 +12,7 @@ use modpol::primitives::trajdist::TrajDist;
 use modpol::rng::from_seed;
 use modpol::Runtime;
 
+mod common;
 mod pictures;
 
 /// A known ProMP: `dof` DOFs, `b` bases, T = 1, correlated weights (so that
@@ -961,20 +962,42 @@ fn via_point_script_compiles() {
     assert!(errors.is_empty(), "{errors:?}");
 }
 
-/// Item 7: the co-activated ProMP passes both via-points within 1 cm.
+/// Item 7: the co-activated ProMP passes both via-points within 1 cm, as the
+/// script prints it when run as a user does; its pictures decode.
 #[test]
 fn via_point_script_quick() {
-    let mut rt = Runtime::new();
-    rt.set_args(&["--quick".to_string()]);
-    let out = rt
-        .run_file(std::path::Path::new(VIA_SCRIPT))
-        .unwrap_or_else(|e| panic!("{}", e.message));
-    let m: rhai::Map = out.cast();
-    let get = |k: &str| m[k].as_float().unwrap();
-    assert!(get("err_a") < 0.01, "via-point A error {} m", get("err_a"));
-    assert!(get("err_b") < 0.01, "via-point B error {} m", get("err_b"));
+    let run = common::run_script("promp_via_points.rhai");
+    let out = &run.stdout;
+    let line = |start: &str| {
+        out.lines()
+            .find(|l| l.starts_with(start))
+            .unwrap_or_else(|| panic!("no line `{start}…` in\n{out}"))
+    };
+    let co = line("co-activated ProMP:");
+    let (err_a, err_b) = (
+        number_before(co, " mm at via-point A"),
+        number_before(co, " mm at via-point B"),
+    );
+    assert!(err_a < 10.0, "via-point A error {err_a} mm");
+    assert!(err_b < 10.0, "via-point B error {err_b} mm");
     // Joint coupling: the end effector varies much less than the joints.
-    assert!(get("ee_std_a") < 0.2 * get("joint_std_a"));
+    let a = line("at via-point A:");
+    let (ee_mm, joint_rad) = (number_before(a, " mm, joint std"), number_before(a, " rad"));
+    assert!(ee_mm / 1000.0 < 0.2 * joint_rad, "{a}");
+    for f in ["promp_via_points.png", "promp_via_points_arm.png"] {
+        pictures::assert_drawn(&run.path().join(f), None);
+    }
+}
+
+/// The number printed just before `key` in `line`.
+fn number_before(line: &str, key: &str) -> f64 {
+    let end = line
+        .find(key)
+        .unwrap_or_else(|| panic!("no `{key}` in {line}"));
+    let start = line[..end].rfind(' ').map_or(0, |i| i + 1);
+    line[start..end]
+        .parse()
+        .unwrap_or_else(|e| panic!("`{}` before `{key}`: {e}", &line[start..end]))
 }
 
 /// The via-point experiment in Rust (the script does the same through Rhai):

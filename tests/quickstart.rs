@@ -1,26 +1,16 @@
 //! The README's demo, run as a newcomer would (reduced mode): it must print
 //! what it learned and write its pictures.
 
-use std::process::Command;
-
+mod common;
 mod pictures;
 
 #[test]
 fn quickstart_runs_learns_and_draws() {
-    let d = tempfile::tempdir().unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_modpol"))
-        .args(["--quiet", "run", "scripts/quickstart.rhai", "--quick"])
-        .arg(format!("--out={}", d.path().display()))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}\n{}",
-        stdout,
-        String::from_utf8_lossy(&out.stderr)
-    );
+    // Run as the README says (reduced mode, pictures into a fresh folder);
+    // run_script also checks that nothing is written elsewhere and that every
+    // printed number has at most 7 significant digits.
+    let run = common::run_script("quickstart.rhai");
+    let stdout = &run.stdout;
     // REPS improves on the initial policy and its KL sits at the bound.
     let line = stdout
         .lines()
@@ -32,8 +22,8 @@ fn quickstart_runs_learns_and_draws() {
         .collect();
     let (first, last) = (nums[1], nums[2]);
     assert!(last > first + 5.0 && last < 0.0, "{line}");
-    // Each run's last update reports its KL next to its bound; the dual is
-    // solved to |ε − KL| ≤ 1e-9, and the printed KL carries every digit.
+    // Each run's last update reports its KL next to its bound, printed to 7
+    // significant digits (a step of 1e-7 at the bound).
     let bounds: Vec<(f64, f64)> = stdout
         .lines()
         .filter(|l| l.contains("last update:"))
@@ -45,7 +35,7 @@ fn quickstart_runs_learns_and_draws() {
         assert!((kl - eps).abs() < 1e-6, "KL {kl} for the bound {eps}");
     }
     for f in ["quickstart.png", "quickstart_promp.png"] {
-        pictures::assert_drawn(&d.path().join(f), None);
+        pictures::assert_drawn(&run.path().join(f), None);
     }
 }
 
@@ -60,4 +50,27 @@ fn number_after(line: &str, key: &str) -> f64 {
     rest[..end]
         .parse()
         .unwrap_or_else(|e| panic!("`{}` after `{key}`: {e}", &rest[..end]))
+}
+
+/// The check on printed numbers fails on what the quickstart printed before
+/// `fmt` (a float with every digit) and passes on counts, vectors, exponents.
+#[test]
+fn long_floats_fail_the_readable_numbers_check() {
+    let before =
+        "expected return -17.267339774998277 -> -0.000000001706322135435988 after 4000.0 episodes";
+    assert!(
+        std::panic::catch_unwind(|| common::assert_readable_numbers("before", before)).is_err()
+    );
+    assert_eq!(
+        common::number_tokens(before),
+        ["17.267339774998277", "0.000000001706322135435988", "4000.0"]
+    );
+    common::assert_readable_numbers(
+        "after",
+        "return -17.27 -> -1.706e-9 after 4000 episodes, [0.2818, 0.1128] at t = 0.6.",
+    );
+    assert_eq!(
+        common::number_tokens("a 1.5e-9, [2, 3.25] at t = 0.6."),
+        ["1.5e-9", "2", "3.25", "0.6"]
+    );
 }

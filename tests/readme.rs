@@ -17,7 +17,10 @@ fn repo_file(name: &str) -> String {
 /// The commands of the README's first shell block.
 fn getting_started() -> Vec<String> {
     let readme = repo_file("README.md");
-    let start = readme.find("```sh\n").expect("the README has a ```sh block") + 6;
+    let start = readme
+        .find("```sh\n")
+        .expect("the README has a ```sh block")
+        + 6;
     let end = start + readme[start..].find("```").unwrap();
     readme[start..end]
         .lines()
@@ -51,7 +54,16 @@ fn the_readme_gives_the_run_and_test_commands_in_one_block_and_ci_runs_them() {
 /// Every package's features as `cargo tree` resolves them for the given edges.
 fn features(edges: &str) -> BTreeMap<String, String> {
     let out = Command::new(env!("CARGO"))
-        .args(["tree", "--offline", "--prefix", "none", "-f", "{p} [{f}]", "-e", edges])
+        .args([
+            "tree",
+            "--offline",
+            "--prefix",
+            "none",
+            "-f",
+            "{p} [{f}]",
+            "-e",
+            edges,
+        ])
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
         .expect("cargo tree runs");

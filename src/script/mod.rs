@@ -15,6 +15,7 @@ pub mod io;
 pub mod kinds;
 pub mod learn;
 pub mod linalg;
+pub mod numbers;
 pub mod plot;
 pub mod promp;
 pub mod registrar_ext;
@@ -353,6 +354,7 @@ impl Default for Runtime {
 
 /// Register every domain, in the order `modpol doc` lists them.
 fn register_all(r: &mut Registrar) {
+    numbers::register(r);
     linalg::register(r);
     io::register(r);
     plot::register(r);

@@ -1,19 +1,112 @@
 //! Helpers shared by the integration tests.
+#![allow(dead_code)] // each test file uses its own part of these
 
-use modpol::Runtime;
+use std::path::Path;
+use std::process::Command;
 
-/// Run `scripts/<name>` in its reduced mode (`--quick`), writing its pictures
-/// and files into a fresh temporary folder, which is returned.
-pub fn run_script(name: &str) -> tempfile::TempDir {
-    let dir = tempfile::tempdir().unwrap();
-    let mut rt = Runtime::new();
-    rt.set_args(&[
-        "--quick".to_string(),
-        format!("--out={}", dir.path().display()),
-    ]);
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let _ = rt
-        .run_file(&root.join("scripts").join(name))
-        .unwrap_or_else(|e| panic!("{name}: {e}"));
-    dir
+/// A shipped script's run: the folder it wrote its outputs to, and what it printed.
+pub struct ScriptRun {
+    /// The `--out=DIR` folder (removed when this value drops).
+    pub out: tempfile::TempDir,
+    /// Everything the script printed.
+    pub stdout: String,
+}
+
+impl ScriptRun {
+    /// The output folder.
+    pub fn path(&self) -> &Path {
+        self.out.path()
+    }
+}
+
+/// Run `scripts/<name>` as a user does, `modpol run scripts/<name> --quick
+/// --out=DIR`, from an empty working folder, and check the output convention
+/// every shipped script keeps: it succeeds, it writes into DIR and nowhere
+/// else (the working folder stays empty), and every number it prints has at
+/// most 7 significant digits.
+pub fn run_script(name: &str) -> ScriptRun {
+    let out = tempfile::tempdir().unwrap();
+    let cwd = tempfile::tempdir().unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scripts")
+        .join(name);
+    let o = Command::new(env!("CARGO_BIN_EXE_modpol"))
+        .args(["--quiet", "run"])
+        .arg(&script)
+        .arg("--quick")
+        .arg(format!("--out={}", out.path().display()))
+        .current_dir(cwd.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        o.status.success(),
+        "{name} failed:\n{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let stray: Vec<_> = std::fs::read_dir(cwd.path())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert!(stray.is_empty(), "{name} wrote outside --out: {stray:?}");
+    assert!(
+        std::fs::read_dir(out.path()).unwrap().next().is_some(),
+        "{name} wrote nothing into --out"
+    );
+    // The output folder's name is random; the numbers are the script's.
+    let printed = stdout.replace(&out.path().display().to_string(), "DIR");
+    assert_readable_numbers(name, &printed);
+    ScriptRun { out, stdout }
+}
+
+/// Every number in `text` (a run of digits with an optional point, sign and
+/// exponent) has at most 7 significant digits.
+pub fn assert_readable_numbers(name: &str, text: &str) {
+    for (i, line) in text.lines().enumerate() {
+        for token in number_tokens(line) {
+            let mantissa = token.split(['e', 'E']).next().unwrap();
+            let figures = mantissa
+                .chars()
+                .filter(char::is_ascii_digit)
+                .skip_while(|c| *c == '0')
+                .count();
+            assert!(
+                figures <= 7,
+                "{name}, line {}: `{token}` has {figures} significant digits (at most 7): {line}",
+                i + 1
+            );
+        }
+    }
+}
+
+/// The numbers in a line, as written: digits, at most one point, and an
+/// exponent (`1.5e-9`) when one follows.
+pub fn number_tokens(line: &str) -> Vec<&str> {
+    let b = line.as_bytes();
+    let mut tokens = Vec::new();
+    let mut i = 0;
+    while i < b.len() {
+        if !b[i].is_ascii_digit() {
+            i += 1;
+            continue;
+        }
+        let start = i;
+        while i < b.len() && (b[i].is_ascii_digit() || b[i] == b'.') {
+            i += 1;
+        }
+        if i + 1 < b.len() && (b[i] == b'e' || b[i] == b'E') {
+            let mut j = i + 1;
+            if j < b.len() && (b[j] == b'-' || b[j] == b'+') {
+                j += 1;
+            }
+            if j < b.len() && b[j].is_ascii_digit() {
+                while j < b.len() && b[j].is_ascii_digit() {
+                    j += 1;
+                }
+                i = j;
+            }
+        }
+        tokens.push(line[start..i].trim_end_matches('.'));
+    }
+    tokens
 }
