@@ -151,3 +151,141 @@ fn the_picture_check_rejects_a_blank_or_nearly_blank_image() {
     assert_eq!(m.colours, 2);
     assert!(m.ink > 0.0 && m.ink < 0.01, "ink {}", m.ink);
 }
+
+/// The numbers written as `<text>` in an SVG picture.
+fn svg_numbers(svg: &str) -> Vec<String> {
+    svg.split("<text")
+        .skip(1)
+        .filter_map(|t| {
+            let body = t.split_once('>')?.1.split("</text>").next()?.trim();
+            body.parse::<f64>().ok().map(|_| body.to_string())
+        })
+        .collect()
+}
+
+/// Interaction counts tick as integers (`500`, not `500.0`), other ticks
+/// have at most 4 significant digits, and the tick at zero of a range of
+/// 1e-9 is `0` (plotters computes it as −4e-25).
+#[test]
+fn curve_ticks_are_integers_and_short_numbers() {
+    let d = tempfile::tempdir().unwrap();
+    let svg = d.path().join("c.svg");
+    let mut rt = Runtime::new();
+    let _ = rt.eval(&format!(
+        r#"plot_curves([curve(#{{ label: "REPS", x: [0, 250, 500, 750, 1000],
+                mean: [-3e-9, -2e-9, -1e-9, -5e-10, -2e-10], std: [1e-10, 1e-10, 1e-10, 1e-10, 1e-10] }})], "{}");"#,
+        svg.display()
+    ))
+    .unwrap();
+    let nums = svg_numbers(&std::fs::read_to_string(&svg).unwrap());
+    assert!(nums.len() >= 10, "{nums:?}");
+    for n in &nums {
+        let mantissa = n.split('e').next().unwrap();
+        let figures = mantissa
+            .chars()
+            .filter(char::is_ascii_digit)
+            .skip_while(|c| *c == '0')
+            .count();
+        assert!(figures <= 4 && !n.ends_with(".0"), "tick `{n}` in {nums:?}");
+    }
+    for want in ["0", "500", "1000", "-1e-9"] {
+        assert!(nums.iter().any(|n| n == want), "no tick {want}: {nums:?}");
+    }
+}
+
+/// A drawn band: per x, the pixel interval from its upper to its lower edge.
+struct Band(Vec<(f64, f64, f64)>);
+
+/// The bands (filled polygons at opacity 0.2) and the legend frames (black
+/// unfilled rectangles) of an SVG picture by plotters.
+fn bands_and_legends(svg: &str) -> (Vec<Band>, Vec<[f64; 4]>) {
+    let attr = |tag: &str, key: &str| -> Option<String> {
+        let i = tag.find(&format!(" {key}=\""))? + key.len() + 3;
+        Some(tag[i..].split('"').next()?.to_string())
+    };
+    let mut bands = Vec::new();
+    for tag in svg.split("<polygon").skip(1) {
+        let tag = tag.split('>').next().unwrap();
+        if attr(tag, "opacity").as_deref() != Some("0.2") {
+            continue;
+        }
+        let pts: Vec<(f64, f64)> = attr(tag, "points")
+            .unwrap()
+            .split_whitespace()
+            .map(|p| {
+                let (x, y) = p.split_once(',').unwrap();
+                (x.parse().unwrap(), y.parse().unwrap())
+            })
+            .collect();
+        // Upper edge left to right, then the lower edge back.
+        let n = pts.len() / 2;
+        let spans = (0..n)
+            .map(|i| {
+                let (x, a) = pts[i];
+                let b = pts[pts.len() - 1 - i].1;
+                (x, a.min(b), a.max(b))
+            })
+            .collect();
+        bands.push(Band(spans));
+    }
+    let mut legends = Vec::new();
+    for tag in svg.split("<rect").skip(1) {
+        let tag = tag.split('>').next().unwrap();
+        if attr(tag, "fill").as_deref() == Some("none")
+            && attr(tag, "stroke").as_deref() == Some("#000000")
+        {
+            let v = |k: &str| attr(tag, k).unwrap().parse::<f64>().unwrap();
+            let r = [v("x"), v("y"), v("width"), v("height")];
+            legends.push(r);
+        }
+    }
+    (bands, legends)
+}
+
+/// ProMP legends sit where they cover no band: for a rising and a falling
+/// DOF in the corner the band leaves free, and for bands that fill every
+/// corner in a strip the y range opens above the data.
+#[test]
+fn promp_legends_cover_no_band() {
+    let d = tempfile::tempdir().unwrap();
+    let mut rt = Runtime::new();
+    let (diagonal, wide) = (d.path().join("diagonal.svg"), d.path().join("wide.svg"));
+    let _ = rt.eval(&format!(
+        r#"
+        seed(2);
+        let rising = [];
+        let flat = [];
+        for k in 0..10 {{
+            let times = []; let a = []; let b = [];
+            let amp = 1.0 + 0.2 * randn();
+            let c = randn();
+            for i in 0..=50 {{
+                let t = i / 50.0; times.push(t);
+                a.push([amp * t, amp * (1.0 - t)]);
+                b.push([c + 0.01 * t, c]);
+            }}
+            rising.push(trajectory(times, a));
+            flat.push(trajectory(times, b));
+        }}
+        plot_promp([promp_fit(rising, #{{ basis: 8 }})], "{}", #{{ labels: ["a label long enough to matter"] }});
+        plot_promp([promp_fit(flat, #{{ basis: 8 }})], "{}", #{{ labels: ["a label long enough to matter"] }});
+        "#,
+        diagonal.display(),
+        wide.display()
+    ))
+    .unwrap();
+    for path in [&diagonal, &wide] {
+        let (bands, legends) = bands_and_legends(&std::fs::read_to_string(path).unwrap());
+        assert_eq!((bands.len(), legends.len()), (2, 2), "{}", path.display());
+        for (band, [x, y, w, h]) in bands.iter().zip(&legends) {
+            for &(bx, top, bottom) in &band.0 {
+                assert!(
+                    bx < *x || bx > x + w || bottom < *y || top > y + h,
+                    "{}: the legend {:?} covers the band at x = {bx} ({top}..{bottom})",
+                    path.display(),
+                    [x, y, w, h]
+                );
+            }
+        }
+    }
+}

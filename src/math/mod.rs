@@ -4,6 +4,7 @@
 
 pub mod dual;
 pub mod features;
+pub mod format;
 pub mod gaussian;
 pub mod linalg;
 

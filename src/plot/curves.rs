@@ -1,7 +1,10 @@
 //! Learning-curve plots: mean ± std bands of several curves in distinct
 //! colours, with a legend, on a linear or logarithmic interaction axis.
 
-use super::{draw_err, padded_range, palette, save_figure, Figure};
+use super::{
+    axis_label, chart_spans, count_tick_label, draw_err, free_corner, headroom, legend_size,
+    padded_range, palette, save_figure, Figure,
+};
 use crate::error::{Error, Result};
 use crate::experiment::curve::Curve;
 use plotters::coord::Shift;
@@ -62,12 +65,31 @@ impl Figure for CurvesFigure<'_> {
             .x_label_area_size(45)
             .y_label_area_size(70);
         // Each arm draws the same series; only the coordinate type differs.
+        let spans = drawn_spans(self.curves, self.opts.log_x);
+        let y_label = axis_label(y1 - y0);
+        let labels: Vec<String> = self.curves.iter().map(|c| c.label.clone()).collect();
+        let legend = legend_size(&labels, &("sans-serif", 15).into_font().into());
+        // The legend goes to a corner that covers no band; when every corner
+        // covers some, the y range grows at the top to make room for it.
         macro_rules! series {
-            ($ctx:expr) => {{
-                let mut ctx = $ctx;
+            ($build:expr) => {{
+                let mut build = $build;
+                let mut ctx = build(y1).map_err(draw_err)?;
+                let (area, px) = chart_spans(&ctx, &spans);
+                let corner = match free_corner(area, legend, &px) {
+                    Some(c) => c,
+                    None => {
+                        root.fill(&WHITE).map_err(draw_err)?;
+                        ctx = build(headroom(y0, y1, area.1, legend.1)).map_err(draw_err)?;
+                        SeriesLabelPosition::UpperRight
+                    }
+                };
+                // Interaction counts are whole numbers: integer ticks only.
                 ctx.configure_mesh()
                     .x_desc(&self.opts.xlabel)
                     .y_desc(&self.opts.ylabel)
+                    .x_label_formatter(&count_tick_label)
+                    .y_label_formatter(&y_label)
                     .label_style(("sans-serif", 14))
                     .draw()
                     .map_err(draw_err)?;
@@ -105,7 +127,7 @@ impl Figure for CurvesFigure<'_> {
                     .background_style(WHITE.mix(0.85))
                     .border_style(BLACK)
                     .label_font(("sans-serif", 15))
-                    .position(SeriesLabelPosition::LowerRight)
+                    .position(corner)
                     .draw()
                     .map_err(draw_err)?;
             }};
@@ -123,14 +145,40 @@ impl Figure for CurvesFigure<'_> {
                 x0 = 1.0;
             }
             x1 = x1.max(x0 * 10.0);
-            series!(chart
-                .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
-                .map_err(draw_err)?);
+            series!(|top: f64| chart.build_cartesian_2d((x0..x1).log_scale(), y0..top));
         } else {
-            series!(chart.build_cartesian_2d(x0..x1, y0..y1).map_err(draw_err)?);
+            series!(|top: f64| chart.build_cartesian_2d(x0..x1, y0..top));
         }
         Ok(())
     }
+}
+
+/// What the curves draw, as vertical spans (x, mean − std, mean + std) at
+/// each point and 15 places between neighbours (a segment may cross a corner
+/// between its points; on a log axis the places are spaced evenly in log x,
+/// as the segment is drawn straight in pixels).
+fn drawn_spans(curves: &[Curve], log_x: bool) -> Vec<(f64, f64, f64)> {
+    let mut spans = Vec::new();
+    for c in curves {
+        let at = |i: usize| (c.x[i], c.mean[i] - c.std[i], c.mean[i] + c.std[i]);
+        for i in 0..c.x.len() {
+            let (x, lo, hi) = at(i);
+            spans.push((x, lo, hi));
+            if i + 1 < c.x.len() {
+                let (x2, lo2, hi2) = at(i + 1);
+                for k in 1..16 {
+                    let f = k as f64 / 16.0;
+                    let xf = if log_x && x > 0.0 && x2 > 0.0 {
+                        x * (x2 / x).powf(f)
+                    } else {
+                        x + f * (x2 - x)
+                    };
+                    spans.push((xf, lo + f * (lo2 - lo), hi + f * (hi2 - hi)));
+                }
+            }
+        }
+    }
+    spans
 }
 
 /// Draw learning curves (mean ± std bands, legend) into a PNG or SVG file.

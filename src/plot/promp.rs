@@ -2,6 +2,7 @@
 //! panel per degree of freedom, with a few sampled movements and the
 //! via-points marked. PNG or SVG by the file extension.
 
+use super::{axis_label, chart_spans, free_corner, headroom, legend_size, tick_label};
 use crate::error::{Error, Result};
 use crate::math::Vector;
 use crate::primitives::promp::ProMp;
@@ -209,14 +210,38 @@ fn draw<DB: DrawingBackend>(
         if t1 <= t0 {
             t1 = t0 + 1.0;
         }
-        let mut chart = ChartBuilder::on(panel)
-            .margin(8)
-            .caption(format!("DOF {d}"), ("sans-serif", 16))
-            .x_label_area_size(28)
-            .y_label_area_size(52)
-            .build_cartesian_2d(t0..t1, (lo - pad)..(hi + pad))
+        let build = |top: f64| {
+            ChartBuilder::on(panel)
+                .margin(8)
+                .caption(format!("DOF {d}"), ("sans-serif", 16))
+                .x_label_area_size(28)
+                .y_label_area_size(52)
+                .build_cartesian_2d(t0..t1, (lo - pad)..top)
+        };
+        let mut chart = build(hi + pad).map_err(e)?;
+        // The legend goes to a corner that covers no band, sample or
+        // via-point; when every corner covers some, the y range grows at the
+        // top by the legend's height and the legend sits in that strip.
+        let mut corner = SeriesLabelPosition::UpperRight;
+        if let Some(labels) = &o.labels {
+            let size = legend_size(labels, &("sans-serif", 12).into_font().into());
+            let (area, px) = chart_spans(&chart, &drawn_spans(series, d, o));
+            match free_corner(area, size, &px) {
+                Some(c) => corner = c,
+                None => {
+                    panel.fill(&WHITE).map_err(e)?;
+                    let top = headroom(lo - pad, hi + pad, area.1, size.1);
+                    chart = build(top).map_err(e)?;
+                }
+            }
+        }
+        chart
+            .configure_mesh()
+            .x_desc("t [s]")
+            .x_label_formatter(&tick_label)
+            .y_label_formatter(&axis_label(hi - lo))
+            .draw()
             .map_err(e)?;
-        chart.configure_mesh().x_desc("t [s]").draw().map_err(e)?;
         for (i, s) in series.iter().enumerate() {
             let c = COLOURS[i % COLOURS.len()];
             let mut band: Vec<(f64, f64)> = s
@@ -282,6 +307,7 @@ fn draw<DB: DrawingBackend>(
         if o.labels.is_some() {
             chart
                 .configure_series_labels()
+                .position(corner)
                 .border_style(BLACK)
                 .background_style(WHITE.mix(0.8))
                 .draw()
@@ -289,4 +315,32 @@ fn draw<DB: DrawingBackend>(
         }
     }
     Ok(())
+}
+
+/// What a panel draws for DOF `d`, as vertical spans (t, low, high): each
+/// band from mean − 2 std to mean + 2 std, each sample's points and each
+/// via-point mark (± 2 % of the band's scale, the cross's size).
+fn drawn_spans(series: &[Series], d: usize, o: &PlotOptions) -> Vec<(f64, f64, f64)> {
+    let mut spans = Vec::new();
+    for s in series {
+        for (&t, (m, sd)) in s.times.iter().zip(s.mean.iter().zip(&s.std)) {
+            spans.push((t, m[d] - 2.0 * sd[d], m[d] + 2.0 * sd[d]));
+        }
+        for tr in &s.samples {
+            for (&t, &y) in tr.times().iter().zip(tr.positions().column(d).iter()) {
+                spans.push((t, y, y));
+            }
+        }
+    }
+    for v in &o.via_points {
+        let idx = v.dofs.clone().unwrap_or_else(|| (0..v.pos.len()).collect());
+        if let Some(k) = idx
+            .iter()
+            .position(|&x| x == d)
+            .filter(|&k| k < v.pos.len())
+        {
+            spans.push((v.t, v.pos[k], v.pos[k]));
+        }
+    }
+    spans
 }

@@ -10,7 +10,7 @@
 //! tetherball `ball` (t, x, y, z, φ, free string length), `racket` (t, x, y, z)
 //! and `string` (t, then x, y, z of each joint point from anchor to ball).
 
-use super::{draw_err, palette, save_figure, Figure};
+use super::{draw_err, palette, save_figure, tick_label, Figure};
 use crate::error::{Error, Result};
 use crate::math::Matrix;
 use crate::task::Outcome;
@@ -179,6 +179,8 @@ impl Scene<'_> {
             .map_err(draw_err)?;
         chart
             .configure_mesh()
+            .x_label_formatter(&tick_label)
+            .y_label_formatter(&tick_label)
             .x_desc("x (m)")
             .y_desc("y (m)")
             .label_style(("sans-serif", 13))
@@ -400,6 +402,8 @@ impl Scene<'_> {
             .map_err(draw_err)?;
         chart
             .configure_mesh()
+            .x_label_formatter(&tick_label)
+            .y_label_formatter(&tick_label)
             .x_desc("x (m)")
             .y_desc("z (m)")
             .label_style(("sans-serif", 13))
@@ -463,6 +467,8 @@ impl Scene<'_> {
             .map_err(draw_err)?;
         chart
             .configure_mesh()
+            .x_label_formatter(&tick_label)
+            .y_label_formatter(&tick_label)
             .x_desc("t (s)")
             .y_desc("φ (rad)")
             .label_style(("sans-serif", 13))

@@ -1,7 +1,7 @@
 //! Trajectory plots: one panel per degree of freedom (stacked), every
 //! trajectory drawn as a line of position over time in its own colour.
 
-use super::{draw_err, padded_range, palette, save_figure, Figure};
+use super::{draw_err, padded_range, palette, save_figure, tick_label, Figure};
 use crate::error::{Error, Result};
 use crate::primitives::trajectory::Trajectory;
 use plotters::coord::Shift;
@@ -63,6 +63,8 @@ impl Figure for TrajFigure<'_> {
             let mut chart = b.build_cartesian_2d(t0..t1, y0..y1).map_err(draw_err)?;
             chart
                 .configure_mesh()
+                .x_label_formatter(&tick_label)
+                .y_label_formatter(&tick_label)
                 .x_desc(if p + 1 == self.dofs.len() {
                     "t [s]"
                 } else {
