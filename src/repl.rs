@@ -188,10 +188,7 @@ pub fn run(rt: &mut Runtime) -> std::io::Result<()> {
         if let Some(p) = history_path() {
             let _ = editor.load_history(&p);
         }
-        println!(
-            "modpol {} — :help for help, :quit to leave",
-            env!("CARGO_PKG_VERSION")
-        );
+        println!("{}", greeting());
         let mut term = Terminal { editor };
         let r = session(rt, &mut term, &mut stdout.lock(), Some(&variables));
         if let Some(p) = history_path() {
@@ -305,19 +302,73 @@ fn print_value(rt: &Runtime, v: &rhai::Dynamic, out: &mut impl Write) -> std::io
     writeln!(out, "{} : {}", rt.display(v), rt.type_name(v))
 }
 
+/// The REPL's one-line greeting (on a terminal).
+pub fn greeting() -> String {
+    format!(
+        "modpol {} — type Rhai; :help shows the domains and an example of each, \
+         :load FILE runs a script here, :quit leaves",
+        env!("CARGO_PKG_VERSION")
+    )
+}
+
+/// The first steps `:help` shows: a three-line example per area, each one
+/// runnable as it stands (tests/repl.rs runs them).
+pub const GUIDE: &[(&str, &str)] = &[
+    (
+        "values (Vectors, Matrices, numbers)",
+        "let v = vec([1, 2, 3]);\n\
+         let m = diag([2.0, 1.0, 0.5]);\n\
+         fmt(m.solve(v), 4)",
+    ),
+    (
+        "movement primitives (DMPs, ProMPs)",
+        "let t = linspace(0, 1, 101).to_array();\n\
+         let d = dmp_fit(trajectory(t, t.map(|x| [x * x * (3.0 - 2.0 * x)])), #{ basis: 10 });\n\
+         d.rollout(#{ goal: [2.0] }).at(1.0)",
+    ),
+    (
+        "policy search (policies, learners, learning curves)",
+        "let task = sphere(#{ dim: 3, seed: 1 });\n\
+         let run = learn(task, linear_gaussian(#{ mean: zeros(3), std: 0.5 }), reps(), #{ iterations: 10 });\n\
+         fmt(run.curve.mean, 3)",
+    ),
+    (
+        "tasks (simulated robots)",
+        "let t = hockey_target();\n\
+         let o = t.rollout([2.0, 0.75, 0.5], t.demo_theta());\n\
+         fmt(o.reward, 4)",
+    ),
+];
+
 fn help_text(rt: &Runtime, name: Option<&str>) -> String {
     match name {
-        None => format!(
-            "Type Rhai statements; an unfinished block continues on the next line.\n\
-             Commands: :help [NAME]  :load FILE  :vars  :quit\n\n{}",
-            Docs::render(&rt.docs().matching(None))
-        ),
+        None => {
+            let mut s = String::from(
+                "Type Rhai statements; an unfinished block continues on the next line.\n\
+                 Commands: :help [NAME | DOMAIN | all]  :load FILE  :vars  :quit\n\n\
+                 Domains (:help DOMAIN lists its functions, :help all every one):\n",
+            );
+            for (d, n) in rt.docs().domains() {
+                s.push_str(&format!("  {d} ({n})\n"));
+            }
+            for (area, code) in GUIDE {
+                s.push_str(&format!("\nFirst steps with {area}:\n"));
+                for line in code.lines() {
+                    s.push_str(&format!("  {line}\n"));
+                }
+            }
+            s
+        }
+        Some("all") => Docs::render(&rt.docs().matching(None)),
         Some(n) => {
             let exact = rt.docs().lookup(n);
-            let entries = if exact.is_empty() {
-                rt.docs().matching(Some(n))
-            } else {
+            let domain = rt.docs().domain(n);
+            let entries = if !exact.is_empty() {
                 exact
+            } else if !domain.is_empty() {
+                domain
+            } else {
+                rt.docs().matching(Some(n))
             };
             if entries.is_empty() {
                 format!("no function matches \"{n}\"")

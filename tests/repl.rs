@@ -59,3 +59,53 @@ fn load_runs_a_file_into_the_session() {
     let (out, _) = repl(&format!(":load {}\ntriple(loaded)\n", f.display()));
     assert!(out.contains("15 : int"), "{out}");
 }
+
+/// `:help` alone lists the domains and a first example per area; each
+/// example runs as it stands, and prints its value, not an error.
+#[test]
+fn help_lists_the_domains_and_examples_that_run() {
+    let (out, ok) = repl(":help\n");
+    assert!(ok);
+    for domain in ["linear algebra", "DMP", "ProMP", "policy search", "tasks"] {
+        assert!(out.contains(&format!("  {domain} (")), "{domain}: {out}");
+    }
+    // Short: the domains and the examples, not every function.
+    assert!(out.lines().count() < 60, "{out}");
+    assert!(!out.contains("m.inv() -> Matrix"), "{out}");
+    assert_eq!(modpol::repl::GUIDE.len(), 4);
+    for (area, code) in modpol::repl::GUIDE {
+        assert_eq!(code.lines().count(), 3, "{area}");
+        assert!(out.contains(&format!("First steps with {area}:")), "{out}");
+        let (ran, ok) = repl(&format!("{code}\n"));
+        assert!(ok, "{area}");
+        let lines: Vec<&str> = ran.lines().collect();
+        assert_eq!(lines.len(), 1, "{area}: one value printed, got\n{ran}");
+        assert!(
+            lines[0].ends_with(" : string") || lines[0].ends_with(" : Vector"),
+            "{area}: {ran}"
+        );
+    }
+}
+
+/// `:help DOMAIN` lists that domain's functions, `:help all` every one.
+#[test]
+fn help_with_a_domain_or_all() {
+    let (promp, _) = repl(":help ProMP\n");
+    assert!(
+        promp.contains("## ProMP") && promp.contains("promp_fit("),
+        "{promp}"
+    );
+    assert!(!promp.contains("## DMP"), "{promp}");
+    let (all, _) = repl(":help all\n");
+    for head in ["## numbers", "## DMP", "## ProMP", "## tasks"] {
+        assert!(all.contains(head), "{head}");
+    }
+}
+
+/// The greeting is one line that names :help and :load.
+#[test]
+fn the_greeting_points_to_help_and_load() {
+    let g = modpol::repl::greeting();
+    assert_eq!(g.lines().count(), 1);
+    assert!(g.contains(":help") && g.contains(":load"), "{g}");
+}

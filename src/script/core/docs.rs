@@ -56,6 +56,26 @@ impl Docs {
             .collect()
     }
 
+    /// The domains in registration order, each with its number of entries.
+    pub fn domains(&self) -> Vec<(String, usize)> {
+        let mut out: Vec<(String, usize)> = Vec::new();
+        for e in &self.entries {
+            match out.iter_mut().find(|(d, _)| *d == e.domain) {
+                Some((_, n)) => *n += 1,
+                None => out.push((e.domain.clone(), 1)),
+            }
+        }
+        out
+    }
+
+    /// The entries of the domain named `domain` (case-insensitive).
+    pub fn domain(&self, domain: &str) -> Vec<&DocEntry> {
+        self.entries
+            .iter()
+            .filter(|e| e.domain.eq_ignore_ascii_case(domain))
+            .collect()
+    }
+
     /// The entries for exactly `name`.
     pub fn lookup(&self, name: &str) -> Vec<&DocEntry> {
         self.entries.iter().filter(|e| e.name == name).collect()
