@@ -1,6 +1,6 @@
 // Quickstart: the two halves of modpol in one page.
 //
-//   modpol run scripts/quickstart.rhai            (about a minute in a release build)
+//   modpol run scripts/quickstart.rhai            (under a second)
 //   modpol run scripts/quickstart.rhai --quick    (seconds; what the tests run)
 //
 // 1. Policy search: contextual REPS learns θ(s) = a + A s on a benchmark task
