@@ -25,3 +25,34 @@ pub fn keep_freed_memory() {
         }
     }
 }
+
+static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Ask whatever runs to stop at its next safe point: a script between two
+/// operations, `learn` between two iterations (after its checkpoint of the
+/// last one is written). The `modpol` binary calls this on Ctrl-C.
+pub fn request_interrupt() {
+    INTERRUPTED.store(true, std::sync::atomic::Ordering::SeqCst);
+}
+
+/// Whether a stop was asked for (see [`request_interrupt`]).
+pub fn interrupted() -> bool {
+    INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// Forget an earlier stop request (the REPL goes on after an interrupted entry).
+pub fn clear_interrupt() {
+    INTERRUPTED.store(false, std::sync::atomic::Ordering::SeqCst);
+}
+
+/// Make Ctrl-C (and SIGTERM) stop a run cleanly: the first one asks the run
+/// to stop at its next safe point (see [`request_interrupt`]); a second one
+/// ends the process at once with status 130. Call once, at start-up.
+pub fn stop_on_ctrl_c() {
+    let _ = ctrlc::set_handler(|| {
+        if interrupted() {
+            std::process::exit(130);
+        }
+        request_interrupt();
+    });
+}

@@ -5,9 +5,11 @@
 //! 2 for a usage error.
 
 use clap::{Parser, Subcommand};
+use modpol::script::Limits;
 use modpol::Runtime;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Duration;
 
 #[derive(Parser)]
 #[command(
@@ -22,6 +24,16 @@ struct Cli {
     /// Hide progress bars.
     #[arg(long, short, global = true)]
     quiet: bool,
+    /// Stop a script after this many Rhai operations (default: no limit).
+    #[arg(long, global = true, value_name = "N")]
+    max_ops: Option<u64>,
+    /// Stop a script that runs longer than this many seconds of wall-clock
+    /// time (default: no limit; each REPL entry has its own).
+    #[arg(long, global = true, value_name = "SECONDS")]
+    timeout: Option<f64>,
+    /// The deepest nesting of function calls a script may reach.
+    #[arg(long, global = true, value_name = "N", default_value_t = 256)]
+    max_depth: usize,
     #[command(subcommand)]
     command: Command,
 }
@@ -51,13 +63,62 @@ enum Command {
     },
 }
 
+/// The stack of the thread that runs scripts. Rhai evaluates, prints and
+/// drops nested values recursively; the main thread's 8 MiB overflowed (and
+/// aborted the process) at about 20 000 levels of a nested array. The stack
+/// is reserved, not committed: untouched pages cost nothing.
+const SCRIPT_STACK: usize = 1 << 30;
+
 fn main() -> ExitCode {
     modpol::host::keep_freed_memory();
     let cli = Cli::parse();
     modpol::progress::set_quiet(cli.quiet);
+    modpol::host::stop_on_ctrl_c();
+    let runner = std::thread::Builder::new()
+        .name("modpol".into())
+        .stack_size(SCRIPT_STACK)
+        .spawn(move || run(cli));
+    match runner.map(|t| t.join()) {
+        Ok(Ok(code)) => code,
+        _ => {
+            eprintln!("modpol: the script thread could not start or ended abnormally");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// The runtime limits the command line asks for.
+fn limits(cli: &Cli) -> Result<Limits, String> {
+    let deadline = match cli.timeout {
+        None => None,
+        Some(t) if t.is_finite() && t > 0.0 && t < 1e9 => Some(Duration::from_secs_f64(t)),
+        Some(t) => {
+            return Err(format!(
+                "--timeout must be a positive number of seconds, got {t}"
+            ))
+        }
+    };
+    if cli.max_depth == 0 {
+        return Err("--max-depth must be at least 1".into());
+    }
+    Ok(Limits {
+        max_operations: cli.max_ops,
+        max_call_depth: Some(cli.max_depth),
+        deadline,
+    })
+}
+
+fn run(cli: Cli) -> ExitCode {
+    let limits = match limits(&cli) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("modpol: {e}");
+            return ExitCode::from(2);
+        }
+    };
     match cli.command {
         Command::Run { file, args } => {
-            let mut rt = Runtime::new();
+            let mut rt = Runtime::with_limits(limits);
             rt.set_seed(cli.seed);
             rt.set_args(&args);
             match rt.run_file(&file) {
@@ -69,7 +130,7 @@ fn main() -> ExitCode {
             }
         }
         Command::Repl => {
-            let mut rt = Runtime::new();
+            let mut rt = Runtime::with_limits(limits);
             rt.set_seed(cli.seed);
             match modpol::repl::run(&mut rt) {
                 Ok(()) => ExitCode::SUCCESS,

@@ -280,6 +280,8 @@ fn session(
                 )?,
             }
         } else {
+            // A Ctrl-C during an earlier entry stopped that entry only.
+            crate::host::clear_interrupt();
             match rt.run_source(&text, &format!("<repl:{entry}>")) {
                 Ok(v) => print_value(rt, &v, out)?,
                 Err(e) => writeln!(out, "{e}")?,

@@ -11,12 +11,14 @@
 mod check;
 pub mod core;
 pub mod dmp;
+mod imports;
 pub mod io;
 pub mod kinds;
 pub mod learn;
 pub mod linalg;
 pub mod numbers;
 pub mod plot;
+mod printing;
 pub mod promp;
 pub mod registrar_ext;
 pub mod robot;
@@ -24,7 +26,7 @@ pub mod tasks;
 pub mod trajectory;
 
 use self::core::{Docs, Registrar, Saveables, ScriptEnv};
-use rhai::module_resolvers::{FileModuleResolver, ModuleResolversCollection, StaticModuleResolver};
+use rhai::module_resolvers::{ModuleResolversCollection, StaticModuleResolver};
 use rhai::{Dynamic, Engine, EvalAltResult, Module, ParseError, Position, Scope, AST};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, RwLock};
@@ -111,6 +113,7 @@ impl Runtime {
             let mut r = Registrar::new(&mut engine, &mut docs, &mut none, env.clone());
             io::register_save_load(&mut r, saveables.clone());
         }
+        printing::register(&mut engine);
         engine.set_max_expr_depths(256, 256);
         if let Some(n) = limits.max_operations {
             engine.set_max_operations(n);
@@ -119,18 +122,25 @@ impl Runtime {
             engine.set_max_call_levels(n);
         }
         let deadline: Arc<Mutex<Option<Instant>>> = Arc::new(Mutex::new(None));
-        if limits.deadline.is_some() {
-            let d = deadline.clone();
-            engine.on_progress(move |_ops| {
-                let due = *d.lock().unwrap_or_else(|p| p.into_inner());
-                match due {
-                    Some(t) if Instant::now() > t => Some(Dynamic::from(
+        // Between operations: a stop request (Ctrl-C, see host::stop_on_ctrl_c)
+        // ends the script; the deadline is read every 256 operations (a clock
+        // read per operation would cost more than the operation).
+        let due = deadline.clone();
+        let has_deadline = limits.deadline.is_some();
+        engine.on_progress(move |ops| {
+            if crate::host::interrupted() {
+                return Some(Dynamic::from("interrupted (Ctrl-C)".to_string()));
+            }
+            if has_deadline && ops % 256 == 0 {
+                let due = *due.lock().unwrap_or_else(|p| p.into_inner());
+                if due.is_some_and(|t| Instant::now() > t) {
+                    return Some(Dynamic::from(
                         "the script ran past its wall-clock deadline".to_string(),
-                    )),
-                    _ => None,
+                    ));
                 }
-            });
-        }
+            }
+            None
+        });
         // The stdlib modules are compiled once with the configured engine.
         let mut stdlib = StaticModuleResolver::new();
         for (name, src) in STDLIB {
@@ -162,7 +172,7 @@ impl Runtime {
     fn set_import_base(&mut self, dir: &Path) {
         let mut resolvers = ModuleResolversCollection::new();
         resolvers.push((*self.stdlib).clone());
-        resolvers.push(FileModuleResolver::new_with_path(dir.to_path_buf()));
+        resolvers.push(imports::CycleCheckedFiles::new(dir));
         self.engine.set_module_resolver(resolvers);
     }
 
