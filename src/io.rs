@@ -36,6 +36,19 @@ pub fn write_atomic(path: impl AsRef<Path>, bytes: &[u8]) -> Result<()> {
     let file_name = path
         .file_name()
         .ok_or_else(|| Error::invalid(format!("{} is not a file path", path.display())))?;
+    // The rename below would replace a read-only file without a word (a
+    // rename asks the folder, not the file): a read-only file is kept.
+    if let Ok(meta) = std::fs::metadata(path) {
+        if meta.permissions().readonly() {
+            return Err(Error::io(
+                path,
+                "the file is read-only; it was left as it is".to_string(),
+            ));
+        }
+        if meta.is_dir() {
+            return Err(Error::io(path, "a folder of that name exists".to_string()));
+        }
+    }
     let tmp = dir.join(format!(
         ".{}.tmp{}",
         file_name.to_string_lossy(),

@@ -14,6 +14,7 @@ pub mod host;
 pub mod io;
 pub mod learn;
 pub mod math;
+pub mod memory;
 pub mod plot;
 pub mod policy;
 pub mod primitives;

@@ -125,6 +125,8 @@ pub fn is_incomplete(src: &str) -> bool {
 
 enum Input {
     Line(String),
+    /// A line that is not valid UTF-8 (its 1-based number in the input).
+    NotUtf8(usize),
     Interrupted,
     Eof,
 }
@@ -153,16 +155,69 @@ impl LineSource for Terminal {
 
 struct Piped<R: BufRead> {
     input: R,
+    line: usize,
+}
+
+impl<R: BufRead> Piped<R> {
+    fn new(input: R) -> Self {
+        Piped { input, line: 0 }
+    }
 }
 
 impl<R: BufRead> LineSource for Piped<R> {
     fn read(&mut self, _prompt: &str) -> Input {
-        let mut s = String::new();
-        match self.input.read_line(&mut s) {
+        // Bytes, not read_line: a line of invalid UTF-8 made read_line fail,
+        // and the session ended silently with the rest of the input unread.
+        let mut bytes = Vec::new();
+        match self.input.read_until(b'\n', &mut bytes) {
             Ok(0) | Err(_) => Input::Eof,
-            Ok(_) => Input::Line(s.trim_end_matches(['\n', '\r']).to_string()),
+            Ok(_) => {
+                self.line += 1;
+                match String::from_utf8(bytes) {
+                    Ok(s) => Input::Line(s.trim_end_matches(['\n', '\r']).to_string()),
+                    Err(_) => Input::NotUtf8(self.line),
+                }
+            }
         }
     }
+}
+
+/// The `import "path" as alias` statements of an entry, in order.
+fn imports_in(src: &str) -> Vec<(String, String)> {
+    let mut found = Vec::new();
+    let mut rest = src;
+    while let Some(i) = rest.find("import") {
+        let before_ok = rest[..i]
+            .chars()
+            .next_back()
+            .is_none_or(|c| !(c.is_alphanumeric() || c == '_'));
+        let after = &rest[i + "import".len()..];
+        rest = after;
+        if !before_ok {
+            continue;
+        }
+        let after = after.trim_start();
+        let Some(quoted) = after.strip_prefix('"') else {
+            continue;
+        };
+        let Some(end) = quoted.find('"') else {
+            continue;
+        };
+        let path = &quoted[..end];
+        let tail = quoted[end + 1..].trim_start();
+        let Some(tail) = tail.strip_prefix("as") else {
+            continue;
+        };
+        let alias: String = tail
+            .trim_start()
+            .chars()
+            .take_while(|c| c.is_alphanumeric() || *c == '_')
+            .collect();
+        if !alias.is_empty() {
+            found.push((path.to_string(), alias));
+        }
+    }
+    found
 }
 
 fn history_path() -> Option<std::path::PathBuf> {
@@ -190,33 +245,46 @@ pub fn run(rt: &mut Runtime) -> std::io::Result<()> {
         }
         println!("{}", greeting());
         let mut term = Terminal { editor };
-        let r = session(rt, &mut term, &mut stdout.lock(), Some(&variables));
+        let r = session(
+            rt,
+            &mut term,
+            &mut stdout.lock(),
+            &mut std::io::stderr(),
+            Some(&variables),
+        );
         if let Some(p) = history_path() {
             let _ = term.editor.save_history(&p);
         }
         r
     } else {
         let stdin = std::io::stdin();
-        let mut src = Piped {
-            input: stdin.lock(),
-        };
-        session(rt, &mut src, &mut stdout.lock(), None)
+        let mut src = Piped::new(stdin.lock());
+        session(
+            rt,
+            &mut src,
+            &mut stdout.lock(),
+            &mut std::io::stderr(),
+            None,
+        )
     }
 }
 
-/// Run a REPL session over any line reader, writing to `out` (used by tests).
+/// Run a REPL session over any line reader, writing values to `out` and
+/// errors to `errors` (used by tests).
 pub fn run_with(
     rt: &mut Runtime,
     input: impl BufRead,
     out: &mut impl Write,
+    errors: &mut impl Write,
 ) -> std::io::Result<()> {
-    session(rt, &mut Piped { input }, out, None)
+    session(rt, &mut Piped::new(input), out, errors, None)
 }
 
 fn session(
     rt: &mut Runtime,
     src: &mut impl LineSource,
     out: &mut impl Write,
+    errors: &mut impl Write,
     variables: Option<&Arc<Mutex<Vec<String>>>>,
 ) -> std::io::Result<()> {
     let mut entry = 1usize;
@@ -234,6 +302,14 @@ fn session(
                 Input::Interrupted => {
                     buf.clear();
                     prompt = "modpol> ";
+                    continue;
+                }
+                Input::NotUtf8(n) => {
+                    writeln!(
+                        errors,
+                        "error: input line {n} is not valid UTF-8; it was skipped"
+                    )?;
+                    errors.flush()?;
                     continue;
                 }
                 Input::Line(l) => {
@@ -267,14 +343,14 @@ fn session(
                     }
                 }
                 "load" => match arg {
-                    None => writeln!(out, "error: :load needs a file name")?,
+                    None => writeln!(errors, "error: :load needs a file name")?,
                     Some(f) => match rt.run_file(std::path::Path::new(f)) {
                         Ok(v) => print_value(rt, &v, out)?,
-                        Err(e) => writeln!(out, "{e}")?,
+                        Err(e) => writeln!(errors, "{e}")?,
                     },
                 },
                 other => writeln!(
-                    out,
+                    errors,
                     "error: unknown command :{other}; commands are {}",
                     COMMANDS.join(", ")
                 )?,
@@ -283,12 +359,22 @@ fn session(
             // A Ctrl-C during an earlier entry stopped that entry only.
             crate::host::clear_interrupt();
             match rt.run_source(&text, &format!("<repl:{entry}>")) {
-                Ok(v) => print_value(rt, &v, out)?,
-                Err(e) => writeln!(out, "{e}")?,
+                Ok(v) => {
+                    // Rhai drops a script's imports when it ends; the session
+                    // keeps them for the entries that follow.
+                    for (path, alias) in imports_in(&text) {
+                        if let Err(e) = rt.keep_import(&path, &alias) {
+                            writeln!(errors, "{e}")?;
+                        }
+                    }
+                    print_value(rt, &v, out)?
+                }
+                Err(e) => writeln!(errors, "{e}")?,
             }
             entry += 1;
         }
         out.flush()?;
+        errors.flush()?;
         if let Some(vars) = variables {
             if let Ok(mut v) = vars.lock() {
                 *v = rt.scope().iter().map(|(n, _, _)| n.to_string()).collect();

@@ -3,7 +3,14 @@
 use std::io::Write;
 use std::process::{Command, Stdio};
 
+/// The session's stdout (values) and whether it ended with status 0.
 fn repl(input: &str) -> (String, bool) {
+    let (out, _, ok) = repl_full(input.as_bytes());
+    (out, ok)
+}
+
+/// The session's stdout (values), stderr (errors) and exit status.
+fn repl_full(input: &[u8]) -> (String, String, bool) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_modpol"))
         .arg("repl")
         .env("HOME", std::env::temp_dir())
@@ -12,42 +19,38 @@ fn repl(input: &str) -> (String, bool) {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(input.as_bytes())
-        .unwrap();
+    child.stdin.take().unwrap().write_all(input).unwrap();
     let out = child.wait_with_output().unwrap();
     (
         String::from_utf8_lossy(&out.stdout).to_string(),
+        String::from_utf8_lossy(&out.stderr).to_string(),
         out.status.success(),
     )
 }
 
 #[test]
 fn multi_line_function_error_then_more_evaluation() {
-    let (out, ok) = repl(
-        "fn poly(x) {\n  let y = x * x;\n  y + 1\n}\nlet v = vec([1, 2]);\npoly(3)\nv + vec([1, 2, 3])\npoly(4) + v.len()\n",
+    let (out, err, ok) = repl_full(
+        b"fn poly(x) {\n  let y = x * x;\n  y + 1\n}\nlet v = vec([1, 2]);\npoly(3)\nv + vec([1, 2, 3])\npoly(4) + v.len()\n",
     );
     assert!(ok);
+    // Values on stdout, the error on stderr.
     let lines: Vec<&str> = out.lines().collect();
-    assert_eq!(lines[0], "10 : int", "{out}");
+    assert_eq!(lines, ["10 : int", "19 : int"], "{out}");
     assert!(
-        lines[1].contains("cannot add a Vector of length 2 and a Vector of length 3"),
-        "{out}"
+        err.contains("<repl:4>:1:3: cannot add a Vector of length 2 and a Vector of length 3"),
+        "{err}"
     );
-    assert_eq!(lines[2], "19 : int", "{out}");
 }
 
 #[test]
 fn values_print_with_their_type_and_commands_work() {
-    let (out, ok) = repl("vec([1, 2.5])\n1.5\n:help inv\n:nonsense\n:quit\n99\n");
+    let (out, err, ok) = repl_full(b"vec([1, 2.5])\n1.5\n:help inv\n:nonsense\n:quit\n99\n");
     assert!(ok);
     assert!(out.contains("[1.0, 2.5] : Vector"), "{out}");
     assert!(out.contains("1.5 : float"), "{out}");
     assert!(out.contains("m.inv() -> Matrix"), "{out}");
-    assert!(out.contains("unknown command :nonsense"), "{out}");
+    assert!(err.contains("unknown command :nonsense"), "{err}");
     assert!(!out.contains("99"), ":quit ends the session: {out}");
 }
 
@@ -76,8 +79,8 @@ fn help_lists_the_domains_and_examples_that_run() {
     for (area, code) in modpol::repl::GUIDE {
         assert_eq!(code.lines().count(), 3, "{area}");
         assert!(out.contains(&format!("First steps with {area}:")), "{out}");
-        let (ran, ok) = repl(&format!("{code}\n"));
-        assert!(ok, "{area}");
+        let (ran, errors, ok) = repl_full(format!("{code}\n").as_bytes());
+        assert!(ok && errors.is_empty(), "{area}: {errors}");
         let lines: Vec<&str> = ran.lines().collect();
         assert_eq!(lines.len(), 1, "{area}: one value printed, got\n{ran}");
         assert!(
@@ -108,4 +111,48 @@ fn the_greeting_points_to_help_and_load() {
     let g = modpol::repl::greeting();
     assert_eq!(g.lines().count(), 1);
     assert!(g.contains(":help") && g.contains(":load"), "{g}");
+}
+
+/// A line of invalid UTF-8 is an error for that line; the session goes on.
+#[test]
+fn invalid_utf8_skips_one_line_and_the_session_goes_on() {
+    let (out, err, ok) = repl_full(b"1 + 1\n\xff\xfe bad\n2 + 2\n");
+    assert!(ok);
+    assert_eq!(
+        out.lines().collect::<Vec<_>>(),
+        ["2 : int", "4 : int"],
+        "{out}"
+    );
+    assert!(err.contains("input line 2 is not valid UTF-8"), "{err}");
+}
+
+/// An `import` in one entry is there in the next ones (stdlib and files).
+#[test]
+fn imports_persist_between_entries() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("helpers.rhai"), "fn twice(x) { 2 * x }\n").unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_modpol"))
+        .arg("repl")
+        .current_dir(d.path())
+        .env("HOME", d.path())
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(b"import \"stats\" as s;\nimport \"helpers\" as h;\ns::mean([1.0, 2.0, 6.0])\nh::twice(21)\n")
+        .unwrap();
+    let o = child.wait_with_output().unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.is_empty(), "{err}");
+    assert_eq!(
+        out.lines().collect::<Vec<_>>(),
+        ["3.0 : float", "42 : int"],
+        "{out}"
+    );
 }

@@ -99,7 +99,7 @@ fn the_repl_refuses_an_import_cycle_and_goes_on() {
         .unwrap();
     let o = child.wait_with_output().unwrap();
     assert!(o.status.success(), "{o:?}");
-    let all = text(&o.stdout) + &text(&o.stderr);
+    let all = format!("{}{}", text(&o.stdout), text(&o.stderr));
     assert!(all.contains("import cycle"), "{all}");
     assert!(text(&o.stdout).contains("2 : int"), "{all}");
 }
@@ -203,4 +203,163 @@ fn ctrl_c_stops_a_run_cleanly_and_keeps_its_checkpoint() {
         serde_json::from_str(&std::fs::read_to_string(&cp).unwrap()).unwrap();
     let done = json.to_string();
     assert!(done.contains("iterations_done"), "{done:.200}");
+}
+
+/// Run `src` in a fresh runtime; it must fail with a positioned error that
+/// contains `want`.
+fn refused(src: &str, want: &str) {
+    let mut rt = modpol::Runtime::new();
+    let e = rt
+        .eval(src)
+        .err()
+        .unwrap_or_else(|| panic!("`{src}` was accepted"));
+    assert!(
+        e.message.starts_with("<eval>:1:") && e.message.contains(want),
+        "`{src}`: {}",
+        e.message
+    );
+    assert!(
+        !e.message.contains("internal error"),
+        "`{src}`: {}",
+        e.message
+    );
+}
+
+/// Sizes whose product wraps around or that exceed memory are refused up
+/// front with the size they would need (they segfaulted, aborted with
+/// "memory allocation failed" or panicked with "capacity overflow").
+#[test]
+fn sizes_beyond_memory_are_refused_with_the_size_they_need() {
+    refused(
+        "eye(4294967296)",
+        "eye(n) would need 147.6 EB (4294967296 × 4294967296 items",
+    );
+    refused(
+        "zeros(4294967296, 4294967296)",
+        "zeros(rows, cols) would need 147.6 EB",
+    );
+    refused("zeros(1e12)", "zeros(n) would need 8.0 TB");
+    refused("ones(1e12)", "ones(n) would need 8.0 TB");
+    refused("diag(zeros(10000000))", "diag(v) would need 800.0 TB");
+    refused(
+        "linspace(0.0, 1.0, 9007199254740992)",
+        "linspace(a, b, n) would need",
+    );
+    refused(
+        "zeros(1e308)",
+        "must be a whole number of at most 2^53 in size, got 1e308",
+    );
+    refused("zeros(3, 1e308)", "at most 2^53");
+    refused(
+        "contextual_quadratic(#{ context_dim: 4294967296 })",
+        "contextual_quadratic(param_dim 10, context_dim 4294967296) would need",
+    );
+    refused(
+        "sphere(#{ dim: 4294967296 })",
+        "sphere(4294967296 dimensions) would need",
+    );
+    refused(
+        "features(\"quadratic\").dim(4294967296)",
+        "does not fit an integer",
+    );
+    let demo = "let d = trajectory([0.0, 0.5, 1.0], [[0.0], [1.0], [0.5]]);";
+    refused(
+        &format!("{demo} dmp_fit(d, #{{ basis: 4294967296 }})"),
+        "dmp_fit(#{ basis }) would need",
+    );
+    let p = format!("{demo} let p = promp_fit([d], #{{ basis: 3 }});");
+    refused(
+        &format!("{p} promp_fit([d], #{{ basis: 4294967296 }})"),
+        "promp_fit(#{ basis }) would need",
+    );
+    refused(
+        &format!("{p} p.sample(1e12).len()"),
+        "sample(1000000000000) would need 2.4 PB",
+    );
+    refused(
+        &format!("{p} p.controller().simulate(1e12, #{{}})"),
+        "simulate(1000000000000) would need",
+    );
+    refused(
+        &format!("{p} blend([p, p], [1.0, 1.0], #{{ steps: 1e15 }})"),
+        "blend(..., #{ steps }) would need",
+    );
+}
+
+/// NaN and ∞ are refused before a factorisation (a 2 × 2 panicked in the
+/// SVD, a 3 × 3 never returned); empty inputs have their natural answer.
+#[test]
+fn non_finite_and_empty_inputs_to_linear_algebra() {
+    refused(
+        "mat([[0.0 / 0.0, 1.0], [1.0, 2.0]]).inv()",
+        "non-finite entry NaN at (0, 0)",
+    );
+    refused(
+        "mat([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0 / 0.0]]).inv()",
+        "non-finite entry inf at (2, 2)",
+    );
+    refused(
+        "mat([[1.0, 0.0, 0.0], [0.0, 0.0 / 0.0, 0.0], [0.0, 0.0, 1.0]]).solve([1, 2, 3])",
+        "non-finite entry NaN at (1, 1)",
+    );
+    refused(
+        "eye(2).solve([1.0, 0.0 / 0.0])",
+        "right-hand side has a NaN",
+    );
+    let mut rt = modpol::Runtime::new();
+    let v = rt.eval("zeros(0, 0).solve([]).len()").unwrap();
+    assert_eq!(v.as_int().unwrap(), 0);
+    let v = rt
+        .eval("let d = trajectory([0.0, 0.5, 1.0], [[0.0], [1.0], [0.5]]); promp_fit([d], #{ basis: 3 }).std_traj([]).rows()")
+        .unwrap();
+    assert_eq!(v.as_int().unwrap(), 0);
+    // Sampling times that decrease would make trajectories whose times do.
+    refused(
+        "let d = trajectory([0.0, 0.5, 1.0], [[0.0], [1.0], [0.5]]); promp_fit([d], #{ basis: 3 }).sample(2, #{ times: [1, 0] })",
+        "sampling times must increase",
+    );
+}
+
+/// `save` refuses what `load` could not read back (JSON has no NaN), and
+/// does not replace a read-only file; Vectors and Matrices save and load.
+#[test]
+fn save_writes_only_what_loads_back() {
+    let d = tempfile::tempdir().unwrap();
+    let path = |n: &str| d.path().join(n).display().to_string();
+    refused(
+        &format!(
+            "save(curve(#{{ label: \"n\", x: [1, 2], mean: [0.0 / 0.0, 1.0], std: [0.1, 1.0] }}), \"{}\")",
+            path("c.json")
+        ),
+        "this Curve would not load back",
+    );
+    assert!(!d.path().join("c.json").exists());
+    let mut rt = modpol::Runtime::new();
+    let v = rt
+        .eval(&format!(
+            "save(vec([1.5, -2.0]), \"{0}\"); save(mat([[1, 2], [3, 4.5]]), \"{1}\"); [load(\"{0}\"), load(\"{1}\")]",
+            path("v.json"),
+            path("m.json")
+        ))
+        .unwrap();
+    assert_eq!(
+        rt.display(&v),
+        "[Vector[1.5, -2.0], Matrix 2x2\n[[1.0, 2.0],\n [3.0, 4.5]]]"
+    );
+    refused(
+        "save(#{ a: 1 }, \"x.json\")",
+        "cannot save a value of type map",
+    );
+    refused("save(vec([1]).t(), \"/dev/null/x\")", "");
+    // A read-only file is kept as it is.
+    let ro = d.path().join("ro.json");
+    std::fs::write(&ro, "keep").unwrap();
+    let mut perms = std::fs::metadata(&ro).unwrap().permissions();
+    perms.set_readonly(true);
+    std::fs::set_permissions(&ro, perms).unwrap();
+    refused(
+        &format!("save(vec([1]), \"{}\")", ro.display()),
+        "read-only",
+    );
+    assert_eq!(std::fs::read_to_string(&ro).unwrap(), "keep");
 }

@@ -73,7 +73,10 @@ impl Features {
         match self {
             Features::Constant => 0,
             Features::Linear => context_dim,
-            Features::Quadratic => context_dim + context_dim * (context_dim + 1) / 2,
+            // Saturating: a context too large for its features to be counted
+            // is refused by whatever would allocate them, not wrapped around.
+            Features::Quadratic => context_dim
+                .saturating_add(context_dim.saturating_mul(context_dim.saturating_add(1)) / 2),
             Features::Rbf { centres, .. } => centres.nrows(),
         }
     }

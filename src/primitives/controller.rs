@@ -182,8 +182,14 @@ impl FeedbackController {
                 )));
             }
         }
-        let start_l = cholesky_jitter(&self.start_cov, "the start covariance")?.l();
         let steps = self.times.len();
+        // Each rollout keeps its times, positions and velocities.
+        crate::memory::check(
+            &format!("simulate({n})"),
+            &[n, steps.saturating_mul(1 + 2 * dof)],
+            8,
+        )?;
+        let start_l = cholesky_jitter(&self.start_cov, "the start covariance")?.l();
         (0..n)
             .map(|i| {
                 let mut rng = crate::rng::stream(seed, 0, i as u64);

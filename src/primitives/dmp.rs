@@ -274,6 +274,12 @@ impl Dmp {
     }
 
     fn fit_with_period(demo: &Trajectory, opts: &DmpOptions, period: Option<f64>) -> Result<Dmp> {
+        // The regression's design is steps × basis and its Gram basis × basis.
+        crate::memory::check(
+            "dmp_fit(#{ basis })",
+            &[opts.basis, demo.len().saturating_add(opts.basis)],
+            8,
+        )?;
         if !(opts.alpha.is_finite() && opts.alpha > 0.0 && opts.beta.is_finite() && opts.beta > 0.0)
         {
             return Err(Error::invalid(format!(

@@ -366,8 +366,11 @@ impl ProMp {
     /// Position standard deviations at each time (rows = times, columns =
     /// DOFs): sqrt(φ_kᵀ Σ_dd φ_k) (see [`grid_stds`]).
     pub fn std_traj(&self, times: &[f64]) -> Result<Matrix> {
-        let grid = self.design(times, false)?;
         let k = times.len();
+        if k == 0 {
+            return Ok(Matrix::zeros(0, self.dof));
+        }
+        let grid = self.design(times, false)?;
         let products = grid
             .pair_products
             .get_or_init(|| PairProducts::of(&grid.phi));
@@ -481,6 +484,26 @@ impl ProMp {
         if times.is_empty() {
             return Err(Error::invalid("sampling needs at least one time"));
         }
+        // `partial_cmp` is not Greater also for NaN.
+        if let Some(i) = times
+            .windows(2)
+            .position(|w| w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater))
+        {
+            return Err(Error::invalid(format!(
+                "sampling times must increase (a trajectory's do): t[{}] = {} after t[{i}] = {}",
+                i + 1,
+                times[i + 1],
+                times[i]
+            )));
+        }
+        if let Some(t) = times.iter().find(|t| !t.is_finite()) {
+            return Err(Error::invalid(format!(
+                "sampling times must be finite, got {t}"
+            )));
+        }
+        // Each draw keeps its times, positions and (with_vel) velocities.
+        let per_draw = times.len() * (1 + self.dof * (1 + with_vel as usize));
+        crate::memory::check(&format!("sample({n})"), &[n, per_draw], 8)?;
         let grid = self.design(times, with_vel)?;
         let dphi = match (&grid.dphi, with_vel) {
             (Some(d), true) => Some(d),

@@ -105,6 +105,9 @@ pub fn fit<D: AsRef<Trajectory>>(demos: &[D], o: &FitOptions) -> Result<ProMp> {
         ));
     }
     let dof = demos[0].dof();
+    // Σ_w is (basis · dof)², and the design of each demonstration steps × basis.
+    let nw = o.basis.saturating_mul(dof);
+    crate::memory::check("promp_fit(#{ basis })", &[nw, nw.saturating_mul(2)], 8)?;
     if let Some((i, d)) = demos.iter().enumerate().find(|(_, d)| d.dof() != dof) {
         return Err(Error::invalid(format!(
             "all demonstrations must have the same number of DOFs: demo 0 has {dof}, demo {i} has {}",

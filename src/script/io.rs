@@ -56,6 +56,15 @@ pub fn register_save_load(r: &mut Registrar, kinds: Arc<RwLock<Saveables>>) {
                         k.tags().join(", ")
                     ))
                 })?;
+                // JSON has no NaN or ∞ (serde writes null), so a value holding
+                // one would be written and then refused by load: the value is
+                // read back before it is written, and refused if it does not.
+                if let Err(e) = k.from_json(&tag, data.clone()) {
+                    return Err(err(format!(
+                        "save: this {tag} would not load back ({e}); JSON cannot hold NaN or \
+                         infinite numbers, so replace them (or save the finite parts) first"
+                    )));
+                }
                 crate::io::save_envelope(path.as_str(), &tag, data)?;
                 Ok(())
             })

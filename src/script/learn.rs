@@ -234,7 +234,15 @@ fn register_features(r: &mut Registrar) {
         "f.dim(context_dim) -> int",
         "the number of features for a context of that dimension",
         |f: &mut Features, d: Dynamic| -> RResult<i64> {
-            guard(|| Ok(f.dim(super::core::count(&d, "context_dim")?) as i64))
+            guard(|| {
+                let n = f.dim(super::core::count(&d, "context_dim")?);
+                i64::try_from(n)
+                    .ok()
+                    .filter(|n| *n < i64::MAX)
+                    .ok_or_else(|| {
+                        super::core::err("f.dim: the number of features does not fit an integer")
+                    })
+            })
         },
     );
     r.func(

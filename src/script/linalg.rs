@@ -5,6 +5,7 @@
 
 use super::core::{count, err, guard, matrix, num, to_array, vector, RResult, Registrar};
 use crate::math::{Matrix, Vector};
+use crate::memory;
 use rhai::{Array, Dynamic, INT};
 
 fn shape(m: &Matrix) -> String {
@@ -104,6 +105,16 @@ fn inverse(m: &Matrix) -> RResult<Matrix> {
     if m.nrows() == 0 {
         return Ok(m.clone());
     }
+    // The SVD below iterates until the singular values converge, which NaN
+    // or ∞ never do (it hung for 3 × 3 and larger, and panicked for 2 × 2).
+    if let Some(k) = m.iter().position(|x| !x.is_finite()) {
+        let (i, j) = (k % m.nrows(), k / m.nrows());
+        return Err(err(format!(
+            "the {} Matrix has a non-finite entry {} at ({i}, {j}); it has no inverse",
+            shape(m),
+            m[(i, j)]
+        )));
+    }
     // Refuse numerically singular matrices rather than return huge garbage:
     // the reciprocal condition number from the singular values.
     let sv = m.clone().svd(false, false).singular_values;
@@ -130,7 +141,10 @@ fn inverse(m: &Matrix) -> RResult<Matrix> {
 /// Register Vector and Matrix.
 pub fn register(r: &mut Registrar) {
     r.domain("linear algebra");
-    r.ty::<Vector>("Vector").ty::<Matrix>("Matrix");
+    r.ty::<Vector>("Vector")
+        .ty::<Matrix>("Matrix")
+        .saveable::<Vector>("Vector")
+        .saveable::<Matrix>("Matrix");
 
     r.func(
         "vec",
@@ -148,7 +162,12 @@ pub fn register(r: &mut Registrar) {
         "zeros",
         "zeros(n) -> Vector",
         "a Vector of n zeros",
-        |n: Dynamic| -> RResult<Vector> { guard(|| Ok(Vector::zeros(count(&n, "zeros")?))) },
+        |n: Dynamic| -> RResult<Vector> {
+            guard(|| {
+                let n = count(&n, "zeros")?;
+                Ok(Vector::from_vec(memory::filled("zeros(n)", n, 0.0)?))
+            })
+        },
     );
     r.func(
         "zeros",
@@ -156,9 +175,12 @@ pub fn register(r: &mut Registrar) {
         "a Matrix of zeros",
         |a: Dynamic, b: Dynamic| -> RResult<Matrix> {
             guard(|| {
-                Ok(Matrix::zeros(
-                    count(&a, "zeros rows")?,
-                    count(&b, "zeros cols")?,
+                let (r, c) = (count(&a, "zeros rows")?, count(&b, "zeros cols")?);
+                let n = memory::check("zeros(rows, cols)", &[r, c], 8)?;
+                Ok(Matrix::from_vec(
+                    r,
+                    c,
+                    memory::filled("zeros(rows, cols)", n, 0.0)?,
                 ))
             })
         },
@@ -168,7 +190,10 @@ pub fn register(r: &mut Registrar) {
         "ones(n) -> Vector",
         "a Vector of n ones",
         |n: Dynamic| -> RResult<Vector> {
-            guard(|| Ok(Vector::from_element(count(&n, "ones")?, 1.0)))
+            guard(|| {
+                let n = count(&n, "ones")?;
+                Ok(Vector::from_vec(memory::filled("ones(n)", n, 1.0)?))
+            })
         },
     );
     r.func(
@@ -178,7 +203,10 @@ pub fn register(r: &mut Registrar) {
         |n: Dynamic| -> RResult<Matrix> {
             guard(|| {
                 let n = count(&n, "eye")?;
-                Ok(Matrix::identity(n, n))
+                let cells = memory::check("eye(n)", &[n, n], 8)?;
+                let mut m = Matrix::from_vec(n, n, memory::filled("eye(n)", cells, 0.0)?);
+                m.fill_diagonal(1.0);
+                Ok(m)
             })
         },
     );
@@ -187,7 +215,14 @@ pub fn register(r: &mut Registrar) {
         "diag(v) -> Matrix",
         "a diagonal Matrix with v on the diagonal",
         |v: Dynamic| -> RResult<Matrix> {
-            guard(|| Ok(Matrix::from_diagonal(&vector(&v, "diag")?)))
+            guard(|| {
+                let v = vector(&v, "diag")?;
+                let n = v.len();
+                let cells = memory::check("diag(v)", &[n, n], 8)?;
+                let mut m = Matrix::from_vec(n, n, memory::filled("diag(v)", cells, 0.0)?);
+                m.set_diagonal(&v);
+                Ok(m)
+            })
         },
     );
     r.func(
@@ -201,6 +236,7 @@ pub fn register(r: &mut Registrar) {
                     num(&b, "linspace end")?,
                     count(&n, "linspace count")?,
                 );
+                memory::check("linspace(a, b, n)", &[n], 8)?;
                 Ok(match n {
                     0 => Vector::zeros(0),
                     1 => Vector::from_element(1, a),
@@ -436,7 +472,15 @@ pub fn register(r: &mut Registrar) {
                         b.len()
                     )));
                 }
-                inverse(m)?; // the same singularity check as inv()
+                if !b.iter().all(|x| x.is_finite()) {
+                    return Err(err(
+                        "solve: the right-hand side has a NaN or infinite entry",
+                    ));
+                }
+                inverse(m)?; // the same singularity and finiteness checks as inv()
+                if m.nrows() == 0 {
+                    return Ok(Vector::zeros(0));
+                }
                 m.clone()
                     .lu()
                     .solve(&b)

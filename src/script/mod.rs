@@ -181,6 +181,19 @@ impl Runtime {
         &self.engine
     }
 
+    /// Keep the module `import "path" as alias` resolves available as
+    /// `alias::...` in later calls (Rhai drops a script's imports when it
+    /// ends; the REPL keeps them from one entry to the next).
+    pub fn keep_import(&mut self, path: &str, alias: &str) -> Result<(), ScriptError> {
+        let module = self
+            .engine
+            .module_resolver()
+            .resolve(&self.engine, None, path, Position::NONE)
+            .map_err(|e| runtime_error(&e, "<import>"))?;
+        self.engine.register_static_module(alias, module);
+        Ok(())
+    }
+
     /// The configured engine, to register more functions.
     pub fn engine_mut(&mut self) -> &mut Engine {
         &mut self.engine

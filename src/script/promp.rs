@@ -597,7 +597,15 @@ pub fn register(r: &mut Registrar) {
                 let p0 = ps
                     .first()
                     .ok_or_else(|| err("blend needs at least one ProMP, got none"))?;
-                p0.default_times(o.usize("steps", 100)?)
+                let steps = o.usize("steps", 100)?;
+                // The distribution keeps a mean and a covariance per time.
+                let dof = p0.dof();
+                crate::memory::check(
+                    "blend(..., #{ steps })",
+                    &[steps.saturating_add(1), dof.saturating_mul(dof + 1)],
+                    8,
+                )?;
+                p0.default_times(steps)
             }
         };
         let vals = acts

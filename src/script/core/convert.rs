@@ -25,8 +25,14 @@ pub fn int(d: &Dynamic, what: &str) -> RResult<i64> {
     if let Ok(i) = d.as_int() {
         Ok(i)
     } else if let Ok(x) = d.as_float() {
-        if x.fract() == 0.0 && x.is_finite() {
+        // Beyond 2^53 a float no longer holds every whole number (and `as`
+        // would saturate 1e308 to i64::MAX without a word).
+        if x.fract() == 0.0 && x.abs() <= 9_007_199_254_740_992.0 {
             Ok(x as i64)
+        } else if x.fract() == 0.0 && x.is_finite() {
+            Err(err(format!(
+                "{what} must be a whole number of at most 2^53 in size, got {x:e}"
+            )))
         } else {
             Err(err(format!("{what} must be a whole number, got {x}")))
         }
@@ -145,9 +151,11 @@ pub fn to_array(v: &Vector) -> Array {
 /// A user-facing type name ("Vector" rather than nalgebra's generic name).
 pub fn type_name(d: &Dynamic) -> String {
     let n = d.type_name();
-    if n.contains("Matrix<f64, Dyn, Const<1>") {
+    // nalgebra's names carry full paths and generic arguments
+    // (`nalgebra::base::matrix::Matrix<f64, nalgebra::base::dimension::Dyn, ...>`).
+    if n.starts_with("nalgebra::") && n.contains("Const<1>") {
         "Vector".into()
-    } else if n.contains("Matrix<f64, Dyn, Dyn") {
+    } else if n.starts_with("nalgebra::") {
         "Matrix".into()
     } else if n.contains("::") {
         n.rsplit("::").next().unwrap_or(n).into()

@@ -215,10 +215,22 @@ fn benchmark(m: &Map, func: &str, env: &ScriptEnv) -> RResult<TaskValue> {
             Some(n) => n,
             None => o.usize("param_dim", 20)?,
         };
+        // H is n × n.
+        crate::memory::check(
+            &format!("{func}({n} dimensions)"),
+            &[n, n.saturating_add(2)],
+            8,
+        )?;
         Benchmark::sphere(n, seed, noise)?
     } else {
         let d = o.usize("context_dim", 3)?;
         let n = o.usize("param_dim", 10)?;
+        // H is n × n, M is n × d (and the features of the context).
+        crate::memory::check(
+            &format!("{func}(param_dim {n}, context_dim {d})"),
+            &[n.saturating_add(d), n.saturating_add(d).saturating_add(2)],
+            8,
+        )?;
         if func == "contextual_quadratic" {
             Benchmark::contextual_quadratic(d, n, seed, noise)?
         } else {
