@@ -113,7 +113,6 @@ impl Runtime {
             let mut r = Registrar::new(&mut engine, &mut docs, &mut none, env.clone());
             io::register_save_load(&mut r, saveables.clone());
         }
-        printing::register(&mut engine);
         engine.set_max_expr_depths(256, 256);
         if let Some(n) = limits.max_operations {
             engine.set_max_operations(n);
@@ -378,6 +377,7 @@ impl Default for Runtime {
 /// Register every domain, in the order `modpol doc` lists them.
 fn register_all(r: &mut Registrar) {
     numbers::register(r);
+    printing::register(r);
     linalg::register(r);
     io::register(r);
     plot::register(r);

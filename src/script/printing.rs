@@ -5,6 +5,7 @@
 //! `#{"k": 2}`, each leaf through its own `to_debug`) down to
 //! [`MAX_PRINT_DEPTH`] levels and write `[…]` / `#{…}` below.
 
+use super::core::Registrar;
 use rhai::{Array, Dynamic, ImmutableString, Map, NativeCallContext};
 use std::fmt::Write;
 
@@ -60,17 +61,36 @@ fn write_map(ctx: &NativeCallContext, m: &Map, depth: usize, out: &mut String) {
 
 /// Register the depth-limited `print`, `to_string`, `debug` and `to_debug`
 /// of arrays and maps (they take precedence over Rhai's package functions).
-pub fn register(engine: &mut rhai::Engine) {
+pub fn register(r: &mut Registrar) {
+    r.domain("printing");
     for name in ["print", "to_string", "debug", "to_debug"] {
-        engine.register_fn(name, |ctx: NativeCallContext, a: &mut Array| {
+        r.overload(name, |ctx: NativeCallContext, a: &mut Array| {
             let mut s = String::new();
             write_array(&ctx, a, 0, &mut s);
             s
         });
-        engine.register_fn(name, |ctx: NativeCallContext, m: &mut Map| {
+        r.overload(name, |ctx: NativeCallContext, m: &mut Map| {
             let mut s = String::new();
             write_map(&ctx, m, 0, &mut s);
             s
         });
     }
+    let help = format!(
+        "as Rhai prints them, {MAX_PRINT_DEPTH} levels of nesting deep and […] / #{{…}} below"
+    );
+    r.doc(
+        "print debug",
+        "print(x), debug(x)",
+        "print a value (debug: its debug form, with the position)",
+    );
+    r.doc(
+        "to_string to_debug",
+        "array: a.to_string(), a.to_debug()",
+        &format!("arrays {help}"),
+    );
+    r.doc(
+        "to_string to_debug",
+        "map: m.to_string(), m.to_debug()",
+        &format!("maps {help}"),
+    );
 }
