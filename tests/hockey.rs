@@ -281,7 +281,6 @@ fn strikes_at_the_default_exploration_touch_the_control_puck() {
 /// puck's displacement and the control puck's end position never jump by a
 /// centimetre from one step to the next.
 #[test]
-#[ignore = "fails: largest jump 0.12 m (goal[a5]); stick_substeps does not remove it, the cause is not found yet"]
 fn the_outcome_is_smooth_in_theta() {
     let task = HockeyTarget::new(HockeyOptions::default()).unwrap();
     let s = task.mean_context();
@@ -399,7 +398,6 @@ fn joint_velocity_limits_are_enforced_and_reported() {
 /// approach to b (to within the distance travelled in one recorded step), the
 /// target puck's displacement from its path's ends, and R = −min − |d_T − d*|.
 #[test]
-#[ignore = "fails: one sampled strike moved the target 4.9 cm in the simulation where the model's chain found no contact (d_T = 0); to investigate"]
 fn the_reward_terms_agree_with_the_recorded_paths() {
     let task = HockeyTarget::new(HockeyOptions::default()).unwrap();
     let pol = task.initial_policy(&[0.05]).unwrap();

@@ -88,6 +88,9 @@ pub struct Part {
     pub restitution: f64,
     /// Mass of this part (kg); `None` uses a density of 1000 kg/m³.
     pub mass: Option<f64>,
+    /// Collision groups (memberships, filter) as bit sets: two parts collide
+    /// when each one's memberships meet the other's filter; `None`: all.
+    pub groups: Option<(u32, u32)>,
 }
 
 impl Part {
@@ -99,6 +102,7 @@ impl Part {
             friction: 0.5,
             restitution: 0.0,
             mass: None,
+            groups: None,
         }
     }
     /// Place the part in the body frame.
@@ -119,6 +123,12 @@ impl Part {
     /// Set the part's mass (kg).
     pub fn mass(mut self, m: f64) -> Self {
         self.mass = Some(m);
+        self
+    }
+    /// Let the part collide only with parts whose memberships meet `filter`
+    /// and whose filter meets `memberships` (bit sets).
+    pub fn groups(mut self, memberships: u32, filter: u32) -> Self {
+        self.groups = Some((memberships, filter));
         self
     }
 
@@ -154,6 +164,13 @@ impl Part {
             .restitution(f(self.restitution));
         if let Some(m) = self.mass {
             c = c.mass(f(m));
+        }
+        if let Some((m, filter)) = self.groups {
+            c = c.collision_groups(rp::InteractionGroups::new(
+                rp::Group::from_bits_truncate(m),
+                rp::Group::from_bits_truncate(filter),
+                rp::InteractionTestMode::And,
+            ));
         }
         c
     }
@@ -251,6 +268,131 @@ pub fn poses_finite(poses: &[Isometry3<f64>]) -> bool {
         p.translation.vector.iter().all(|x| x.is_finite())
             && p.rotation.coords.iter().all(|x| x.is_finite())
     })
+}
+
+// ------------------------------------------------------- fresh contacts ----
+
+use rapier3d::geometry::{ContactData, ContactManifold, ContactManifoldData};
+use rapier3d::parry::query::{
+    self as pq, ClosestPoints, Contact, ContactManifoldsWorkspace, DefaultQueryDispatcher,
+    NonlinearRigidMotion, PersistentQueryDispatcher, QueryDispatcher, ShapeCastHit,
+    ShapeCastOptions, Unsupported,
+};
+use rapier3d::parry::shape::Shape as PShape;
+
+/// parry's dispatcher without its manifold coherence: parry keeps a convex
+/// pair's manifold, normal included, while the shapes turn by less than 1°
+/// relative to each other and the contact points drift by less than 1 mm, so
+/// a blade approaching a puck face-on kept the normal of up to 14 ms earlier
+/// and it advanced in steps of 1.04° (measured: −138.36°, −137.32°, −136.00°,
+/// −134.97° while the blade turned smoothly), and which of those a strike met
+/// depended on θ. Here every manifold is marked stale before parry updates
+/// it, so each update computes the normal from the current poses.
+struct FreshContacts;
+
+impl QueryDispatcher for FreshContacts {
+    fn intersection_test(
+        &self,
+        pos12: &rp::Pose,
+        g1: &dyn PShape,
+        g2: &dyn PShape,
+    ) -> Result<pq::ShapeIntersection, Unsupported> {
+        DefaultQueryDispatcher.intersection_test(pos12, g1, g2)
+    }
+    fn distance(
+        &self,
+        pos12: &rp::Pose,
+        g1: &dyn PShape,
+        g2: &dyn PShape,
+    ) -> Result<pq::ShapeDistance, Unsupported> {
+        DefaultQueryDispatcher.distance(pos12, g1, g2)
+    }
+    fn contact(
+        &self,
+        pos12: &rp::Pose,
+        g1: &dyn PShape,
+        g2: &dyn PShape,
+        prediction: f32,
+    ) -> Result<Option<Contact>, Unsupported> {
+        DefaultQueryDispatcher.contact(pos12, g1, g2, prediction)
+    }
+    fn closest_points(
+        &self,
+        pos12: &rp::Pose,
+        g1: &dyn PShape,
+        g2: &dyn PShape,
+        max_dist: f32,
+    ) -> Result<ClosestPoints, Unsupported> {
+        DefaultQueryDispatcher.closest_points(pos12, g1, g2, max_dist)
+    }
+    fn cast_shapes(
+        &self,
+        pos12: &rp::Pose,
+        local_vel12: rp::Vector,
+        g1: &dyn PShape,
+        g2: &dyn PShape,
+        options: ShapeCastOptions,
+    ) -> Result<Option<ShapeCastHit>, Unsupported> {
+        DefaultQueryDispatcher.cast_shapes(pos12, local_vel12, g1, g2, options)
+    }
+    fn cast_shapes_nonlinear(
+        &self,
+        motion1: &NonlinearRigidMotion,
+        g1: &dyn PShape,
+        motion2: &NonlinearRigidMotion,
+        g2: &dyn PShape,
+        start_time: f32,
+        end_time: f32,
+        stop_at_penetration: bool,
+    ) -> Result<Option<ShapeCastHit>, Unsupported> {
+        DefaultQueryDispatcher.cast_shapes_nonlinear(
+            motion1,
+            g1,
+            motion2,
+            g2,
+            start_time,
+            end_time,
+            stop_at_penetration,
+        )
+    }
+}
+
+impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for FreshContacts {
+    fn contact_manifolds(
+        &self,
+        pos12: &rp::Pose,
+        g1: &dyn PShape,
+        g2: &dyn PShape,
+        prediction: f32,
+        manifolds: &mut Vec<ContactManifold>,
+        workspace: &mut Option<ContactManifoldsWorkspace>,
+    ) -> Result<(), Unsupported> {
+        for m in manifolds.iter_mut() {
+            m.mark_shapes_deformed();
+        }
+        DefaultQueryDispatcher.contact_manifolds(pos12, g1, g2, prediction, manifolds, workspace)
+    }
+    fn contact_manifold_convex_convex(
+        &self,
+        pos12: &rp::Pose,
+        g1: &dyn PShape,
+        g2: &dyn PShape,
+        normal_constraints1: Option<&dyn pq::details::NormalConstraints>,
+        normal_constraints2: Option<&dyn pq::details::NormalConstraints>,
+        prediction: f32,
+        manifold: &mut ContactManifold,
+    ) -> Result<(), Unsupported> {
+        manifold.mark_shapes_deformed();
+        DefaultQueryDispatcher.contact_manifold_convex_convex(
+            pos12,
+            g1,
+            g2,
+            normal_constraints1,
+            normal_constraints2,
+            prediction,
+            manifold,
+        )
+    }
 }
 
 // ---------------------------------------------------------------- world ----
@@ -357,6 +499,46 @@ impl World {
         }
     }
 
+    /// A body's centre of mass in its own frame.
+    pub fn local_com(&self, id: BodyId) -> Vector3<f64> {
+        self.w
+            .bodies
+            .get(id.0)
+            .map(|b| from_rapier_vec(b.local_center_of_mass()))
+            .unwrap_or_else(Vector3::zeros)
+    }
+
+    /// Solver iterations (substeps) per step.
+    pub fn solver_iterations(&self) -> usize {
+        self.w.integration_parameters.num_solver_iterations
+    }
+
+    /// Set the solver groups of all colliders of body `id`: contacts between two
+    /// colliders get forces only when each one's memberships meet the other's
+    /// filter (contacts are still computed).
+    pub fn set_solver_groups(&mut self, id: BodyId, memberships: u32, filter: u32) {
+        let g = rp::InteractionGroups::new(
+            rp::Group::from_bits_truncate(memberships),
+            rp::Group::from_bits_truncate(filter),
+            rp::InteractionTestMode::And,
+        );
+        if let Some((_, cs)) = self.colliders.iter().find(|(i, _)| *i == id) {
+            for &h in cs {
+                if let Some(c) = self.w.colliders.get_mut(h) {
+                    if c.solver_groups() != g {
+                        c.set_solver_groups(g);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Recompute every contact manifold from the current poses at every step
+    /// (see `FreshContacts`).
+    pub fn set_fresh_contacts(&mut self) {
+        self.w.narrow_phase.set_query_dispatcher(FreshContacts);
+    }
+
     /// Advance by one time step.
     pub fn step(&mut self) {
         self.w.step();
@@ -428,6 +610,68 @@ impl World {
                     .is_some_and(|p| p.has_any_active_contact())
             })
         })
+    }
+}
+
+impl World {
+    /// The colliders of body `id` as (shape, world pose) were the body at `pose`.
+    #[allow(clippy::type_complexity)]
+    fn placed(
+        &self,
+        id: BodyId,
+        pose: &rp::Pose,
+    ) -> Vec<(
+        &dyn rapier3d::parry::shape::Shape,
+        rp::Pose,
+        rp::InteractionGroups,
+    )> {
+        self.colliders
+            .iter()
+            .find(|(i, _)| *i == id)
+            .map(|(_, cs)| {
+                cs.iter()
+                    .filter_map(|&h| self.w.colliders.get(h))
+                    .map(|c| {
+                        let local = c.position_wrt_parent().copied().unwrap_or_default();
+                        (c.shape(), *pose * local, c.collision_groups())
+                    })
+                    .collect()
+            })
+            .unwrap_or_default()
+    }
+
+    /// The signed distance (m) between bodies `a` and `b` (their closest pair
+    /// of colliders) were they at poses `pa`, `pb` (`None`: where they are):
+    /// negative when they overlap, `None` when farther apart than `max`. For
+    /// finding a contact's time of impact inside a step.
+    pub fn gap_at(
+        &self,
+        a: BodyId,
+        pa: Option<&Isometry3<f64>>,
+        b: BodyId,
+        pb: Option<&Isometry3<f64>>,
+        max: f64,
+    ) -> Option<f64> {
+        let at = |id: BodyId, p: Option<&Isometry3<f64>>| match p {
+            Some(p) => to_rapier_pose(p),
+            None => self
+                .w
+                .bodies
+                .get(id.0)
+                .map(|b| *b.position())
+                .unwrap_or_default(),
+        };
+        let (ca, cb) = (self.placed(a, &at(a, pa)), self.placed(b, &at(b, pb)));
+        let mut best: Option<f64> = None;
+        for (sa, xa, ga) in &ca {
+            for (sb, xb, _) in cb.iter().filter(|(_, _, gb)| ga.test(*gb)) {
+                if let Ok(Some(c)) = rapier3d::parry::query::contact(xa, *sa, xb, *sb, max as f32) {
+                    let d = c.dist as f64;
+                    best = Some(best.map_or(d, |x: f64| x.min(d)));
+                }
+            }
+        }
+        best
     }
 }
 
