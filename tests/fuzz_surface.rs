@@ -48,10 +48,14 @@ fn fuzz_surface_sample() {
         unparsed.join("\n")
     );
     let mut cases = fuzz::coverage_cases(&forms);
+    let fixtures = fuzz::fixtures();
     cases.extend(fuzz::structural_cases());
+    cases.extend(fuzz::roundtrip_cases());
+    cases.extend(fuzz::fixture_cases(&forms, &fixtures, SEED));
     cases.extend(fuzz::random_cases(&forms, SAMPLE, SEED));
 
     let dir = tempfile::tempdir().unwrap();
+    fuzz::write_fixtures(dir.path(), &fixtures);
     let exe = std::env::current_exe().unwrap();
     let make = || {
         let mut c = Command::new(&exe);
@@ -80,7 +84,7 @@ fn fuzz_surface_sample() {
     assert!(
         failing == 0,
         "{failing} failing fuzz cases (save a source as case.rhai and `modpol run case.rhai`):\n{}",
-        fuzz::failures(&cases, &outcomes)
+        fuzz::failures(&cases, &outcomes, &fixtures)
     );
     // Every documented function ran at least once (a case that reached it,
     // whatever it then said about its arguments).

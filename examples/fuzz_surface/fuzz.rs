@@ -28,6 +28,9 @@ pub use surface::{Form, Operand, Param, Shape, PRELUDE};
 /// developer saves it as to reproduce it with `modpol run case.rhai`).
 pub const CASE_FILE: &str = "case.rhai";
 
+/// What a round-trip case throws when `load` rejects or changes what `save` wrote.
+const LOST: &str = "LOST: ";
+
 /// Marks the child's result lines, so anything a script prints is ignored.
 const MARK: &str = "\u{1}FUZZ ";
 
@@ -65,11 +68,14 @@ pub enum Class {
     /// The child aborted (SIGABRT: allocation failure, stack overflow, panic
     /// while panicking) or exited without answering.
     Abort,
+    /// Data lost: `save` accepted a value whose file `load` rejects, or the
+    /// loaded value differs from the saved one.
+    Lost,
 }
 
 impl Class {
     /// Every class, in report order.
-    pub const ALL: [Class; 8] = [
+    pub const ALL: [Class; 9] = [
         Class::Ok,
         Class::Clean,
         Class::NotFound,
@@ -78,13 +84,19 @@ impl Class {
         Class::Hang,
         Class::Crash,
         Class::Abort,
+        Class::Lost,
     ];
 
     /// Whether this class breaks the promise of issue 13.
     pub fn is_failure(self) -> bool {
         matches!(
             self,
-            Class::Internal | Class::NoPosition | Class::Hang | Class::Crash | Class::Abort
+            Class::Internal
+                | Class::NoPosition
+                | Class::Hang
+                | Class::Crash
+                | Class::Abort
+                | Class::Lost
         )
     }
 
@@ -99,6 +111,7 @@ impl Class {
             Class::Hang => "hang",
             Class::Crash => "crash",
             Class::Abort => "abort",
+            Class::Lost => "lost",
         }
     }
 }
@@ -447,6 +460,230 @@ pub fn structural_cases() -> Vec<Case> {
         .collect()
 }
 
+/// Save → load round trips of every value the snippets build (valid and
+/// degenerate variants): `save` may refuse a value with a clear error, but a
+/// file it writes must load back as the same value.
+pub fn roundtrip_cases() -> Vec<Case> {
+    let mut out = Vec::new();
+    for ty in surface::TYPES {
+        for (i, snippet) in surface::type_snippets(ty).iter().enumerate() {
+            let file = format!("rt_{}_{i}.json", ty.to_lowercase());
+            let src = format!(
+                "{PRELUDE}\nlet a = {snippet};\nsave(a, \"{file}\");\nlet b = ();\ntry {{ b = load(\"{file}\"); }} catch (e) {{ throw \"{LOST}save wrote a file that load rejects: \" + e; }}\nif b.to_string() != a.to_string() {{ throw \"{LOST}save then load changed \" + a.to_string() + \" into \" + b.to_string(); }}\nb\n"
+            );
+            out.push(Case {
+                form: usize::MAX,
+                name: "save/load".into(),
+                domain: "files".into(),
+                source: src,
+            });
+        }
+    }
+    out
+}
+
+/// A file the cases read, written into their folder before they run.
+#[derive(Clone, Debug)]
+pub struct Fixture {
+    /// File name (relative to the cases' folder).
+    pub name: String,
+    /// Its content.
+    pub content: String,
+    /// What was changed, for a corrupted saved file (`data.period = 0`).
+    pub what: String,
+}
+
+/// Scripts that import themselves or each other (the import cycles of issue
+/// 13), and for every saveable type a set of files that are valid JSON in
+/// the saved format but inconsistent: each field of a saved value emptied,
+/// truncated, reversed, or with a number replaced by an edge value. The
+/// saved originals are made here, in the parent, from the canonical snippets.
+pub fn fixtures() -> Vec<Fixture> {
+    let mut out = vec![
+        Fixture {
+            name: "self_import.rhai".into(),
+            content: "import \"self_import\" as s;\n1\n".into(),
+            what: "imports itself".into(),
+        },
+        Fixture {
+            name: "cycle_a.rhai".into(),
+            content: "import \"cycle_b\" as b;\n1\n".into(),
+            what: "imports cycle_b".into(),
+        },
+        Fixture {
+            name: "cycle_b.rhai".into(),
+            content: "import \"cycle_a\" as a;\n1\n".into(),
+            what: "imports cycle_a".into(),
+        },
+    ];
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    for ty in surface::TYPES {
+        let path = dir.path().join(format!("{ty}.json"));
+        let mut rt = modpol::Runtime::new();
+        let src = format!(
+            "{PRELUDE}\nsave({}, {:?});",
+            surface::type_snippets(ty)[0],
+            path.display().to_string()
+        );
+        if rt.run_source(&src, "fixture.rhai").is_err() {
+            continue; // not a saveable type
+        }
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            continue;
+        };
+        let Ok(json) = serde_json::from_str::<serde_json::Value>(&text) else {
+            continue;
+        };
+        for (k, (what, m)) in mutants(&json).into_iter().enumerate() {
+            out.push(Fixture {
+                name: format!("mut_{}_{k}.json", ty.to_lowercase()),
+                content: serde_json::to_string(&m).unwrap(),
+                what: format!("a saved {ty} with {what}"),
+            });
+        }
+    }
+    out
+}
+
+/// Every single-field corruption of a saved file's `data`.
+fn mutants(json: &serde_json::Value) -> Vec<(String, serde_json::Value)> {
+    use serde_json::{json, Value};
+    let mut paths = Vec::new();
+    fn walk(v: &Value, path: &mut Vec<String>, out: &mut Vec<(Vec<String>, Value)>) {
+        out.push((path.clone(), v.clone()));
+        match v {
+            Value::Object(m) => {
+                for (k, x) in m {
+                    path.push(k.clone());
+                    walk(x, path, out);
+                    path.pop();
+                }
+            }
+            // nalgebra's [data, rows, cols]: the sizes are worth changing
+            // on their own; the numbers inside the data only as a whole.
+            Value::Array(a) if a.len() == 3 && a[1].is_number() => {
+                for (i, x) in a.iter().enumerate().skip(1) {
+                    path.push(i.to_string());
+                    walk(x, path, out);
+                    path.pop();
+                }
+            }
+            _ => {}
+        }
+    }
+    if let Some(data) = json.get("data") {
+        walk(data, &mut vec!["data".to_string()], &mut paths);
+    }
+    let mut out = Vec::new();
+    for (path, v) in paths.iter().skip(1) {
+        let variants: Vec<Value> = match v {
+            Value::Array(a) => {
+                let mut r = a.clone();
+                r.reverse();
+                vec![
+                    json!([]),
+                    Value::Array(a[..a.len() / 2].to_vec()),
+                    Value::Array(r),
+                ]
+            }
+            Value::Number(_) => vec![json!(-1), json!(0), json!(1e300), json!(4294967296u64)],
+            Value::String(_) => vec![json!("nonsense")],
+            Value::Bool(b) => vec![json!(!b)],
+            Value::Null => vec![json!(0)],
+            Value::Object(_) => vec![json!({})],
+        };
+        for x in variants {
+            let short = match &x {
+                Value::Array(a) if !a.is_empty() => format!("{} entries", a.len()),
+                x => x.to_string(),
+            };
+            let what = format!("{} = {short}", path.join("."));
+            let mut m = json.clone();
+            let mut cur = &mut m;
+            for p in path {
+                cur = match cur {
+                    Value::Object(o) => o.get_mut(p).unwrap(),
+                    Value::Array(a) => &mut a[p.parse::<usize>().unwrap()],
+                    _ => unreachable!(),
+                };
+            }
+            *cur = x;
+            out.push((what, m));
+        }
+    }
+    out
+}
+
+/// Cases that load each corrupted fixture and use it: `load` must refuse
+/// it, or the loaded value must behave like any other (each gets a call of
+/// a seeded method of its type with valid arguments), plus the import cycles.
+pub fn fixture_cases(forms: &[Form], fixtures: &[Fixture], seed: u64) -> Vec<Case> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x10ad);
+    let mut out = Vec::new();
+    for (src, name) in [
+        ("import \"self_import\" as s;\n0\n", "import"),
+        ("import \"cycle_a\" as a;\n0\n", "import"),
+    ] {
+        out.push(Case {
+            form: usize::MAX,
+            name: name.into(),
+            domain: "structure".into(),
+            source: src.into(),
+        });
+    }
+    for f in fixtures.iter().filter(|f| f.name.starts_with("mut_")) {
+        let ty_lower = f
+            .name
+            .trim_start_matches("mut_")
+            .rsplit_once('_')
+            .unwrap()
+            .0;
+        let Some(ty) = surface::TYPES.iter().find(|t| t.to_lowercase() == ty_lower) else {
+            continue;
+        };
+        // The methods whose receiver may be this type.
+        let methods: Vec<(usize, usize)> = forms
+            .iter()
+            .enumerate()
+            .filter_map(|(i, fm)| {
+                let recv = match &fm.shape {
+                    Shape::Call { recv: Some(r), .. } | Shape::Prop { recv: r, .. } => r,
+                    _ => return None,
+                };
+                match recv {
+                    Operand::Named { types, .. } => {
+                        types.iter().position(|t| t == ty).map(|k| (i, k))
+                    }
+                    Operand::Literal(_) => None,
+                }
+            })
+            .collect();
+        let canonical = format!("let R0 = {};", surface::type_snippets(ty)[0]);
+        let loaded = format!("let R0 = load(\"{}\");", f.name);
+        let source = if methods.is_empty() {
+            format!("{loaded}\nR0\n")
+        } else {
+            let (i, k) = methods[rng.random_range(0..methods.len())];
+            let src = render(&mut rng, &forms[i], Some(k), true);
+            src.replacen(&canonical, &loaded, 1)
+        };
+        out.push(Case {
+            form: usize::MAX,
+            name: format!("load {ty}"),
+            domain: "files".into(),
+            source,
+        });
+    }
+    out
+}
+
+/// Write the fixtures into the cases' folder.
+pub fn write_fixtures(dir: &std::path::Path, fixtures: &[Fixture]) {
+    for f in fixtures {
+        std::fs::write(dir.join(&f.name), &f.content).expect("cannot write a fixture");
+    }
+}
+
 // ---------------------------------------------------------------- child side
 
 /// The child's loop: read one case per line (a JSON string) from stdin, run
@@ -655,6 +892,8 @@ pub fn classify(ok: bool, msg: &str) -> Class {
     ];
     if internal.iter().any(|p| lower.contains(p)) {
         Class::Internal
+    } else if msg.contains(LOST) {
+        Class::Lost
     } else if !has_position(msg) {
         Class::NoPosition
     } else if msg.contains("Function not found: ") || msg.contains("Unknown property '") {
@@ -735,8 +974,8 @@ pub fn run_cases(
 
 /// Counts per class, per domain and overall.
 pub fn summary(cases: &[Case], outcomes: &[Outcome]) -> String {
-    let mut by_domain: BTreeMap<String, [usize; 8]> = BTreeMap::new();
-    let mut total = [0usize; 8];
+    let mut by_domain: BTreeMap<String, [usize; 9]> = BTreeMap::new();
+    let mut total = [0usize; 9];
     for (c, o) in cases.iter().zip(outcomes) {
         let i = Class::ALL.iter().position(|x| *x == o.class).unwrap();
         by_domain.entry(c.domain.clone()).or_default()[i] += 1;
@@ -747,7 +986,7 @@ pub fn summary(cases: &[Case], outcomes: &[Outcome]) -> String {
         s += &format!("{:>9}", c.label());
     }
     s += &format!("{:>9}\n", "cases");
-    let mut row = |name: &str, counts: &[usize; 8]| {
+    let mut row = |name: &str, counts: &[usize; 9]| {
         s += &format!("{name:<20}");
         for n in counts {
             s += &format!("{n:>9}");
@@ -762,22 +1001,32 @@ pub fn summary(cases: &[Case], outcomes: &[Outcome]) -> String {
 }
 
 /// Every failing case with its function, class, detail and source.
-pub fn failures(cases: &[Case], outcomes: &[Outcome]) -> String {
+pub fn failures(cases: &[Case], outcomes: &[Outcome], fixtures: &[Fixture]) -> String {
     let mut s = String::new();
     for (c, o) in cases.iter().zip(outcomes) {
         if o.class.is_failure() {
             s += &format!(
-                "--- {} [{}] {} ({:.1} s)\n{}\n{}",
+                "--- {} [{}] {} ({:.1} s)\n{}\n{}{}",
                 o.class.label(),
                 c.domain,
                 c.name,
                 o.elapsed.as_secs_f64(),
                 o.detail.lines().next().unwrap_or(""),
-                c.source.trim_start_matches(PRELUDE)
+                c.source,
+                files_used(&c.source, fixtures)
             );
         }
     }
     s
+}
+
+/// The fixture files a case reads, shown with it so that it can be reproduced.
+fn files_used(source: &str, fixtures: &[Fixture]) -> String {
+    fixtures
+        .iter()
+        .filter(|f| source.contains(&format!("\"{}\"", f.name.trim_end_matches(".rhai"))))
+        .map(|f| format!("with {} ({}):\n{}\n", f.name, f.what, f.content.trim_end()))
+        .collect()
 }
 
 /// A failure's detail with numbers and positions blurred, to group cases
@@ -807,7 +1056,7 @@ pub fn signature_of(o: &Outcome) -> String {
 
 /// The failures grouped by (class, function, blurred message), each group
 /// with its count and its shortest source: the findings file's body.
-pub fn grouped_failures(cases: &[Case], outcomes: &[Outcome]) -> String {
+pub fn grouped_failures(cases: &[Case], outcomes: &[Outcome], fixtures: &[Fixture]) -> String {
     let mut groups: BTreeMap<(Class, String, String), Vec<usize>> = BTreeMap::new();
     for (i, o) in outcomes.iter().enumerate() {
         if o.class.is_failure() {
@@ -821,7 +1070,7 @@ pub fn grouped_failures(cases: &[Case], outcomes: &[Outcome]) -> String {
     for ((class, name, sig), idx) in &groups {
         let best = *idx.iter().min_by_key(|i| cases[**i].source.len()).unwrap();
         s += &format!(
-            "### {} · `{}` · {} case(s)\n\n{}\n\n```rhai\n{}```\n\n",
+            "### {} · `{}` · {} case(s)\n\n{}\n\n```rhai\n{}```\n{}\n",
             class.label(),
             name,
             idx.len(),
@@ -830,10 +1079,11 @@ pub fn grouped_failures(cases: &[Case], outcomes: &[Outcome]) -> String {
             } else {
                 format!("`{}`", outcomes[best].detail.lines().next().unwrap_or(""))
             },
-            cases[best]
-                .source
-                .trim_start_matches(PRELUDE)
-                .trim_start_matches('\n')
+            cases[best].source,
+            match files_used(&cases[best].source, fixtures) {
+                f if f.is_empty() => String::new(),
+                f => format!("\n```text\n{f}```\n"),
+            }
         );
     }
     s

@@ -19,7 +19,7 @@
 
 mod fuzz;
 
-use fuzz::{CaseLimits, Class};
+use fuzz::CaseLimits;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -63,8 +63,11 @@ fn main() {
         cases.extend(fuzz::coverage_cases(&forms));
     }
     let n_cov = cases.len();
+    let fixtures = fuzz::fixtures();
     if only.is_none() {
         cases.extend(fuzz::structural_cases());
+        cases.extend(fuzz::roundtrip_cases());
+        cases.extend(fuzz::fixture_cases(&forms, &fixtures, seed));
     }
     cases.extend(fuzz::random_cases(&forms, n, seed));
     eprintln!(
@@ -77,6 +80,7 @@ fn main() {
 
     // The tree the cases write files into (save, plots): a fresh temporary folder.
     let dir = tempfile::tempdir().expect("a temporary folder");
+    fuzz::write_fixtures(dir.path(), &fixtures);
     let exe = std::env::current_exe().expect("the path of this program");
     let wall = limits.wall.as_secs_f64().to_string();
     let make = || {
@@ -104,7 +108,7 @@ fn main() {
     let outcomes = fuzz::run_cases(&cases, &make, &limits, &mut progress);
     let secs = start.elapsed().as_secs_f64();
 
-    println!("{}", fuzz::failures(&cases, &outcomes));
+    println!("{}", fuzz::failures(&cases, &outcomes, &fixtures));
     // `--show clean` (or any class label) lists those cases too, to check
     // that the generator's valid values really are valid.
     if let Some(show) = flag("--show") {
@@ -115,7 +119,7 @@ fn main() {
                     show,
                     c.name,
                     o.detail.lines().next().unwrap_or(""),
-                    c.source.trim_start_matches(fuzz::PRELUDE).trim()
+                    c.source.trim()
                 );
             }
         }
@@ -140,7 +144,7 @@ fn main() {
         }
     }
     if let Some(path) = findings {
-        let body = fuzz::grouped_failures(&cases, &outcomes);
+        let body = fuzz::grouped_failures(&cases, &outcomes, &fixtures);
         let text = format!(
             "# Fuzz findings\n\n`cargo run --example fuzz_surface -- {n} --seed {seed}`: {} cases in {secs:.0} s.\n\n```text\n{}```\n\n{body}",
             cases.len(),
@@ -148,7 +152,6 @@ fn main() {
         );
         std::fs::write(&path, text).expect("cannot write the findings file");
     }
-    let _ = Class::ALL;
     if fails > 0 {
         std::process::exit(1);
     }

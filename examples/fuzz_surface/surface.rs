@@ -388,6 +388,7 @@ pub fn type_snippets(ty: &str) -> &'static [&'static str] {
             "curve(#{ label: \"a\", x: [1, 2, 3], mean: [0.0, 1.0, 2.0], std: [0.1, 0.1, 0.1] })",
             "curve(#{ label: \"b\", x: [1, 2], trials: [[1.0, 2.0], [2.0, 3.0]] })",
             "curve(#{ label: \"\", x: [], mean: [], std: [] })",
+            "curve(#{ label: \"n\", x: [1, 2], mean: [0.0 / 0.0, 1.0], std: [0.1, 1.0 / 0.0] })",
         ],
         "Robot" => &["robot(\"planar7\")", "robot(\"kuka_lwr4\")", "robot(\"barrett_wam\")"],
         "Features" => &[
