@@ -36,26 +36,11 @@ fn fuzz_child() {
     }
 }
 
-#[test]
-#[ignore = "fails today on library bugs of issue 13 (stack overflow printing deep nesting, allocation aborts for huge sizes, hangs in inv of NaN matrices and huge sample counts) that are being fixed separately; see /work/notes/fuzz-findings.md"]
-fn fuzz_surface_sample() {
-    let rt = modpol::Runtime::new();
-    let (forms, unparsed) = fuzz::surface::forms(&rt);
-    // A signature the parser does not understand would silently go unfuzzed.
-    assert!(
-        unparsed.is_empty(),
-        "signatures the fuzzer cannot parse (extend examples/fuzz_surface/surface.rs):\n{}",
-        unparsed.join("\n")
-    );
-    let mut cases = fuzz::coverage_cases(&forms);
-    let fixtures = fuzz::fixtures();
-    cases.extend(fuzz::structural_cases());
-    cases.extend(fuzz::roundtrip_cases());
-    cases.extend(fuzz::fixture_cases(&forms, &fixtures, SEED));
-    cases.extend(fuzz::random_cases(&forms, SAMPLE, SEED));
-
+/// Run `cases` in child processes (this binary, on `fuzz_child`), with the
+/// fixtures written into their folder; print the summary.
+fn run(cases: &[fuzz::Case], fixtures: &[fuzz::Fixture]) -> Vec<fuzz::Outcome> {
     let dir = tempfile::tempdir().unwrap();
-    fuzz::write_fixtures(dir.path(), &fixtures);
+    fuzz::write_fixtures(dir.path(), fixtures);
     let exe = std::env::current_exe().unwrap();
     let make = || {
         let mut c = Command::new(&exe);
@@ -72,22 +57,53 @@ fn fuzz_surface_sample() {
         c
     };
     let start = Instant::now();
-    let outcomes = fuzz::run_cases(&cases, &make, &CaseLimits::default(), &mut |_, _, _| {});
+    let outcomes = fuzz::run_cases(cases, &make, &CaseLimits::default(), &mut |_, _, _| {});
     println!(
         "{} cases in {:.1} s\n{}",
         cases.len(),
         start.elapsed().as_secs_f64(),
-        fuzz::summary(&cases, &outcomes)
+        fuzz::summary(cases, &outcomes)
     );
+    outcomes
+}
 
+/// Every documented form parsed, and the forms with their candidate types.
+fn forms(rt: &modpol::Runtime) -> Vec<fuzz::Form> {
+    let (forms, unparsed) = fuzz::surface::forms(rt);
+    // A signature the parser does not understand would silently go unfuzzed.
+    assert!(
+        unparsed.is_empty(),
+        "signatures the fuzzer cannot parse (extend examples/fuzz_surface/surface.rs):\n{}",
+        unparsed.join("\n")
+    );
+    forms
+}
+
+/// Panic listing the failing cases, if any.
+fn assert_no_failures(
+    cases: &[fuzz::Case],
+    outcomes: &[fuzz::Outcome],
+    fixtures: &[fuzz::Fixture],
+) {
     let failing = outcomes.iter().filter(|o| o.class.is_failure()).count();
     assert!(
         failing == 0,
         "{failing} failing fuzz cases (save a source as case.rhai and `modpol run case.rhai`):\n{}",
-        fuzz::failures(&cases, &outcomes, &fixtures)
+        fuzz::failures(cases, outcomes, fixtures)
     );
-    // Every documented function ran at least once (a case that reached it,
-    // whatever it then said about its arguments).
+}
+
+/// The deterministic pass alone (every documented form once per candidate
+/// receiver type, typical valid arguments; a few seconds): every documented
+/// function is reached by some case — whatever it then says about its
+/// arguments — so a new function whose receiver or arguments the tables
+/// cannot build is noticed, and valid calls neither crash nor hang.
+#[test]
+fn every_documented_function_is_reached() {
+    let rt = modpol::Runtime::new();
+    let forms = forms(&rt);
+    let cases = fuzz::coverage_cases(&forms);
+    let outcomes = run(&cases, &[]);
     let unreached = fuzz::unreached(&forms, &cases, &outcomes, rt.docs().entries().len());
     let names: Vec<String> = unreached
         .iter()
@@ -98,4 +114,44 @@ fn fuzz_surface_sample() {
         "documented functions no fuzz case reached (teach examples/fuzz_surface/surface.rs to build their receivers or arguments):\n{}",
         names.join("\n")
     );
+    assert_no_failures(&cases, &outcomes, &[]);
+}
+
+/// The seeded sample: the deterministic pass, deep nesting, import cycles,
+/// save/load round trips, corrupted saved files, and `SAMPLE` random cases of
+/// bad and edge-case arguments. Zero crashes, aborts, hangs, internal errors,
+/// errors without a position and lost data.
+#[test]
+#[ignore = "fails today on library bugs of issue 13 that are being fixed separately (stack overflows printing deep nesting and on import cycles, allocation aborts and capacity overflows for huge sizes, hangs in inv of NaN matrices and for huge counts, load accepting inconsistent files, NaN curves that save but do not load); see /work/notes/fuzz-findings.md"]
+fn fuzz_surface_sample() {
+    let rt = modpol::Runtime::new();
+    let forms = forms(&rt);
+    let fixtures = fuzz::fixtures();
+    let mut cases = fuzz::coverage_cases(&forms);
+    cases.extend(fuzz::structural_cases());
+    cases.extend(fuzz::roundtrip_cases());
+    cases.extend(fuzz::fixture_cases(&forms, &fixtures, SEED));
+    cases.extend(fuzz::random_cases(&forms, SAMPLE, SEED));
+    let outcomes = run(&cases, &fixtures);
+    assert_no_failures(&cases, &outcomes, &fixtures);
+    let unreached = fuzz::unreached(&forms, &cases, &outcomes, rt.docs().entries().len());
+    assert!(
+        unreached.is_empty(),
+        "unreached documented entries: {unreached:?}"
+    );
+}
+
+/// Same seed, same cases (and a different seed, different ones): a failing
+/// case found by a run can be found again.
+#[test]
+fn cases_are_deterministic() {
+    let rt = modpol::Runtime::new();
+    let forms = forms(&rt);
+    let sources = |seed| -> Vec<String> {
+        let mut c = fuzz::random_cases(&forms, 300, seed);
+        c.extend(fuzz::fixture_cases(&forms, &fuzz::fixtures(), seed));
+        c.into_iter().map(|c| c.source).collect()
+    };
+    assert_eq!(sources(5), sources(5));
+    assert_ne!(sources(5), sources(6));
 }

@@ -226,9 +226,20 @@ fn options_arg(
     if keys.is_empty() {
         return "#{ nonsense_key: 1 }".to_string();
     }
+    // A function that requires some keys gets its valid map with one key's
+    // value made bad (else every bad map would stop at the missing key).
+    if let Some(base) = surface::valid_options(func).filter(|_| rng.random_bool(0.6)) {
+        let inner = base.trim_start_matches("#{").trim_end_matches('}');
+        let mut parts = surface::split_top(inner, ',');
+        let i = rng.random_range(0..parts.len());
+        let key = parts[i].split(':').next().unwrap_or("").trim().to_string();
+        parts[i] = format!("{key}: {}", pick(rng, &edge_option_values()));
+        return format!("#{{ {} }}", parts.join(", "));
+    }
     let n = rng.random_range(1..=keys.len().min(3));
     let mut parts = Vec::new();
-    let mut bad_one = rng.random_range(0..n);
+    // One value is bad; the others are valid where the tables know how.
+    let bad_one = rng.random_range(0..n);
     for i in 0..n {
         let (k, default) = &keys[rng.random_range(0..keys.len())];
         if parts
@@ -251,9 +262,7 @@ fn options_arg(
     }
     if rng.random_bool(0.1) {
         parts.push("nonsense_key: 1".to_string());
-        bad_one = usize::MAX;
     }
-    let _ = bad_one;
     format!("#{{ {} }}", parts.join(", "))
 }
 
@@ -1104,26 +1113,29 @@ pub fn unreached(
             continue;
         }
         let f = &forms[c.form];
-        let missing = o.class == Class::NotFound
-            && (o
-                .detail
-                .contains(&format!("Function not found: {} (", call_name(f)))
-                || o.detail.contains(&format!("Unknown property '{}'", f.name)));
-        if !missing {
+        // Reached: the call returned or broke, or its error arose on the
+        // call's own line (the last one: the function itself or one of its
+        // arguments' expressions). An error while building a receiver, or
+        // "function not found", does not count.
+        let call_line = c.source.trim_end().lines().count();
+        let on_call_line = error_line(&o.detail) == Some(call_line);
+        let ran = match o.class {
+            Class::Ok => true,
+            Class::Clean => on_call_line,
+            Class::NotFound => false,
+            _ => true,
+        };
+        if ran {
             reached[f.entry] = true;
         }
     }
     (0..entries).filter(|i| !reached[*i]).collect()
 }
 
-/// The engine-level name a form calls, as "Function not found" names it.
-fn call_name(f: &Form) -> String {
-    match &f.shape {
-        Shape::Call { name, .. } => name.clone(),
-        Shape::Prop { name, .. } => format!("get${name}"),
-        Shape::Binary { op, .. } => op.clone(),
-        Shape::Neg(_) => "-".to_string(),
-        Shape::Index { set: false, .. } => "index$get$".to_string(),
-        Shape::Index { set: true, .. } => "index$set$".to_string(),
+/// The line of an error's `FILE:LINE:COL:` position.
+fn error_line(msg: &str) -> Option<usize> {
+    if !has_position(msg) {
+        return None;
     }
+    msg.split(':').nth(1)?.parse().ok()
 }

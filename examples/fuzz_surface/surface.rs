@@ -118,7 +118,7 @@ pub fn forms(rt: &Runtime) -> (Vec<Form>, Vec<String>) {
 
 /// Split `s` at the top-level occurrences of `sep` (outside brackets, braces,
 /// parentheses and string quotes).
-fn split_top(s: &str, sep: char) -> Vec<String> {
+pub fn split_top(s: &str, sep: char) -> Vec<String> {
     let mut out = Vec::new();
     let mut depth = 0i32;
     let mut quoted = false;
