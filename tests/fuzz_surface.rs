@@ -20,10 +20,11 @@ use std::time::Instant;
 /// Set in the environment of the child processes.
 const CHILD_ENV: &str = "MODPOL_FUZZ_SURFACE_CHILD";
 
-/// Random cases in the sample, after the coverage pass. About 10 ms a case in
-/// the dev profile on 2 cores: measured with the coverage pass, see the
-/// report in the commit; each hang adds the 5 s limit.
-const SAMPLE: usize = 3000;
+/// Random cases in the sample, after the other passes. Measured in the dev
+/// profile on 2 shared cores: the whole sample (6934 cases) took 39 s, 15 s
+/// of it the 5 s limits of its 3 hangs; without hangs about 25 s, well
+/// under the two minutes the suite allows it.
+const SAMPLE: usize = 6000;
 
 /// The sample's seed (fixed: the same cases every run).
 const SEED: u64 = 13;

@@ -1009,6 +1009,27 @@ pub fn summary(cases: &[Case], outcomes: &[Outcome]) -> String {
     s
 }
 
+/// The slowest cases that did not hang, to judge how far the wall-clock
+/// limit is from what valid work takes.
+pub fn slowest(cases: &[Case], outcomes: &[Outcome], n: usize) -> String {
+    let mut idx: Vec<usize> = (0..cases.len())
+        .filter(|i| outcomes[*i].class != Class::Hang)
+        .collect();
+    idx.sort_by(|a, b| outcomes[*b].elapsed.cmp(&outcomes[*a].elapsed));
+    idx.iter()
+        .take(n)
+        .map(|i| {
+            format!(
+                "{:.2} s {} {}: {}\n",
+                outcomes[*i].elapsed.as_secs_f64(),
+                outcomes[*i].class.label(),
+                cases[*i].name,
+                cases[*i].source.lines().last().unwrap_or("")
+            )
+        })
+        .collect()
+}
+
 /// Every failing case with its function, class, detail and source.
 pub fn failures(cases: &[Case], outcomes: &[Outcome], fixtures: &[Fixture]) -> String {
     let mut s = String::new();

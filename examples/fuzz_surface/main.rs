@@ -131,6 +131,10 @@ fn main() {
         cases.len(),
         1000.0 * secs / cases.len().max(1) as f64
     );
+    println!(
+        "slowest cases that did not hang:\n{}",
+        fuzz::slowest(&cases, &outcomes, 5)
+    );
     let unreached = fuzz::unreached(&forms, &cases, &outcomes, rt.docs().entries().len());
     let unreached: Vec<_> = unreached
         .iter()

@@ -702,6 +702,10 @@ pub const EDGE: &[&str] = &[
     "[[0.0 / 0.0, 1.0], [1.0, 0.0 / 0.0]]",
     "mat([[1.0 / 0.0, 0.0], [0.0, 1.0]])",
     "[demo(0), 1]",
+    // Sizes that do not match the valid values' (2 entries, 2 x 2).
+    "vec([1.0, 2.0, 3.0])",
+    "mat([[1.0, 2.0, 3.0]])",
+    "[[1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [7.0, 8.0, 9.0]]",
 ];
 
 /// Values of an option key that are wrong or at an edge (the same pool, minus
