@@ -15,15 +15,15 @@ mod fuzz;
 
 use fuzz::CaseLimits;
 use std::process::Command;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// Set in the environment of the child processes.
 const CHILD_ENV: &str = "MODPOL_FUZZ_SURFACE_CHILD";
 
 /// Random cases in the sample, after the other passes. Measured in the dev
-/// profile on 2 shared cores: the whole sample (6934 cases) took 39 s, 15 s
-/// of it the 5 s limits of its 3 hangs; without hangs about 25 s, well
-/// under the two minutes the suite allows it.
+/// profile on 2 shared cores: the whole sample (6934 cases) took 52 s, 30 s
+/// of it the 10 s limits of its 3 hangs; without hangs about 22 s, well
+/// under the two minutes the suite allows it (each hang costs the limit).
 const SAMPLE: usize = 6000;
 
 /// The sample's seed (fixed: the same cases every run).
@@ -33,7 +33,10 @@ const SEED: u64 = 13;
 #[test]
 fn fuzz_child() {
     if std::env::var_os(CHILD_ENV).is_some() {
-        fuzz::child_main(&CaseLimits::default());
+        fuzz::child_main(&CaseLimits {
+            wall: Duration::from_secs(10),
+            ..CaseLimits::default()
+        });
     }
 }
 
@@ -58,7 +61,14 @@ fn run(cases: &[fuzz::Case], fixtures: &[fuzz::Fixture]) -> Vec<fuzz::Outcome> {
         c
     };
     let start = Instant::now();
-    let outcomes = fuzz::run_cases(cases, &make, &CaseLimits::default(), &mut |_, _, _| {});
+    // 10 s rather than the example's 5: valid edge work such as
+    // `controller.simulate(100000)` takes almost 5 s on an idle machine, and
+    // the suite shares the machine with builds.
+    let limits = CaseLimits {
+        wall: Duration::from_secs(10),
+        ..CaseLimits::default()
+    };
+    let outcomes = fuzz::run_cases(cases, &make, &limits, &mut |_, _, _| {});
     println!(
         "{} cases in {:.1} s\n{}",
         cases.len(),

@@ -271,14 +271,15 @@ fn edge_option_values() -> Vec<&'static str> {
 }
 
 /// An array for a `[p, q, ...]` parameter: items of the first name's type.
-fn list_arg(rng: &mut ChaCha8Rng, func: &str, items: &[String], bad: bool) -> String {
+/// (`[a1, a2, ...]` are activations: numbers; `[p, q, ...]` values of the
+/// first candidate type of the first name.)
+fn list_arg(rng: &mut ChaCha8Rng, items: &[String], bad: bool) -> String {
     let first = items.first().map(|s| s.as_str()).unwrap_or("x");
     let ty = if first.starts_with('a') {
         "float".to_string()
     } else {
         surface::candidate_types(first, None)[0].clone()
     };
-    let _ = func;
     let n = if bad { rng.random_range(0..4) } else { 2 };
     let mut xs = Vec::new();
     for i in 0..n {
@@ -346,7 +347,7 @@ fn render(rng: &mut ChaCha8Rng, form: &Form, ty_choice: Option<usize>, canonical
                             }
                         }
                         Param::Options(keys) => options_arg(rng, name, keys, bad),
-                        Param::List(items) => list_arg(rng, name, items, bad),
+                        Param::List(items) => list_arg(rng, items, bad),
                     }
                 })
                 .collect();
@@ -731,7 +732,12 @@ fn child_loop(limits: &CaseLimits) {
         });
         let res = rt.run_source(&source, CASE_FILE);
         let msg = match &res {
-            Ok(v) => serde_json::json!({ "ok": true, "msg": rt.type_name(v) }),
+            // The value is also shown as the REPL shows a result (its
+            // to_string), which must not break either.
+            Ok(v) => {
+                let shown: String = rt.display(v).chars().take(200).collect();
+                serde_json::json!({ "ok": true, "msg": format!("{}: {shown}", rt.type_name(v)) })
+            }
             Err(e) => serde_json::json!({ "ok": false, "msg": e.message }),
         };
         drop(res);
@@ -924,7 +930,6 @@ pub fn run_cases(
     let mut worker: Option<Worker> = None;
     for (k, case) in cases.iter().enumerate() {
         let w = worker.get_or_insert_with(|| spawn(&mut make()));
-        // A marker on stderr separates the cases' stderr output.
         let line = serde_json::to_string(&case.source).unwrap();
         let start = Instant::now();
         let sent = writeln!(w.stdin, "{line}").and_then(|_| w.stdin.flush());
