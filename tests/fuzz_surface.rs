@@ -21,10 +21,12 @@ use std::time::{Duration, Instant};
 const CHILD_ENV: &str = "MODPOL_FUZZ_SURFACE_CHILD";
 
 /// Random cases in the sample, after the other passes. Measured in the dev
-/// profile on 2 shared cores: the whole sample (6934 cases) took 52 s, 30 s
-/// of it the 10 s limits of its 3 hangs; without hangs about 22 s, well
-/// under the two minutes the suite allows it (each hang costs the limit).
-const SAMPLE: usize = 6000;
+/// profile on 2 cores shared with other builds: with 6000 random cases
+/// (6934 in all) the sample took 52 s at a moderate load, 30 s of it the
+/// 10 s limits of its 3 hangs, and 596 s while the machine was reclaiming
+/// memory at a load average of 9. 3000 keeps a wide margin under the two
+/// minutes the suite allows (each hang costs twice the limit: it is retried).
+const SAMPLE: usize = 3000;
 
 /// The sample's seed (fixed: the same cases every run).
 const SEED: u64 = 13;

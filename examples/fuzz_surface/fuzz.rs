@@ -9,6 +9,8 @@
 //! kill the process they happen in; the parent sees the child die, records
 //! the case, and starts a new child for the rest.
 
+// The example and the test each use part of this module (the test has no
+// command line, the example no coverage assertion).
 #![allow(dead_code)]
 
 #[path = "surface.rs"]
@@ -918,8 +920,84 @@ pub fn classify(ok: bool, msg: &str) -> Class {
     }
 }
 
+/// Start a child and wait until it has answered a trivial case, so that the
+/// start-up (exec, a fresh runtime, the test harness) is not counted against
+/// the first real case's wall-clock limit.
+fn start_worker(make: &dyn Fn() -> Command) -> Worker {
+    let mut w = spawn(&mut make());
+    let line = serde_json::to_string("0").unwrap();
+    if writeln!(w.stdin, "{line}")
+        .and_then(|_| w.stdin.flush())
+        .is_ok()
+    {
+        let _ = w.results.recv_timeout(Duration::from_secs(120));
+    }
+    w.stderr.lock().unwrap().clear();
+    w
+}
+
+/// Run one case in the current child (started if there is none), replacing
+/// the child if it dies or does not answer within the limit.
+fn run_one(
+    worker: &mut Option<Worker>,
+    make: &dyn Fn() -> Command,
+    source: &str,
+    wall: Duration,
+) -> Outcome {
+    let w = worker.get_or_insert_with(|| start_worker(make));
+    let line = serde_json::to_string(source).unwrap();
+    let start = Instant::now();
+    let sent = writeln!(w.stdin, "{line}").and_then(|_| w.stdin.flush());
+    let answer = if sent.is_err() {
+        Err(RecvTimeoutError::Disconnected)
+    } else {
+        w.results.recv_timeout(wall)
+    };
+    let elapsed = start.elapsed();
+    let outcome = match answer {
+        Ok(r) => {
+            let v: serde_json::Value = serde_json::from_str(&r).unwrap_or_default();
+            let ok = v["ok"].as_bool().unwrap_or(false);
+            let msg = v["msg"].as_str().unwrap_or("").to_string();
+            Outcome {
+                class: classify(ok, &msg),
+                detail: msg,
+                elapsed,
+            }
+        }
+        Err(RecvTimeoutError::Timeout) => {
+            let mut w = worker.take().unwrap();
+            let _ = w.child.kill();
+            let _ = w.child.wait();
+            Outcome {
+                class: Class::Hang,
+                detail: format!("no answer within {wall:?}, twice; the child was killed"),
+                elapsed,
+            }
+        }
+        Err(RecvTimeoutError::Disconnected) => {
+            let mut w = worker.take().unwrap();
+            let (class, detail) = death(&mut w);
+            Outcome {
+                class,
+                detail,
+                elapsed,
+            }
+        }
+    };
+    // Drop this case's stderr so that a later death reports its own.
+    if let Some(w) = worker.as_mut() {
+        w.stderr.lock().unwrap().clear();
+    }
+    outcome
+}
+
 /// Run `cases` through children made by `make`, one at a time, with the
 /// limits. `progress` is called after each case.
+///
+/// A case that times out is run once more in a fresh child before it counts
+/// as a hang: on a machine shared with builds a child can be starved for
+/// seconds, and a hang must not depend on the load (a real one hangs twice).
 pub fn run_cases(
     cases: &[Case],
     make: &dyn Fn() -> Command,
@@ -929,50 +1007,9 @@ pub fn run_cases(
     let mut out = Vec::with_capacity(cases.len());
     let mut worker: Option<Worker> = None;
     for (k, case) in cases.iter().enumerate() {
-        let w = worker.get_or_insert_with(|| spawn(&mut make()));
-        let line = serde_json::to_string(&case.source).unwrap();
-        let start = Instant::now();
-        let sent = writeln!(w.stdin, "{line}").and_then(|_| w.stdin.flush());
-        let answer = if sent.is_err() {
-            Err(RecvTimeoutError::Disconnected)
-        } else {
-            w.results.recv_timeout(limits.wall)
-        };
-        let elapsed = start.elapsed();
-        let outcome = match answer {
-            Ok(r) => {
-                let v: serde_json::Value = serde_json::from_str(&r).unwrap_or_default();
-                let ok = v["ok"].as_bool().unwrap_or(false);
-                let msg = v["msg"].as_str().unwrap_or("").to_string();
-                Outcome {
-                    class: classify(ok, &msg),
-                    detail: msg,
-                    elapsed,
-                }
-            }
-            Err(RecvTimeoutError::Timeout) => {
-                let mut w = worker.take().unwrap();
-                let _ = w.child.kill();
-                let _ = w.child.wait();
-                Outcome {
-                    class: Class::Hang,
-                    detail: format!("no answer within {:?}; the child was killed", limits.wall),
-                    elapsed,
-                }
-            }
-            Err(RecvTimeoutError::Disconnected) => {
-                let mut w = worker.take().unwrap();
-                let (class, detail) = death(&mut w);
-                Outcome {
-                    class,
-                    detail,
-                    elapsed,
-                }
-            }
-        };
-        // Drop the previous cases' stderr so a death reports its own.
-        if let Some(w) = worker.as_mut() {
-            w.stderr.lock().unwrap().clear();
+        let mut outcome = run_one(&mut worker, make, &case.source, limits.wall);
+        if outcome.class == Class::Hang {
+            outcome = run_one(&mut worker, make, &case.source, limits.wall);
         }
         progress(k, case, &outcome);
         out.push(outcome);

@@ -698,6 +698,10 @@ pub const EDGE: &[&str] = &[
     "zeros(0)",
     "zeros(0, 0)",
     "zeros(100000)",
+    // 8 MB: large, but cheap to build, so what breaks is the function given
+    // it (anything quadratic in it), not the argument's construction; 80 MB
+    // versions made the run's page faulting dominate on a shared machine.
+    "zeros(1000000)",
     "vec([0.0 / 0.0])",
     "[[0.0 / 0.0, 1.0], [1.0, 0.0 / 0.0]]",
     "mat([[1.0 / 0.0, 0.0], [0.0, 1.0]])",
