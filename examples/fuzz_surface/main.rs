@@ -9,11 +9,16 @@
 //! The functions and their signatures come from the runtime's registry, so a
 //! new function is fuzzed without touching this program. First a coverage pass
 //! calls every form once per candidate receiver type with typical valid
-//! arguments, then `N` seeded random cases follow (same seed, same cases).
-//! Each case runs in a child process (this program re-executed with
-//! `--child`), with a wall-clock limit (default 5 s), a 2 GiB address-space
-//! limit and the runtime's operation limit; a child that dies or hangs is
-//! recorded and replaced. The summary counts every class per domain; every
+//! arguments; then (without `--only`) deep nesting, import cycles, save/load
+//! round trips of every buildable value and loads of corrupted saved files;
+//! then `N` seeded random cases (same seed, same cases). Each case runs in a
+//! child process (this program re-executed with `--child`), with a
+//! wall-clock limit (default 5 s; a case that times out is retried once in a
+//! fresh child before it counts as a hang), a 2 GiB address-space limit and
+//! the runtime's own limits; a child that dies or hangs is recorded and
+//! replaced. `--findings FILE` writes the failures grouped by class,
+//! function and message as Markdown; `--show CLASS` lists the cases of a
+//! non-failing class too (`--show clean` to check the tables' valid values). The summary counts every class per domain; every
 //! failing case is printed with its source, which reproduces it with
 //! `modpol run case.rhai`. The exit code is 1 if any case failed.
 
