@@ -135,7 +135,6 @@ fn every_documented_function_is_reached() {
 /// bad and edge-case arguments. Zero crashes, aborts, hangs, internal errors,
 /// errors without a position and lost data.
 #[test]
-#[ignore = "fails today on library bugs of issue 13 that are being fixed separately (stack overflows printing deep nesting and on import cycles, allocation aborts and capacity overflows for huge sizes, hangs in inv of NaN matrices and for huge counts, load accepting inconsistent files, NaN curves that save but do not load); see /work/notes/fuzz-findings.md"]
 fn fuzz_surface_sample() {
     let rt = modpol::Runtime::new();
     let forms = forms(&rt);

@@ -363,3 +363,39 @@ fn save_writes_only_what_loads_back() {
     );
     assert_eq!(std::fs::read_to_string(&ro).unwrap(), "keep");
 }
+
+/// `load` refuses a file whose parts disagree, with what disagrees (it built
+/// the value, which failed later: a DMP of period 0 hung in `rollout`, a
+/// controller without gains panicked in `gains`).
+#[test]
+fn load_refuses_files_whose_parts_disagree() {
+    let d = tempfile::tempdir().unwrap();
+    let mut rt = modpol::Runtime::new();
+    let (dmp, ctrl) = (d.path().join("d.json"), d.path().join("c.json"));
+    let _ = rt
+        .eval(&format!(
+            "let t = linspace(0, 1, 51).to_array();\n\
+         let tr = trajectory(t, t.map(|x| [x * x]));\n\
+         save(dmp_fit(tr), \"{}\");\n\
+         save(promp_fit([tr], #{{ basis: 4 }}).controller(), \"{}\");",
+            dmp.display(),
+            ctrl.display()
+        ))
+        .unwrap();
+    let edit = |path: &std::path::Path, f: &dyn Fn(&mut serde_json::Value)| {
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        f(&mut v["data"]);
+        std::fs::write(path, v.to_string()).unwrap();
+    };
+    edit(&dmp, &|v| v["period"] = serde_json::json!(0.0));
+    edit(&ctrl, &|v| v["gains"] = serde_json::json!([]));
+    refused(
+        &format!("load(\"{}\")", dmp.display()),
+        "a DMP's period must be positive, got 0",
+    );
+    refused(
+        &format!("load(\"{}\")", ctrl.display()),
+        "needs one gain per step: 101 times, 0 gains",
+    );
+}

@@ -49,6 +49,30 @@ impl Curve {
         })
     }
 
+    /// Check what [`Curve::new`] checks, and that each trial has a value per
+    /// x, on a value read from a file.
+    pub fn validate(&self) -> Result<()> {
+        Curve::new(
+            self.label.clone(),
+            self.x.clone(),
+            self.mean.clone(),
+            self.std.clone(),
+        )?;
+        if let Some((i, t)) = self
+            .trials
+            .iter()
+            .enumerate()
+            .find(|(_, t)| t.len() != self.x.len())
+        {
+            return Err(Error::invalid(format!(
+                "a curve's trial {i} has {} values for {} x positions",
+                t.len(),
+                self.x.len()
+            )));
+        }
+        Ok(())
+    }
+
     /// A curve from per-trial values at shared x positions: the mean and the
     /// sample standard deviation (n − 1; 0 with one trial) at each x.
     pub fn from_trials(

@@ -66,6 +66,19 @@ impl BasisSet {
         Self::checked(BasisKind::VonMises, centres, width.unwrap_or(n as f64))
     }
 
+    /// Check what the constructors check, on a value read from a file.
+    pub fn validate(&self) -> Result<()> {
+        if self.centres.is_empty() {
+            return Err(Error::invalid("a basis needs at least 1 function, got 0"));
+        }
+        if let Some(c) = self.centres.iter().find(|c| !c.is_finite()) {
+            return Err(Error::invalid(format!(
+                "basis centres must be finite, got {c}"
+            )));
+        }
+        Self::checked(self.kind, self.centres.clone(), self.width).map(|_| ())
+    }
+
     fn checked(kind: BasisKind, centres: Vec<f64>, width: f64) -> Result<Self> {
         if !(width.is_finite() && width > 0.0) {
             return Err(Error::invalid(format!(

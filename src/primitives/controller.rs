@@ -119,6 +119,53 @@ impl FeedbackController {
         })
     }
 
+    /// Check the shapes [`FeedbackController::new`] gives its parts, on a
+    /// value read from a file: at least one DOF and two increasing times, one
+    /// gain per step (K_t dof × 2·dof, k_t dof, Σ_u and its root dof × dof,
+    /// dt > 0), a start state of 2·dof.
+    pub fn validate(&self) -> Result<()> {
+        let (dof, n) = (self.dof, self.times.len());
+        let bad = |what: String| {
+            Err(Error::invalid(format!(
+                "a controller over {dof} DOFs {what}"
+            )))
+        };
+        if dof == 0 || n < 2 {
+            return bad(format!(
+                "needs at least one DOF and two times, got {n} times"
+            ));
+        }
+        if let Some(i) = (1..n).find(|&i| {
+            self.times[i].partial_cmp(&self.times[i - 1]) != Some(std::cmp::Ordering::Greater)
+        }) {
+            return bad(format!(
+                "needs increasing times: t[{i}] = {}",
+                self.times[i]
+            ));
+        }
+        if self.gains.len() + 1 != n {
+            return bad(format!(
+                "needs one gain per step: {n} times, {} gains",
+                self.gains.len()
+            ));
+        }
+        for (k, g) in self.gains.iter().enumerate() {
+            let ok = g.k_mat.shape() == (dof, 2 * dof)
+                && g.k_vec.len() == dof
+                && g.sigma_u.shape() == (dof, dof)
+                && g.noise_root.shape() == (dof, dof)
+                && g.dt.is_finite()
+                && g.dt > 0.0;
+            if !ok {
+                return bad(format!("has a gain of the wrong shape at step {k}"));
+            }
+        }
+        if self.start_mean.len() != 2 * dof || self.start_cov.shape() != (2 * dof, 2 * dof) {
+            return bad(format!("needs a start state of {}", 2 * dof));
+        }
+        Ok(())
+    }
+
     /// The controller that follows a ProMP on a grid of step `dt` (rounded so
     /// that the steps end exactly at T).
     pub fn for_promp(p: &super::promp::ProMp, dt: f64, system: System) -> Result<Self> {

@@ -214,6 +214,50 @@ pub struct Dmp {
 /// fraction of its range in the demonstration.
 const SCALE_THRESHOLD: f64 = 0.1;
 
+impl Dmp {
+    /// Check the parts of a DMP read from a file as fitting makes them: gains,
+    /// τ, period, length and dt positive and finite, a valid basis, one weight
+    /// column and one start, goal and velocity entry per DOF.
+    pub fn validate(&self) -> Result<()> {
+        self.basis.validate()?;
+        for (name, v) in [
+            ("alpha", self.alpha),
+            ("beta", self.beta),
+            ("alpha_x", self.alpha_x),
+            ("tau", self.tau),
+            ("period", self.period),
+            ("length", self.length),
+            ("dt", self.dt),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::invalid(format!(
+                    "a DMP's {name} must be positive, got {v}"
+                )));
+            }
+        }
+        let dof = self.start.len();
+        if dof == 0 || self.weights.shape() != (dof, self.basis.len()) || self.scaled.len() != dof {
+            return Err(Error::invalid(format!(
+                "a DMP over {dof} DOFs with {} bases needs a {dof} x {} weight matrix, got {} x {}",
+                self.basis.len(),
+                self.basis.len(),
+                self.weights.nrows(),
+                self.weights.ncols()
+            )));
+        }
+        check_vec(&self.start_vel, dof, "start_vel")?;
+        check_vec(&self.goal, dof, "goal")?;
+        check_vec(&self.goal_vel, dof, "goal_vel")?;
+        for (name, v) in [("start_acc", &self.start_acc), ("goal_acc", &self.goal_acc)] {
+            // Files from before the final-velocity fix have none (serde default).
+            if !v.is_empty() {
+                check_vec(v, dof, name)?;
+            }
+        }
+        Ok(())
+    }
+}
+
 fn check_vec(v: &Vector, n: usize, what: &str) -> Result<()> {
     if v.len() != n {
         return Err(Error::invalid(format!(

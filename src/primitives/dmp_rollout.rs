@@ -62,7 +62,16 @@ impl Dmp {
         let h_out = duration / steps as f64;
         // Internal steps no coarser than an eighth of the basis spacing in time.
         let spacing = tau * self.period / self.basis.len().max(1) as f64;
-        let sub = (h_out / (spacing / 8.0)).ceil().max(1.0) as usize;
+        let sub_f = (h_out / (spacing / 8.0)).ceil().max(1.0);
+        // A tiny τ (or a period of 0) shrinks the spacing without bound: the
+        // integration would never finish (tau 1e-9 hung).
+        if !(sub_f.is_finite() && sub_f * steps_f <= 1e8) {
+            return Err(Error::invalid(format!(
+                "at tau = {tau} the bases are {spacing:e} s apart: integrating {duration} s at an eighth of that would take {:e} steps; at most 100 million are allowed",
+                sub_f * steps_f
+            )));
+        }
+        let sub = sub_f as usize;
         let h = h_out / sub as f64;
 
         let dmp = Dmp {

@@ -165,6 +165,20 @@ impl ProMp {
         })
     }
 
+    /// Check what [`ProMp::new`] checks (and the basis its constructors
+    /// check), on a value read from a file.
+    pub fn validate(&self) -> Result<()> {
+        self.basis.validate()?;
+        Self::new(
+            self.basis.clone(),
+            self.dof,
+            self.duration,
+            self.weights.clone(),
+            self.noise.clone(),
+        )
+        .map(|_| ())
+    }
+
     /// Number of degrees of freedom.
     pub fn dof(&self) -> usize {
         self.dof

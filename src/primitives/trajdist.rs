@@ -54,6 +54,18 @@ pub fn regression(cov_a: &Matrix, cross: &Matrix) -> Result<Matrix> {
 }
 
 impl TrajDist {
+    /// Check what [`TrajDist::new`] checks, on a value read from a file.
+    pub fn validate(&self) -> Result<()> {
+        Self::new(
+            self.dof,
+            self.times.clone(),
+            self.means.clone(),
+            self.covs.clone(),
+            self.process.clone(),
+        )
+        .map(|_| ())
+    }
+
     /// A distribution from its marginals and, optionally, the process a
     /// controller follows.
     pub fn new(

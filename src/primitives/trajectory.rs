@@ -51,6 +51,17 @@ impl Trajectory {
         }
     }
 
+    /// Check what [`Trajectory::with_velocities`] checks, on a value made
+    /// otherwise (read from a file): `load` builds nothing `new` would refuse.
+    pub fn validate(&self) -> Result<()> {
+        Self::with_velocities(
+            self.times.to_vec(),
+            self.positions.clone(),
+            self.velocities.clone(),
+        )
+        .map(|_| ())
+    }
+
     /// A trajectory with given velocities (same shape as the positions).
     pub fn with_velocities(
         times: Vec<f64>,

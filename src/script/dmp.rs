@@ -112,7 +112,8 @@ fn describe(d: &Dmp) -> String {
 /// Register this domain's functions.
 pub fn register(r: &mut Registrar) {
     r.domain("DMP");
-    r.ty::<Dmp>("DMP").saveable::<Dmp>("DMP");
+    r.ty::<Dmp>("DMP")
+        .saveable_checked::<Dmp>("DMP", Dmp::validate);
     r.func(
         "dmp_fit",
         "dmp_fit(traj, #{ basis, kind, formulation, alpha, beta, ridge, period }) -> DMP",

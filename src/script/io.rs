@@ -60,10 +60,12 @@ pub fn register_save_load(r: &mut Registrar, kinds: Arc<RwLock<Saveables>>) {
                 // one would be written and then refused by load: the value is
                 // read back before it is written, and refused if it does not.
                 if let Err(e) = k.from_json(&tag, data.clone()) {
-                    return Err(err(format!(
-                        "save: this {tag} would not load back ({e}); JSON cannot hold NaN or \
-                         infinite numbers, so replace them (or save the finite parts) first"
-                    )));
+                    let why = if e.contains("null") {
+                        "; JSON cannot hold NaN or infinite numbers, so replace them (or save the finite parts) first"
+                    } else {
+                        ""
+                    };
+                    return Err(err(format!("save: this {tag} would not load back ({e}){why}")));
                 }
                 crate::io::save_envelope(path.as_str(), &tag, data)?;
                 Ok(())

@@ -59,7 +59,12 @@ fn fmt_num(x: f64) -> String {
     } else if x.abs() >= 1e-4 && x.abs() < 1e6 {
         let s = format!("{x:.6}");
         let s = s.trim_end_matches('0');
-        s.to_string()
+        // 1.9999999 rounds to "2.000000": keep one zero after the point.
+        if s.ends_with('.') {
+            format!("{s}0")
+        } else {
+            s.to_string()
+        }
     } else {
         format!("{x:.4e}")
     }

@@ -55,7 +55,8 @@ fn pixels(o: &Opts, key: &str, default: usize) -> RResult<u32> {
 /// Register curves and plotting.
 pub fn register(r: &mut Registrar) {
     r.domain("curves and plots");
-    r.ty::<Curve>("Curve").saveable::<Curve>("Curve");
+    r.ty::<Curve>("Curve")
+        .saveable_checked::<Curve>("Curve", Curve::validate);
     r.func(
         "curve",
         "curve(#{ label, x, mean, std }) -> Curve",

@@ -234,9 +234,9 @@ pub fn register(r: &mut Registrar) {
         .ty::<TrajDist>("TrajDist")
         .ty::<FeedbackController>("Controller")
         .ty::<Activation>("Activation");
-    r.saveable::<ProMp>("ProMP")
-        .saveable::<TrajDist>("TrajDist")
-        .saveable::<FeedbackController>("Controller");
+    r.saveable_checked::<ProMp>("ProMP", ProMp::validate)
+        .saveable_checked::<TrajDist>("TrajDist", TrajDist::validate)
+        .saveable_checked::<FeedbackController>("Controller", FeedbackController::validate);
 
     r.func(
         "promp_fit",

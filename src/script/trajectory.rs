@@ -39,7 +39,7 @@ fn describe(t: &Trajectory) -> String {
 pub fn register(r: &mut Registrar) {
     r.domain("trajectories");
     r.ty::<Trajectory>("Trajectory")
-        .saveable::<Trajectory>("Trajectory");
+        .saveable_checked::<Trajectory>("Trajectory", Trajectory::validate);
     r.func(
         "trajectory",
         "trajectory(times, positions) -> Trajectory",

@@ -131,14 +131,25 @@ impl<'a> Registrar<'a> {
         &mut self,
         tag: &str,
     ) -> &mut Self {
+        self.saveable_checked::<T>(tag, |_| Ok(()))
+    }
+
+    /// [`Registrar::saveable`] for a type whose parts must agree: `load`
+    /// passes what it read through `validate` (the checks of the type's
+    /// constructor), so it never builds a value the constructor would refuse.
+    pub fn saveable_checked<T: Variant + Clone + Serialize + DeserializeOwned>(
+        &mut self,
+        tag: &str,
+        validate: fn(&T) -> crate::Result<()>,
+    ) -> &mut Self {
         let to: ToJson = Box::new(|d: &Dynamic| {
             d.read_lock::<T>()
                 .and_then(|v| serde_json::to_value(&*v).ok())
         });
-        let from: FromJson = Box::new(|v: serde_json::Value| {
-            serde_json::from_value::<T>(v)
-                .map(Dynamic::from)
-                .map_err(|e| e.to_string())
+        let from: FromJson = Box::new(move |v: serde_json::Value| {
+            let value = serde_json::from_value::<T>(v).map_err(|e| e.to_string())?;
+            validate(&value).map_err(|e| format!("the file's parts do not agree: {e}"))?;
+            Ok(Dynamic::from(value))
         });
         self.saveables.kinds.insert(tag.to_string(), (to, from));
         self
