@@ -399,3 +399,36 @@ fn load_refuses_files_whose_parts_disagree() {
         "needs one gain per step: 101 times, 0 gains",
     );
 }
+
+/// Input that used to give a quiet wrong answer is refused, positioned:
+/// a NaN context (a NaN θ already was), a final zone of a context of the
+/// wrong length (it was 0), a CSV header naming `t` twice (the second `t`
+/// became a joint), and URDF errors (reported at line 0).
+#[test]
+fn silent_nonsense_is_refused() {
+    refused(
+        "let t = contextual_quadratic(#{ context_dim: 2 }); t.reward([0.0 / 0.0, 0.0], zeros(10))",
+        "context entry 0 is NaN",
+    );
+    refused(
+        "hockey_sequential().final_reward([1.0, 2.0, 3.0])",
+        "final_reward: s must be the target puck's finite position [x, y], got 3 entries",
+    );
+    let d = tempfile::tempdir().unwrap();
+    let csv = d.path().join("d.csv");
+    std::fs::write(&csv, "t,t,q1\n0,0,1\n1,1,2\n").unwrap();
+    refused(
+        &format!("load_demos(\"{}\")", csv.display()),
+        "d.csv:1: the header names column `t` twice",
+    );
+    let urdf = d.path().join("r.urdf");
+    std::fs::write(
+        &urdf,
+        "<robot name=\"r\">\n  <link name=\"base\"/>\n  <link name=\"l1\"/>\n  <joint name=\"j1\" type=\"revolute\">\n    <parent link=\"base\"/>\n    <child link=\"nowhere\"/>\n    <axis xyz=\"0 0 1\"/>\n    <limit lower=\"-1\" upper=\"1\" effort=\"1\" velocity=\"1\"/>\n  </joint>\n</robot>\n",
+    )
+    .unwrap();
+    refused(
+        &format!("robot(\"{}\")", urdf.display()),
+        "r.urdf:4: joint \"j1\" names child link \"nowhere\", which is not defined",
+    );
+}

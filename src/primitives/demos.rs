@@ -61,6 +61,21 @@ pub fn parse_demos(text: &str, file: &str) -> Result<Vec<Trajectory>> {
         )
     })?;
     let names: Vec<&str> = header.split(',').map(|s| s.trim()).collect();
+    // A repeated name (`t,t,q1`) would make the second `t` a joint.
+    if let Some((i, n)) = names
+        .iter()
+        .enumerate()
+        .find(|(i, n)| names[..*i].contains(n))
+    {
+        return Err(perr(
+            file,
+            hline,
+            format!(
+                "the header names column `{n}` twice (column {} repeats an earlier one)",
+                i + 1
+            ),
+        ));
+    }
     let t_col = names.iter().position(|n| *n == "t").ok_or_else(|| {
         perr(
             file,

@@ -63,6 +63,38 @@ fn parse_err(source: &str, msg: impl Into<String>) -> Error {
     }
 }
 
+/// A URDF error at the element `<tag ... name="name">` (its 1-based line in
+/// `xml`; urdf-rs keeps no positions, so the element is found in the text).
+fn parse_err_at(source: &str, xml: &str, tag: &str, name: &str, msg: impl Into<String>) -> Error {
+    let open = format!("<{tag}");
+    let (dq, sq) = (format!("name=\"{name}\""), format!("name='{name}'"));
+    let line = xml
+        .lines()
+        .position(|l| l.contains(&open) && (l.contains(&dq) || l.contains(&sq)))
+        .map_or(0, |i| i + 1);
+    Error::Parse {
+        file: source.to_string(),
+        line,
+        msg: msg.into(),
+    }
+}
+
+/// The 1-based line an XML parser's message names (`... line 3 ...`), if any.
+fn line_in_message(msg: &str) -> usize {
+    let lower = msg.to_lowercase();
+    lower
+        .match_indices("line")
+        .find_map(|(i, _)| {
+            let digits: String = lower[i + 4..]
+                .trim_start_matches([' ', ':', '='])
+                .chars()
+                .take_while(|c| c.is_ascii_digit())
+                .collect();
+            digits.parse().ok()
+        })
+        .unwrap_or(0)
+}
+
 fn pose_to_isometry(p: &urdf_rs::Pose) -> Isometry3<f64> {
     let [x, y, z] = p.xyz.0;
     let [r, pi, ya] = p.rpy.0;
@@ -114,12 +146,18 @@ impl Robot {
     /// Parse URDF text with the chain ending at `tip` (a link name), or at the
     /// deepest leaf (most movable joints from the root) when `tip` is `None`.
     pub fn from_urdf_str_to(xml: &str, source_name: &str, tip: Option<&str>) -> Result<Robot> {
-        let urdf = urdf_rs::read_from_string(xml)
-            .map_err(|e| parse_err(source_name, format!("not a valid URDF: {e}")))?;
-        Self::from_urdf(&urdf, source_name, tip)
+        let urdf = urdf_rs::read_from_string(xml).map_err(|e| {
+            let msg = e.to_string();
+            Error::Parse {
+                file: source_name.to_string(),
+                line: line_in_message(&msg),
+                msg: format!("not a valid URDF: {msg}"),
+            }
+        })?;
+        Self::from_urdf(&urdf, source_name, xml, tip)
     }
 
-    fn from_urdf(urdf: &urdf_rs::Robot, src: &str, tip: Option<&str>) -> Result<Robot> {
+    fn from_urdf(urdf: &urdf_rs::Robot, src: &str, xml: &str, tip: Option<&str>) -> Result<Robot> {
         if urdf.links.is_empty() {
             return Err(parse_err(src, "the URDF has no links"));
         }
@@ -135,8 +173,11 @@ impl Robot {
         for (j, joint) in urdf.joints.iter().enumerate() {
             for (role, link) in [("parent", &joint.parent.link), ("child", &joint.child.link)] {
                 if !links.contains_key(link.as_str()) {
-                    return Err(parse_err(
+                    return Err(parse_err_at(
                         src,
+                        xml,
+                        "joint",
+                        &joint.name,
                         format!(
                             "joint \"{}\" names {role} link \"{link}\", which is not defined",
                             joint.name
@@ -145,8 +186,11 @@ impl Robot {
                 }
             }
             if let Some(&other) = parent_joint.get(joint.child.link.as_str()) {
-                return Err(parse_err(
+                return Err(parse_err_at(
                     src,
+                    xml,
+                    "joint",
+                    &joint.name,
                     format!(
                         "link \"{}\" is the child of two joints (\"{}\" and \"{}\"): a URDF must be a tree",
                         joint.child.link, urdf.joints[other].name, joint.name
@@ -174,8 +218,11 @@ impl Robot {
                 ))
             }
             many => {
-                return Err(parse_err(
+                return Err(parse_err_at(
                     src,
+                    xml,
+                    "link",
+                    many[1],
                     format!(
                         "the URDF has {} root links ({}); a robot needs exactly one",
                         many.len(),
@@ -197,8 +244,11 @@ impl Robot {
                 let movable = !matches!(joint.joint_type, urdf_rs::JointType::Fixed);
                 let c = joint.child.link.as_str();
                 if depth.contains_key(c) {
-                    return Err(parse_err(
+                    return Err(parse_err_at(
                         src,
+                        xml,
+                        "joint",
+                        &joint.name,
                         format!("joint \"{}\" closes a loop at link \"{c}\"", joint.name),
                     ));
                 }
@@ -214,8 +264,11 @@ impl Robot {
                 .map(|l| l.name.as_str())
                 .filter(|l| !depth.contains_key(l))
                 .collect();
-            return Err(parse_err(
+            return Err(parse_err_at(
                 src,
+                xml,
+                "link",
+                lost[0],
                 format!(
                     "links {} are not connected to the root link \"{root}\" (a loop?)",
                     lost.join(", ")

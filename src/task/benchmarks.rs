@@ -188,6 +188,13 @@ impl Benchmark {
                 s.len()
             )));
         }
+        // As θ: a NaN context would turn the reward into NaN without a word.
+        if let Some((i, x)) = s.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+            return Err(Error::invalid(format!(
+                "{}: context entry {i} is {x}; contexts must be finite",
+                self.name()
+            )));
+        }
         Ok(())
     }
 

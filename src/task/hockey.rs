@@ -333,6 +333,27 @@ impl HockeyRig {
     /// The height above the ice of the blade's lowest corner when the
     /// demonstration meets the puck (the arc's centre, half-way through the
     /// movement), for the movement `theta` selects (no limits, no ice).
+    /// θ's entry names for the parameters `select` of the strike DMP: the
+    /// movement's own names (its layout of θ), with each DOF index replaced
+    /// by the arm's joint name (`goal[2]` → `goal[a3]`).
+    pub(crate) fn param_names(&self, select: &[DmpParam]) -> Vec<String> {
+        let joints = self.arm.robot.joint_names();
+        self.demo
+            .param_names(select)
+            .into_iter()
+            .map(|n| match n.split_once('[') {
+                Some((head, rest)) => {
+                    let (index, tail) = rest.split_once(']').unwrap_or((rest, ""));
+                    match index.parse::<usize>().ok().and_then(|d| joints.get(d)) {
+                        Some(joint) => format!("{head}[{joint}]{tail}"),
+                        None => n.clone(),
+                    }
+                }
+                None => n,
+            })
+            .collect()
+    }
+
     fn blade_height(&self, theta: &Vector, select: &[DmpParam]) -> Result<f64> {
         let dmp = self.demo.with_params(theta, select)?;
         let t = 0.5 * dmp.duration();
@@ -601,11 +622,7 @@ impl Task for HockeyTarget {
         self.rig.demo.param_count(&TARGET_SELECT)
     }
     fn param_names(&self) -> Vec<String> {
-        let names = self.rig.arm.robot.joint_names();
-        let mut out: Vec<String> = names.iter().map(|n| format!("goal[{n}]")).collect();
-        out.extend(names.iter().map(|n| format!("goal_vel[{n}]")));
-        out.push("tau".into());
-        out
+        self.rig.param_names(&TARGET_SELECT)
     }
     fn sample_context(&self, rng: &mut Rng) -> Vector {
         uniform_box(&TARGET_SUPPORT, rng)

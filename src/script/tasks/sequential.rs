@@ -45,7 +45,17 @@ pub(super) fn register(r: &mut Registrar) {
     r.overload(
         "final_reward",
         |t: &mut HockeySequential, s: Dynamic| -> RResult<f64> {
-            guard(|| Ok(t.final_reward(&vector(&s, "final_reward: s")?)))
+            guard(|| {
+                let s = vector(&s, "final_reward: s")?;
+                // The trait's final_reward answers 0 for a wrong length.
+                if s.len() != 2 || s.iter().any(|x| !x.is_finite()) {
+                    return Err(err(format!(
+                        "final_reward: s must be the target puck's finite position [x, y], got {} entries",
+                        s.len()
+                    )));
+                }
+                Ok(t.final_reward(&s))
+            })
         },
     );
     r.doc(

@@ -195,9 +195,9 @@ impl Task for HockeySequential {
         self.step_param_dim() * STRIKES
     }
     fn param_names(&self) -> Vec<String> {
-        let names = self.rig.arm.robot.joint_names();
+        let step = self.rig.param_names(&[DmpParam::Goal]);
         (1..=STRIKES)
-            .flat_map(|k| names.iter().map(move |n| format!("strike{k}.goal[{n}]")))
+            .flat_map(|k| step.iter().map(move |n| format!("strike{k}.{n}")))
             .collect()
     }
     fn sample_context(&self, rng: &mut Rng) -> Vector {
