@@ -40,6 +40,22 @@ pub fn interrupted() -> bool {
     INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed)
 }
 
+static INTERRUPTIBLE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Whether stop requests are delivered (after [`stop_on_ctrl_c`], or
+/// [`set_interruptible`]): a `Runtime` made then polls for them between
+/// script operations. Polling costs a callback per operation (8 % of a tight
+/// script loop's instructions), so a host that never interrupts does not pay it.
+pub fn interruptible() -> bool {
+    INTERRUPTIBLE.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// Let runtimes made from now on stop at [`request_interrupt`] (a host that
+/// interrupts from its own signal handler or thread calls this once).
+pub fn set_interruptible() {
+    INTERRUPTIBLE.store(true, std::sync::atomic::Ordering::SeqCst);
+}
+
 /// Forget an earlier stop request (the REPL goes on after an interrupted entry).
 pub fn clear_interrupt() {
     INTERRUPTED.store(false, std::sync::atomic::Ordering::SeqCst);
@@ -49,6 +65,7 @@ pub fn clear_interrupt() {
 /// to stop at its next safe point (see [`request_interrupt`]); a second one
 /// ends the process at once with status 130. Call once, at start-up.
 pub fn stop_on_ctrl_c() {
+    INTERRUPTIBLE.store(true, std::sync::atomic::Ordering::SeqCst);
     let _ = ctrlc::set_handler(|| {
         if interrupted() {
             std::process::exit(130);

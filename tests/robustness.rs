@@ -432,3 +432,26 @@ fn silent_nonsense_is_refused() {
         "r.urdf:4: joint \"j1\" names child link \"nowhere\", which is not defined",
     );
 }
+
+/// Counts near the integer limit in learn, evaluate and the controller are
+/// refused with the size they imply ("capacity overflow" before).
+#[test]
+fn huge_counts_in_learning_and_control_are_refused() {
+    let t = "let t = sphere(#{ dim: 3 }); let p = linear_gaussian(#{ mean: zeros(3), std: 0.5 });";
+    refused(
+        &format!("{t} learn(t, p, reps(), #{{ iterations: 2, trials: 9007199254740991 }})"),
+        "learn(trials) would need",
+    );
+    refused(
+        &format!("{t} learn(t, p, reps(), #{{ iterations: 2, episodes: 9007199254740991 }})"),
+        "learn(episodes) would need",
+    );
+    refused(
+        &format!("{t} evaluate(t, p, #{{ episodes: 9007199254740991 }})"),
+        "evaluate(episodes) would need",
+    );
+    refused(
+        "let d = trajectory([0.0, 0.5, 1.0], [[0.0], [1.0], [0.5]]); promp_fit([d], #{ basis: 3 }).controller(#{ dt: 1e-300 })",
+        "a controller with dt = 1e-300 would need",
+    );
+}

@@ -175,7 +175,18 @@ impl FeedbackController {
                 p.duration()
             )));
         }
-        let n = (p.duration() / dt - 1e-9).ceil().max(1.0) as usize;
+        let n_f = (p.duration() / dt - 1e-9).ceil().max(1.0);
+        // A gain set (K_t, k_t, Σ_u) and a state distribution per step.
+        let state = 2 * p.dof();
+        crate::memory::check(
+            &format!("a controller with dt = {dt:e}"),
+            &[
+                n_f.min(usize::MAX as f64) as usize,
+                state.saturating_mul(state).saturating_mul(4),
+            ],
+            8,
+        )?;
+        let n = n_f as usize;
         Self::new(&p.trajdist(&p.default_times(n))?, system)
     }
 

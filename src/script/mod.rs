@@ -123,23 +123,26 @@ impl Runtime {
         let deadline: Arc<Mutex<Option<Instant>>> = Arc::new(Mutex::new(None));
         // Between operations: a stop request (Ctrl-C, see host::stop_on_ctrl_c)
         // ends the script; the deadline is read every 256 operations (a clock
-        // read per operation would cost more than the operation).
+        // read per operation would cost more than the operation). Installed
+        // only when needed: the callback alone costs 8 % of a tight loop.
         let due = deadline.clone();
         let has_deadline = limits.deadline.is_some();
-        engine.on_progress(move |ops| {
-            if crate::host::interrupted() {
-                return Some(Dynamic::from("interrupted (Ctrl-C)".to_string()));
-            }
-            if has_deadline && ops % 256 == 0 {
-                let due = *due.lock().unwrap_or_else(|p| p.into_inner());
-                if due.is_some_and(|t| Instant::now() > t) {
-                    return Some(Dynamic::from(
-                        "the script ran past its wall-clock deadline".to_string(),
-                    ));
+        if has_deadline || crate::host::interruptible() {
+            engine.on_progress(move |ops| {
+                if crate::host::interrupted() {
+                    return Some(Dynamic::from("interrupted (Ctrl-C)".to_string()));
                 }
-            }
-            None
-        });
+                if has_deadline && ops % 256 == 0 {
+                    let due = *due.lock().unwrap_or_else(|p| p.into_inner());
+                    if due.is_some_and(|t| Instant::now() > t) {
+                        return Some(Dynamic::from(
+                            "the script ran past its wall-clock deadline".to_string(),
+                        ));
+                    }
+                }
+                None
+            });
+        }
         // The stdlib modules are compiled once with the configured engine.
         let mut stdlib = StaticModuleResolver::new();
         for (name, src) in STDLIB {

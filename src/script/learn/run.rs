@@ -31,10 +31,24 @@ fn learn_opts(m: &Map, env: &ScriptEnv) -> RResult<LearnOptions> {
         ],
     )?;
     let d = LearnOptions::default();
+    let (iterations, episodes, trials) = (
+        o.usize("iterations", d.iterations)?,
+        o.usize_opt("episodes")?,
+        o.usize("trials", d.trials)?,
+    );
+    // Each trial keeps its policy and a curve point per iteration, each
+    // iteration a batch of episodes (θ, s and the outcome's terms): counts
+    // near the integer limit would overflow the buffers' capacity.
+    crate::memory::check(
+        "learn(trials)",
+        &[trials, iterations.saturating_add(1), 8],
+        8,
+    )?;
+    crate::memory::check("learn(episodes)", &[episodes.unwrap_or(0), 64], 8)?;
     Ok(LearnOptions {
-        iterations: o.usize("iterations", d.iterations)?,
-        episodes: o.usize_opt("episodes")?,
-        trials: o.usize("trials", d.trials)?,
+        iterations,
+        episodes,
+        trials,
         seed: env.seed_from(&o, "seed")?,
         eval_episodes: o.usize("eval_episodes", d.eval_episodes)?,
         checkpoint: o.string_opt("checkpoint")?.map(Into::into),
@@ -74,6 +88,7 @@ fn do_evaluate(
     let policy = policy_arg(env, &p, "evaluate: the policy")?;
     let o = Opts::new(&m, "evaluate", &["episodes", "seed"])?;
     let episodes = o.usize("episodes", 100)?;
+    crate::memory::check("evaluate(episodes)", &[episodes, 64], 8)?;
     let seed = env.seed_from(&o, "seed")?;
     Ok(with_task(ctx.engine(), env, &task, |tk| {
         evaluate(tk, policy.as_ref(), episodes, seed)
