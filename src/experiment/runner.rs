@@ -174,12 +174,46 @@ fn json_err(e: serde_json::Error) -> Error {
     Error::invalid(format!("cannot serialise the learning state: {e}"))
 }
 
-/// The state as re-read from its own JSON text (see the module comment), with
-/// its policy decoded from there.
-fn canonical(ts: &TrialState, kinds: &PolicyKinds) -> Result<Live> {
-    let text = serde_json::to_string(ts).map_err(json_err)?;
-    let state: TrialState = serde_json::from_str(&text).map_err(json_err)?;
+/// `x` as re-read from its own JSON text (see the module comment).
+fn reread<T: Serialize + serde::de::DeserializeOwned>(x: &T) -> Result<T> {
+    let text = serde_json::to_string(x).map_err(json_err)?;
+    serde_json::from_str(&text).map_err(json_err)
+}
+
+/// The state as re-read from its own JSON text, with its policy decoded from
+/// there. Only the parts `fresh` names are re-read: the rest (earlier
+/// iterations' returns, stats and records) already were, and a number reads
+/// back the same whatever surrounds it. Re-reading the whole growing state
+/// every iteration cost O(iterations²): 10 % of a 100-iteration run.
+fn canonical(ts: TrialState, fresh: Fresh, kinds: &PolicyKinds) -> Result<Live> {
+    let mut state = TrialState {
+        policy: reread(&ts.policy)?,
+        learner: reread(&ts.learner)?,
+        ..ts
+    };
+    if fresh.last_return {
+        if let Some(r) = state.returns.last_mut() {
+            *r = reread(r)?;
+        }
+    }
+    if fresh.last_record {
+        if let Some(s) = state.stats.last_mut() {
+            *s = reread(s)?;
+        }
+        if let Some(h) = state.history.last_mut() {
+            *h = reread(h)?;
+        }
+    }
     live(state, kinds)
+}
+
+/// Which of a state's entries were added since it was last re-read.
+#[derive(Clone, Copy)]
+struct Fresh {
+    /// The last return.
+    last_return: bool,
+    /// The last stats and iteration record.
+    last_record: bool,
 }
 
 fn live(state: TrialState, kinds: &PolicyKinds) -> Result<Live> {
@@ -354,12 +388,16 @@ pub fn learn(
                 let p = l.start(policy)?;
                 let r0 = evaluate(task, p.as_ref(), o.eval_episodes, eval_seed(o.seed, t))?;
                 let ts = canonical(
-                    &TrialState {
+                    TrialState {
                         policy: TaggedPolicy::of(p.as_ref())?,
                         learner: l.state()?,
                         returns: vec![r0],
                         stats: Vec::new(),
                         history: Vec::new(),
+                    },
+                    Fresh {
+                        last_return: true,
+                        last_record: false,
                     },
                     &o.kinds,
                 )?;
@@ -422,12 +460,16 @@ pub fn learn(
                     &batch.outcomes,
                 ));
                 let new = canonical(
-                    &TrialState {
+                    TrialState {
                         policy: TaggedPolicy::of(p.as_ref())?,
                         learner: l.state()?,
                         returns,
                         stats,
                         history,
+                    },
+                    Fresh {
+                        last_return: true,
+                        last_record: true,
                     },
                     &o.kinds,
                 )?;
