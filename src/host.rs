@@ -44,8 +44,8 @@ static INTERRUPTIBLE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicB
 
 /// Whether stop requests are delivered (after [`stop_on_ctrl_c`], or
 /// [`set_interruptible`]): a `Runtime` made then polls for them between
-/// script operations. Polling costs a callback per operation (8 % of a tight
-/// script loop's instructions), so a host that never interrupts does not pay it.
+/// script operations. Polling costs a callback per operation, so a host that
+/// never interrupts does not pay it.
 pub fn interruptible() -> bool {
     INTERRUPTIBLE.load(std::sync::atomic::Ordering::Relaxed)
 }

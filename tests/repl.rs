@@ -1,7 +1,6 @@
 //! The REPL fed through stdin, as a user (or a pipe) would.
 
-use std::io::Write;
-use std::process::{Command, Stdio};
+mod common;
 
 /// The session's stdout (values) and whether it ended with status 0.
 fn repl(input: &str) -> (String, bool) {
@@ -9,23 +8,11 @@ fn repl(input: &str) -> (String, bool) {
     (out, ok)
 }
 
-/// The session's stdout (values), stderr (errors) and exit status.
+/// The session's stdout (values), stderr (errors) and exit status, run in a
+/// fresh folder.
 fn repl_full(input: &[u8]) -> (String, String, bool) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_modpol"))
-        .arg("repl")
-        .env("HOME", std::env::temp_dir())
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    child.stdin.take().unwrap().write_all(input).unwrap();
-    let out = child.wait_with_output().unwrap();
-    (
-        String::from_utf8_lossy(&out.stdout).to_string(),
-        String::from_utf8_lossy(&out.stderr).to_string(),
-        out.status.success(),
-    )
+    let d = tempfile::tempdir().unwrap();
+    common::repl_session(d.path(), input)
 }
 
 #[test]
@@ -131,25 +118,11 @@ fn invalid_utf8_skips_one_line_and_the_session_goes_on() {
 fn imports_persist_between_entries() {
     let d = tempfile::tempdir().unwrap();
     std::fs::write(d.path().join("helpers.rhai"), "fn twice(x) { 2 * x }\n").unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_modpol"))
-        .arg("repl")
-        .current_dir(d.path())
-        .env("HOME", d.path())
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(b"import \"stats\" as s;\nimport \"helpers\" as h;\ns::mean([1.0, 2.0, 6.0])\nh::twice(21)\n")
-        .unwrap();
-    let o = child.wait_with_output().unwrap();
-    let out = String::from_utf8_lossy(&o.stdout);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.is_empty(), "{err}");
+    let (out, err, ok) = common::repl_session(
+        d.path(),
+        b"import \"stats\" as s;\nimport \"helpers\" as h;\ns::mean([1.0, 2.0, 6.0])\nh::twice(21)\n",
+    );
+    assert!(ok && err.is_empty(), "{err}");
     assert_eq!(
         out.lines().collect::<Vec<_>>(),
         ["3.0 : float", "42 : int"],

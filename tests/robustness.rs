@@ -2,6 +2,8 @@
 //! (issue 13) driven through the binary as a user would, with the clear
 //! error it gives now.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -81,27 +83,13 @@ fn a_module_that_imports_itself_is_an_error_naming_the_cycle() {
 fn the_repl_refuses_an_import_cycle_and_goes_on() {
     let d = tempfile::tempdir().unwrap();
     script(d.path(), "selfish.rhai", "import \"selfish\" as s;\n");
-    let mut child = modpol()
-        .arg("repl")
-        .current_dir(d.path())
-        .env("HOME", d.path())
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    use std::io::Write;
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(b"import \"selfish\" as s;\n1 + 1\n")
-        .unwrap();
-    let o = child.wait_with_output().unwrap();
-    assert!(o.status.success(), "{o:?}");
-    let all = format!("{}{}", text(&o.stdout), text(&o.stderr));
-    assert!(all.contains("import cycle"), "{all}");
-    assert!(text(&o.stdout).contains("2 : int"), "{all}");
+    let (out, err, ok) = common::repl_session(d.path(), b"import \"selfish\" as s;\n1 + 1\n");
+    assert!(ok, "{err}");
+    assert!(
+        err.contains("import cycle: selfish.rhai → selfish.rhai"),
+        "{err}"
+    );
+    assert!(out.contains("2 : int"), "{out}");
 }
 
 /// Printing a deeply nested value prints 32 levels and `[…]` below (it

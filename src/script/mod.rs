@@ -124,7 +124,7 @@ impl Runtime {
         // Between operations: a stop request (Ctrl-C, see host::stop_on_ctrl_c)
         // ends the script; the deadline is read every 256 operations (a clock
         // read per operation would cost more than the operation). Installed
-        // only when needed: the callback alone costs 8 % of a tight loop.
+        // only when needed: it is a call per operation.
         let due = deadline.clone();
         let has_deadline = limits.deadline.is_some();
         if has_deadline || crate::host::interruptible() {

@@ -1,8 +1,9 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)] // each test file uses its own part of these
 
+use std::io::Write;
 use std::path::Path;
-use std::process::Command;
+use std::process::{Command, Stdio};
 
 /// A shipped script's run: the folder it wrote its outputs to, and what it printed.
 pub struct ScriptRun {
@@ -109,4 +110,26 @@ pub fn number_tokens(line: &str) -> Vec<&str> {
         tokens.push(line[start..i].trim_end_matches('.'));
     }
     tokens
+}
+
+/// A REPL session fed `input` on stdin, run in `dir` (imports resolve there;
+/// the history file goes there too): stdout (values), stderr (errors), and
+/// whether it ended with status 0.
+pub fn repl_session(dir: &Path, input: &[u8]) -> (String, String, bool) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_modpol"))
+        .arg("repl")
+        .current_dir(dir)
+        .env("HOME", dir)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(input).unwrap();
+    let o = child.wait_with_output().unwrap();
+    (
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+        o.status.success(),
+    )
 }
