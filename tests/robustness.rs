@@ -442,4 +442,9 @@ fn huge_counts_in_learning_and_control_are_refused() {
         "let d = trajectory([0.0, 0.5, 1.0], [[0.0], [1.0], [0.5]]); promp_fit([d], #{ basis: 3 }).controller(#{ dt: 1e-300 })",
         "a controller with dt = 1e-300 would need",
     );
+    // A rhythmic DMP fitted with a tiny period integrated for ever.
+    refused(
+        "let t = linspace(0, 1, 101).to_array(); let tr = trajectory(t, t.map(|x| [sin(6.283 * x)])); dmp_fit(tr, #{ basis: 10, kind: \"rhythmic\", period: 1e-9 }).rollout()",
+        "at most 100 million are allowed",
+    );
 }
