@@ -114,6 +114,17 @@ pub fn filled(what: &str, n: usize, x: f64) -> Result<Vec<f64>> {
     Ok(v)
 }
 
+/// A `rows × cols` matrix of `x` for `what`, checked and reserved as
+/// [`filled`] does (the product is checked before anything is allocated).
+pub fn matrix(what: &str, rows: usize, cols: usize, x: f64) -> Result<crate::math::Matrix> {
+    let cells = check(what, &[rows, cols], std::mem::size_of::<f64>())?;
+    Ok(crate::math::Matrix::from_vec(
+        rows,
+        cols,
+        filled(what, cells, x)?,
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -338,7 +338,9 @@ fn save_writes_only_what_loads_back() {
         "save(#{ a: 1 }, \"x.json\")",
         "cannot save a value of type map",
     );
-    refused("save(vec([1]).t(), \"/dev/null/x\")", "");
+    // A Matrix saves like any saveable; a path that cannot be written is an
+    // error naming it.
+    refused("save(vec([1]).t(), \"/dev/null/x\")", "/dev/null");
     // A read-only file is kept as it is.
     let ro = d.path().join("ro.json");
     std::fs::write(&ro, "keep").unwrap();

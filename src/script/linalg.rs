@@ -181,12 +181,7 @@ pub fn register(r: &mut Registrar) {
         |a: Dynamic, b: Dynamic| -> RResult<Matrix> {
             guard(|| {
                 let (r, c) = (count(&a, "zeros rows")?, count(&b, "zeros cols")?);
-                let n = memory::check("zeros(rows, cols)", &[r, c], 8)?;
-                Ok(Matrix::from_vec(
-                    r,
-                    c,
-                    memory::filled("zeros(rows, cols)", n, 0.0)?,
-                ))
+                Ok(memory::matrix("zeros(rows, cols)", r, c, 0.0)?)
             })
         },
     );
@@ -208,8 +203,7 @@ pub fn register(r: &mut Registrar) {
         |n: Dynamic| -> RResult<Matrix> {
             guard(|| {
                 let n = count(&n, "eye")?;
-                let cells = memory::check("eye(n)", &[n, n], 8)?;
-                let mut m = Matrix::from_vec(n, n, memory::filled("eye(n)", cells, 0.0)?);
+                let mut m = memory::matrix("eye(n)", n, n, 0.0)?;
                 m.fill_diagonal(1.0);
                 Ok(m)
             })
@@ -223,8 +217,7 @@ pub fn register(r: &mut Registrar) {
             guard(|| {
                 let v = vector(&v, "diag")?;
                 let n = v.len();
-                let cells = memory::check("diag(v)", &[n, n], 8)?;
-                let mut m = Matrix::from_vec(n, n, memory::filled("diag(v)", cells, 0.0)?);
+                let mut m = memory::matrix("diag(v)", n, n, 0.0)?;
                 m.set_diagonal(&v);
                 Ok(m)
             })
@@ -427,7 +420,10 @@ pub fn register(r: &mut Registrar) {
         "t",
         "v.t() -> Matrix",
         "a Vector as a 1 x n row Matrix",
-        |v: &mut Vector| v.transpose().into_owned(),
+        // A real Matrix: nalgebra's transpose is a row-vector type the
+        // scripts know nothing of (it printed as a Rust type name, and neither
+        // arithmetic nor save took it).
+        |v: &mut Vector| Matrix::from_row_slice(1, v.len(), v.as_slice()),
     );
     r.func(
         "inv",

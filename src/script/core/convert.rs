@@ -153,7 +153,8 @@ pub fn type_name(d: &Dynamic) -> String {
     let n = d.type_name();
     // nalgebra's names carry full paths and generic arguments
     // (`nalgebra::base::matrix::Matrix<f64, nalgebra::base::dimension::Dyn, ...>`).
-    if n.starts_with("nalgebra::") && n.contains("Const<1>") {
+    // A column vector has Dyn rows and one (Const<1>) column.
+    if n.starts_with("nalgebra::") && n.contains("Dyn, nalgebra::base::dimension::Const<1>") {
         "Vector".into()
     } else if n.starts_with("nalgebra::") {
         "Matrix".into()
