@@ -262,6 +262,26 @@ pub struct Tool {
     pub tip: Vector3<f64>,
 }
 
+/// The signed distance (m) between part `a` of a body at `pa` and part `b` of
+/// a body at `pb` (their offsets included): negative when they overlap, `None`
+/// when farther apart than `max`. For asking where a moving tool first comes
+/// near a resting scene without stepping the physics.
+pub fn part_gap(
+    a: &Part,
+    pa: &Isometry3<f64>,
+    b: &Part,
+    pb: &Isometry3<f64>,
+    max: f64,
+) -> Option<f64> {
+    let (ca, cb) = (a.collider(), b.collider());
+    let xa = to_rapier_pose(pa) * ca.position;
+    let xb = to_rapier_pose(pb) * cb.position;
+    match rapier3d::parry::query::contact(&xa, &*ca.shape, &xb, &*cb.shape, max as f32) {
+        Ok(Some(c)) => Some(c.dist as f64),
+        _ => None,
+    }
+}
+
 /// True when every entry of every pose is finite.
 pub fn poses_finite(poses: &[Isometry3<f64>]) -> bool {
     poses.iter().all(|p| {

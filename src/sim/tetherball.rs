@@ -19,14 +19,20 @@
 //! unwrapped azimuth of the ball about the pole's axis; φ > 0 is anticlockwise
 //! seen from above.
 //!
-//! Nothing happens before the racket comes near: the simulation starts a
-//! little before the racket first comes within reach of the string or ball
-//! (until then the resting state is recorded), and it stops `window` seconds
-//! after the first hit, once the winding speed over that window is known.
+//! Every run from rest starts from the settled scene (the string sagged under
+//! its weight, the ball resting on the pole; computed once per scene), and
+//! nothing happens before the racket comes near: the simulation starts two
+//! steps before any racket part first comes within 5 cm of the resting string
+//! or ball (until then the resting state is recorded), and it stops `window`
+//! seconds after the first hit, once the winding speed over that window is
+//! known. Runs without a racket start from a [`Launch`]: a push of the
+//! resting ball, or a conical-pendulum orbit (the physics tests' steady
+//! winding).
 
-use super::physics::{poses_finite, BodyId, BodySpec, Motion, Part, Shape, Tool, World};
+use super::physics::{part_gap, poses_finite, BodyId, BodySpec, Motion, Part, Shape, Tool, World};
 use crate::error::{Error, Result};
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+use std::sync::{Arc, Mutex};
 
 /// Scene options of the tetherball setup (SI units).
 #[derive(Clone, Debug, PartialEq)]
@@ -239,7 +245,7 @@ struct Rig {
     links: Vec<BodyId>,
 }
 
-fn build(scene: &TetherScene) -> Rig {
+fn build(scene: &TetherScene, rest: Vector3<f64>) -> Rig {
     let mut w = World::new(
         scene.dt,
         Vector3::new(0.0, 0.0, -scene.gravity),
@@ -268,7 +274,6 @@ fn build(scene: &TetherScene) -> Rig {
         ),
     );
     let anchor = scene.anchor();
-    let rest = scene.ball_rest();
     // Every link's local +z points up the string, towards the anchor.
     let down = (rest - anchor).normalize();
     let tilt = UnitQuaternion::rotation_between(&Vector3::z(), &(-down))
@@ -333,6 +338,11 @@ fn build(scene: &TetherScene) -> Rig {
 }
 
 impl Rig {
+    /// The string's links, then the ball.
+    fn bodies(&self) -> impl Iterator<Item = BodyId> + '_ {
+        self.links.iter().copied().chain([self.ball])
+    }
+
     /// The string's joint points: anchor, the end of every link on each side
     /// of a joint (taken as the midpoint), and the ball's attachment; and the
     /// sum of the joint gaps (the string's stretch).
@@ -361,19 +371,86 @@ impl Rig {
     }
 }
 
-/// Free length: the chain beyond the last joint point that touches the pole
-/// (within 2 mm of its surface, below its top), or the whole string.
+/// Free length: the string from its last contact with the pole to the ball
+/// (m). A link touches the pole when its axis comes within 2 mm of the
+/// pole's surface plus the string's radius (below the pole's top); the free
+/// part starts at that closest point, so the figure does not jump by whole
+/// links as long links lie on the pole as a polygon. The whole string if no
+/// link touches.
 fn free_length(scene: &TetherScene, pts: &[Vector3<f64>]) -> f64 {
     let touch = scene.pole_radius + scene.string_radius + 0.002;
-    let last = pts
-        .iter()
-        .enumerate()
-        .skip(1)
-        .filter(|(_, p)| p.xy().norm() <= touch && p.z <= scene.pole_height)
-        .map(|(i, _)| i)
-        .next_back()
-        .unwrap_or(0);
-    (scene.segments - last.min(scene.segments)) as f64 * scene.link()
+    let l = scene.link();
+    let n = pts.len().saturating_sub(1);
+    for i in (0..n).rev() {
+        let (a, b) = (pts[i], pts[i + 1]);
+        let ab = (b - a).xy();
+        let s = if ab.norm_squared() > 0.0 {
+            (-a.xy().dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let c = a + (b - a) * s;
+        if c.xy().norm() <= touch && c.z <= scene.pole_height {
+            return (n - i - 1) as f64 * l + (1.0 - s) * l;
+        }
+    }
+    scene.string_length
+}
+
+/// How the ball starts in a run without a racket (physics tests): the string
+/// straight and tilted by `tilt` (rad) from the vertical towards +x (never
+/// less than the resting tilt, where the ball touches the pole), every body
+/// of the string and the ball turning at `spin` (rad/s) about the anchor's
+/// vertical, and the ball pushed by `push` (m/s) on top.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Launch {
+    /// The string's angle from the vertical (rad).
+    pub tilt: f64,
+    /// Rigid turning rate about the vertical through the anchor (rad/s),
+    /// positive = anticlockwise seen from above.
+    pub spin: f64,
+    /// Extra velocity of the ball (m/s).
+    pub push: Vector3<f64>,
+}
+
+impl Launch {
+    /// The resting ball pushed by `v` (m/s).
+    pub fn push(v: Vector3<f64>) -> Self {
+        Launch {
+            tilt: 0.0,
+            spin: 0.0,
+            push: v,
+        }
+    }
+
+    /// A conical pendulum about the anchor's vertical at string angle `tilt`:
+    /// ω² = g / (L cos θ) with L the anchor–ball centre distance; `sign` < 0
+    /// turns clockwise.
+    pub fn conical(scene: &TetherScene, tilt: f64, sign: f64) -> Self {
+        let reach = scene.string_length + scene.ball_radius;
+        Launch {
+            tilt,
+            spin: sign.signum() * (scene.gravity / (reach * tilt.cos())).sqrt(),
+            push: Vector3::zeros(),
+        }
+    }
+
+    /// Where the ball's centre starts.
+    pub fn ball(&self, scene: &TetherScene) -> Vector3<f64> {
+        if self.at_rest(scene) {
+            return scene.ball_rest();
+        }
+        let reach = scene.string_length + scene.ball_radius;
+        scene.anchor() + reach * Vector3::new(self.tilt.sin(), 0.0, -self.tilt.cos())
+    }
+
+    /// True when the string starts hanging at rest (tilt no more than the
+    /// resting tilt): the run then starts from the settled scene.
+    pub fn at_rest(&self, scene: &TetherScene) -> bool {
+        let (rest, a) = (scene.ball_rest(), scene.anchor());
+        let reach = scene.string_length + scene.ball_radius;
+        self.tilt <= ((rest.x - a.x) / reach).clamp(-1.0, 1.0).asin()
+    }
 }
 
 /// Simulate one rollout: the racket follows `racket_poses` (pose at the end of
@@ -384,10 +461,80 @@ pub fn simulate(
     racket: Option<(&Tool, &[Isometry3<f64>])>,
     ball_vel: &Vector3<f64>,
 ) -> Result<TetherRun> {
+    run(scene, racket, &Launch::push(*ball_vel))
+}
+
+/// Simulate a run without a racket from `launch`, for `duration`.
+pub fn simulate_launch(scene: &TetherScene, launch: &Launch) -> Result<TetherRun> {
+    run(scene, None, launch)
+}
+
+/// The settled poses of the string's links and the ball, shared.
+type Rest = Arc<Vec<Isometry3<f64>>>;
+
+/// How long the built scene settles (s), with strong damping, into the rest
+/// state every run from rest starts from.
+const SETTLE: f64 = 1.5;
+
+/// Linear and angular damping (1/s) while settling: the string's slowest
+/// swing (about 0.5 Hz) decays by e^-{SETTLE·SETTLE_DAMPING} = e^-12.
+const SETTLE_DAMPING: f64 = 8.0;
+
+/// The scene at rest: the poses of the string's links and the ball (in the
+/// order of [`Rig::bodies`]). `build` lays the string straight from the anchor
+/// to the ball beside the pole, which is not an equilibrium: the string's own
+/// weight sags it, the ball settles onto the pole and the joints take up the
+/// load. A run that starts from the built state therefore depends on when its
+/// physics starts (a hit after the racket's whole approach, or only just
+/// before the hit, differed by 9 % in reward); every run from rest starts from
+/// this settled state instead. Memoised per scene: it costs as much as a
+/// rollout.
+fn settled(scene: &TetherScene) -> Rest {
+    static CACHE: Mutex<Vec<(TetherScene, Rest)>> = Mutex::new(Vec::new());
+    if let Some((_, p)) = CACHE
+        .lock()
+        .map(|c| c.iter().find(|(s, _)| s == scene).cloned())
+        .ok()
+        .flatten()
+    {
+        return p;
+    }
+    let calm = TetherScene {
+        damping: SETTLE_DAMPING,
+        ..scene.clone()
+    };
+    let mut rig = build(&calm, scene.ball_rest());
+    for _ in 0..(SETTLE / scene.dt).round() as usize {
+        rig.w.step();
+    }
+    let poses: Rest = Arc::new(rig.bodies().map(|id| rig.w.pose(id)).collect());
+    if let Ok(mut c) = CACHE.lock() {
+        if c.len() >= 16 {
+            c.remove(0);
+        }
+        c.push((scene.clone(), poses.clone()));
+    }
+    poses
+}
+
+/// How near (m) the racket may come to the resting string or ball before the
+/// physics must run: rapier's contact prediction distance (2 cm) plus what a
+/// racket at up to 6 m/s travels in a 5 ms step (3 cm).
+const NEAR: f64 = 0.05;
+
+fn run(
+    scene: &TetherScene,
+    racket: Option<(&Tool, &[Isometry3<f64>])>,
+    launch: &Launch,
+) -> Result<TetherRun> {
     scene.validate()?;
-    if !ball_vel.iter().all(|x| x.is_finite()) {
+    let ball_vel = &launch.push;
+    if !(ball_vel.iter().all(|x| x.is_finite())
+        && launch.tilt.is_finite()
+        && launch.spin.is_finite())
+    {
         return Err(Error::invalid(
-            "tetherball: the ball's velocity must be finite",
+            "tetherball: the ball's launch (tilt, spin, velocity) must be finite",
         ));
     }
     if let Some((_, poses)) = racket {
@@ -397,21 +544,52 @@ pub fn simulate(
             ));
         }
     }
-    let mut rig = build(scene);
+    let mut rig = build(scene, launch.ball(scene));
+    if launch.at_rest(scene) {
+        let ids: Vec<BodyId> = rig.bodies().collect();
+        for (id, pose) in ids.into_iter().zip(settled(scene).iter()) {
+            rig.w.reset_body(id, pose);
+        }
+    }
+    if launch.spin != 0.0 {
+        let a = scene.anchor();
+        let turn = |id: BodyId, w: &World| {
+            let r = w.position(id) - a;
+            Vector3::new(-r.y, r.x, 0.0) * launch.spin
+        };
+        for id in rig.links.iter().copied().chain([rig.ball]) {
+            let v = turn(id, &rig.w);
+            rig.w.set_velocity(id, &v);
+        }
+    }
     let steps = (scene.duration / scene.dt).round() as usize;
-    // The first step at which the racket's tip comes within reach (0.35 m) of
-    // the resting string's lower half or the ball; physics starts 0.1 s earlier.
+    // Until the racket first touches the string or the ball the scene rests,
+    // so stepping it earlier changes nothing but the cost: physics starts two
+    // steps before any part of the racket first comes within `NEAR` of the
+    // resting string (straight from the anchor to the ball) or the ball. The
+    // racket's tip is near the string for most of the swing-in (its handle
+    // is not), so a tip-distance rule started 0.9 s too early: 45 % of the
+    // demonstration's physics steps.
     let start = match racket {
         Some((tool, poses)) => {
-            let a = 0.5 * (scene.anchor() + scene.ball_rest());
-            let b = scene.ball_rest();
-            let near = poses.iter().position(|p| {
-                let tip = (p * Point3::from(tool.tip)).coords;
-                segment_distance(&tip, &a, &b) < 0.35 + scene.ball_radius
+            let string = Part::new(Shape::Capsule {
+                a: scene.anchor(),
+                b: launch.ball(scene)
+                    + (scene.anchor() - launch.ball(scene)).normalize() * scene.ball_radius,
+                radius: scene.string_radius,
             });
-            near.unwrap_or(poses.len())
-                .saturating_sub((0.1 / scene.dt).round() as usize)
-                .min(steps)
+            let ball = Part::new(Shape::Ball {
+                radius: scene.ball_radius,
+            });
+            let rest = Isometry3::translation(0.0, 0.0, 0.0);
+            let at_ball = Isometry3::from(launch.ball(scene));
+            let near = poses.iter().position(|p| {
+                tool.parts.iter().any(|part| {
+                    part_gap(part, p, &string, &rest, NEAR).is_some()
+                        || part_gap(part, p, &ball, &at_ball, NEAR).is_some()
+                })
+            });
+            near.unwrap_or(poses.len()).saturating_sub(2).min(steps)
         }
         None => 0,
     };
@@ -441,7 +619,7 @@ pub fn simulate(
         string: vec![pts0.clone()],
         max_stretch: 0.0,
         racket: Vec::new(),
-        hit: if racket_body.is_none() && ball_vel.norm() > 0.0 {
+        hit: if racket_body.is_none() && (ball_vel.norm() > 0.0 || launch.spin != 0.0) {
             Some(0.0)
         } else {
             None
@@ -502,13 +680,6 @@ pub fn simulate(
         ));
     }
     Ok(run)
-}
-
-/// Distance from `p` to the segment [a, b].
-fn segment_distance(p: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
-    let ab = b - a;
-    let s = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
-    (p - (a + ab * s)).norm()
 }
 
 /// An angle difference brought into [−π, π).
