@@ -35,15 +35,22 @@ task.render(best, `${out}/hockey_target_best.png`);
 let n = if quick { 2 } else { 20 };
 let total = 0.0;
 let hits = 0;
+let lifted = 0;      // strikes whose blade the ice held up (joint path corrected)
+let deepest = 0.0;   // the deepest the blade would have gone below the ice (m)
+let limited = 0;     // strikes slowed by the URDF joint velocity limits
 seed(5);
 for i in 0..n {
     let s = task.sample_context();
     let o = task.rollout(s, policy.sample(s));
     total += o.reward;
     if o.stick_hit == "yes" { hits += 1; }
+    if o.ice_steps > 0 { lifted += 1; }
+    if o.ice_depth > deepest { deepest = o.ice_depth; }
+    if o.speed_limited_steps > 0 { limited += 1; }
     if i == 0 {
         task.render(o, `${out}/hockey_target_sample.png`);
         if !quick { task.animate(o, `${out}/hockey_target_sample.gif`); }
     }
 }
 print(`  ${n} sampled strikes: mean reward ${fmt(total / n, 4)}, ${hits} hit the puck`);
+print(`    the ice held up the blade in ${lifted} (deepest correction ${fmt(deepest * 100.0, 3)} cm), joint velocity limits slowed ${limited}`);
