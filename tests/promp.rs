@@ -1058,3 +1058,120 @@ fn via_point_coactivation_passes_both_via_points() {
         "end-effector std {ee_std} vs joint std {joint_std}"
     );
 }
+
+/// A ProMP over `groups[i]`'s DOFs of an `n`-DOF space, in information form:
+/// the embedding of `p` with zero precision on every other DOF.
+fn embedded_information(p: &ProMp, group: &[usize], n: usize) -> (Matrix, Vector) {
+    let nb = p.basis().len();
+    // P maps the group's weights into the full weight vector.
+    let mut pm = Matrix::zeros(n * nb, p.dof() * nb);
+    for (a, &g) in group.iter().enumerate() {
+        for b in 0..nb {
+            pm[(g * nb + b, a * nb + b)] = 1.0;
+        }
+    }
+    let lambda = p.weights().cov().clone().try_inverse().unwrap();
+    let eta = &lambda * p.weights().mean();
+    (&pm * &lambda * pm.transpose(), &pm * eta)
+}
+
+/// Stacking ProMPs over disjoint DOF groups is the product of their
+/// embeddings (each with zero precision on the other DOFs), computed here in
+/// information form by brute force; each group's marginal is its ProMP.
+#[test]
+fn stack_is_the_product_of_embeddings_and_keeps_each_marginal() {
+    let (a, b) = (known(2, 5, 41, 0.3), known(1, 5, 42, -0.2));
+    let groups = vec![vec![0, 2], vec![1]];
+    let s = ProMp::stack(&[a.clone(), b.clone()], Some(&groups)).unwrap();
+    assert_eq!(s.dof(), 3);
+    let (la, ea) = embedded_information(&a, &groups[0], 3);
+    let (lb, eb) = embedded_information(&b, &groups[1], 3);
+    let cov = (la + lb).try_inverse().unwrap();
+    let mean = &cov * (ea + eb);
+    let scale = cov.amax();
+    assert!((&cov - s.weights().cov()).amax() < 1e-9 * scale);
+    assert!((mean - s.weights().mean()).amax() < 1e-9);
+    for t in [0.0, 0.3, 0.7, 1.0] {
+        let (m, c) = (s.mean(t).unwrap(), s.cov(t).unwrap());
+        for (p, g) in [(&a, &groups[0]), (&b, &groups[1])] {
+            let (pm, pc) = (p.mean(t).unwrap(), p.cov(t).unwrap());
+            for (i, &gi) in g.iter().enumerate() {
+                assert!((m[gi] - pm[i]).abs() < 1e-12, "mean at t = {t}");
+                for (j, &gj) in g.iter().enumerate() {
+                    assert!((c[(gi, gj)] - pc[(i, j)]).abs() < 1e-12, "cov at t = {t}");
+                }
+            }
+        }
+        // Independent groups: no covariance across them.
+        assert_eq!(c[(0, 1)], 0.0);
+        assert_eq!(c[(1, 2)], 0.0);
+    }
+    // Without `dofs` the groups follow one another.
+    let d = ProMp::stack(&[a.clone(), b.clone()], None).unwrap();
+    assert!((d.mean(0.5).unwrap().rows(0, 2) - a.mean(0.5).unwrap()).amax() < 1e-12);
+    assert!((d.mean(0.5).unwrap()[2] - b.mean(0.5).unwrap()[0]).abs() < 1e-12);
+    // The operators work on the stacked ProMP, group by group: a product of
+    // stacks is the stack of the products.
+    let (a2, b2) = (known(2, 5, 43, 0.1), known(1, 5, 44, 0.0));
+    let left = s
+        .product(&ProMp::stack(&[a2.clone(), b2.clone()], Some(&groups)).unwrap())
+        .unwrap();
+    let right = ProMp::stack(
+        &[a.product(&a2).unwrap(), b.product(&b2).unwrap()],
+        Some(&groups),
+    )
+    .unwrap();
+    let scale = right.weights().cov().amax();
+    assert!((left.weights().cov() - right.weights().cov()).amax() < 1e-9 * scale);
+    assert!((left.weights().mean() - right.weights().mean()).amax() < 1e-8);
+}
+
+#[test]
+fn stack_refuses_mismatched_promps_and_bad_groups() {
+    let (a, b) = (known(2, 5, 41, 0.0), known(1, 5, 42, 0.0));
+    let err = |ps: &[ProMp], g: Option<&[Vec<usize>]>| ProMp::stack(ps, g).unwrap_err().to_string();
+    let other_basis = known(1, 6, 42, 0.0);
+    assert!(err(&[a.clone(), other_basis], None).contains("same bases"));
+    let longer = ProMp::new(
+        b.basis().clone(),
+        1,
+        2.0,
+        b.weights().clone(),
+        b.noise().clone(),
+    )
+    .unwrap();
+    assert!(err(&[a.clone(), longer], None).contains("equal duration"));
+    let ab = [a.clone(), b.clone()];
+    let e = err(&ab, Some(&[vec![0, 1], vec![1]]));
+    assert!(e.contains("must not overlap") && e.contains("DOF 1"), "{e}");
+    let e = err(&ab, Some(&[vec![0, 3], vec![1]]));
+    assert!(e.contains("DOF 3") && e.contains("outside"), "{e}");
+    let e = err(&ab, Some(&[vec![0], vec![1]]));
+    assert!(e.contains("has 2 DOFs"), "{e}");
+    let e = err(&ab, Some(&[vec![0, 1]]));
+    assert!(e.contains("one group per ProMP"), "{e}");
+    assert!(err(&[], None).contains("at least one"));
+}
+
+#[test]
+fn script_stack() {
+    let (mut rt, _) = runtime_with_demos();
+    let _ = rt
+        .eval(r#"let p = promp_fit(demos, #{ basis: 6 }); let q = p.condition(0.5, [0.1, 0.0], 1e-4);"#)
+        .unwrap();
+    let s: ProMp = rt
+        .eval("stack([p, q], #{ dofs: [[0, 2], [1, 3]] })")
+        .unwrap()
+        .cast();
+    let (p, q): (ProMp, ProMp) = (rt.eval("p").unwrap().cast(), rt.eval("q").unwrap().cast());
+    let m = s.mean(0.4).unwrap();
+    assert!((m[0] - p.mean(0.4).unwrap()[0]).abs() < 1e-12);
+    assert!((m[3] - q.mean(0.4).unwrap()[1]).abs() < 1e-12);
+    assert_eq!(rt.eval("stack([p, q]).dof()").unwrap().as_int().unwrap(), 4);
+    let e = script_err(&mut rt, "stack([p, q], #{ dofs: [[0, 1], [1, 2]] })");
+    assert!(e.contains("must not overlap"), "{e}");
+    let e = script_err(&mut rt, "stack([p, q], #{ dof: [[0, 1], [2, 3]] })");
+    assert!(e.contains("dof"), "{e}");
+    let e = script_err(&mut rt, "stack([p, q], #{ dofs: [0, 1] })");
+    assert!(e.contains("dofs"), "{e}");
+}

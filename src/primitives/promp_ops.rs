@@ -11,6 +11,13 @@
 //!   μ*_t = Σ*_t Σ_i α_i(t) Σ_{t,i}⁻¹ μ_{t,i} — the factor in front is Σ*_t,
 //!   not its inverse as one printed version has it.
 //!
+//! - stacking over disjoint groups of DOFs (a stroke of the arm co-activated
+//!   with a step of the base): the weights of the groups side by side, a
+//!   block-diagonal Σ_w — the product of the groups' ProMPs each embedded with
+//!   zero precision on the other DOFs. Groups that move together are learned
+//!   as one ProMP (`ProMp::fit` on demonstrations of all DOFs) instead, which
+//!   also learns their cross-covariance.
+//!
 //! A blend's marginals are not kinematically consistent (see `trajdist.rs`);
 //! the process its controller follows is built to reproduce the blended
 //! positions (see [`blend`]).
@@ -164,6 +171,105 @@ impl ProMp {
         }
         let noise = info.map(|l| 1.0 / l);
         ps[0].with_weights(w, noise)
+    }
+}
+
+impl ProMp {
+    /// Stack ProMPs over disjoint groups of DOFs into one: `dofs[i]` lists
+    /// where ProMP i's DOFs go in the result (default: one after another).
+    /// The groups must cover 0..n−1 exactly once (n = the DOFs in total), and
+    /// the ProMPs share bases and duration, so that the result's weights are
+    /// the groups' weights side by side with a block-diagonal covariance (the
+    /// groups independent) and every operator works on it.
+    pub fn stack(parts: &[ProMp], dofs: Option<&[Vec<usize>]>) -> Result<ProMp> {
+        let p0 = parts
+            .first()
+            .ok_or_else(|| Error::invalid("stack needs at least one ProMP, got none"))?;
+        for (i, p) in parts.iter().enumerate().skip(1) {
+            if p.basis() != p0.basis() {
+                return Err(Error::invalid(format!(
+                    "stack needs ProMPs with the same bases: ProMP {i}'s bases differ from ProMP 0's"
+                )));
+            }
+            if (p.duration() - p0.duration()).abs() > 1e-9 * p0.duration() {
+                return Err(Error::invalid(format!(
+                    "stack needs ProMPs of equal duration: ProMP 0 lasts {} s, ProMP {i} {} s",
+                    p0.duration(),
+                    p.duration()
+                )));
+            }
+        }
+        let n: usize = parts.iter().map(|p| p.dof()).sum();
+        let groups: Vec<Vec<usize>> = match dofs {
+            None => {
+                let mut next = 0;
+                parts
+                    .iter()
+                    .map(|p| {
+                        next += p.dof();
+                        (next - p.dof()..next).collect()
+                    })
+                    .collect()
+            }
+            Some(d) => {
+                if d.len() != parts.len() {
+                    return Err(Error::invalid(format!(
+                        "stack: `dofs` needs one group per ProMP: {} ProMPs but {} groups",
+                        parts.len(),
+                        d.len()
+                    )));
+                }
+                d.to_vec()
+            }
+        };
+        let mut owner: Vec<Option<usize>> = vec![None; n];
+        for (i, (p, g)) in parts.iter().zip(&groups).enumerate() {
+            if g.len() != p.dof() {
+                return Err(Error::invalid(format!(
+                    "stack: ProMP {i} has {} DOFs but its group in `dofs` lists {}",
+                    p.dof(),
+                    g.len()
+                )));
+            }
+            for &d in g {
+                let slot = owner.get_mut(d).ok_or_else(|| {
+                    Error::invalid(format!(
+                        "stack: DOF {d} of ProMP {i}'s group lies outside 0..{} (the {n} DOFs in total)",
+                        n.saturating_sub(1)
+                    ))
+                })?;
+                if let Some(j) = *slot {
+                    return Err(Error::invalid(format!(
+                        "stack: the groups must not overlap: DOF {d} is in the groups of ProMP {j} and ProMP {i}"
+                    )));
+                }
+                *slot = Some(i);
+            }
+        }
+        // Every slot is filled: n slots, n entries in total, none twice.
+        let nb = p0.basis().len();
+        crate::memory::check("stack", &[n.saturating_mul(nb), n.saturating_mul(nb)], 8)?;
+        let mut mean = Vector::zeros(n * nb);
+        let mut cov = Matrix::zeros(n * nb, n * nb);
+        let mut noise = Vector::zeros(n);
+        for (p, g) in parts.iter().zip(&groups) {
+            let (mu, sigma) = (p.weights().mean(), p.weights().cov());
+            for (a, &ga) in g.iter().enumerate() {
+                noise[ga] = p.noise()[a];
+                mean.rows_mut(ga * nb, nb).copy_from(&mu.rows(a * nb, nb));
+                for (c, &gc) in g.iter().enumerate() {
+                    cov.view_mut((ga * nb, gc * nb), (nb, nb))
+                        .copy_from(&sigma.view((a * nb, c * nb), (nb, nb)));
+                }
+            }
+        }
+        ProMp::new(
+            p0.basis().clone(),
+            n,
+            p0.duration(),
+            Gaussian::new(mean, cov)?,
+            noise,
+        )
     }
 }
 

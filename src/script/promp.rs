@@ -573,6 +573,45 @@ pub fn register(r: &mut Registrar) {
         },
     );
 
+    fn stack_impl(ps: &Dynamic, o: &Opts) -> RResult<ProMp> {
+        let ps = promps(ps, "stack: ProMPs")?;
+        let groups = match o.get("dofs") {
+            None => None,
+            Some(d) => {
+                let arr = d.clone().try_cast::<Array>().ok_or_else(|| {
+                    err(format!(
+                        "stack: option `dofs` must be an array of DOF-index arrays, one per ProMP (e.g. [[0, 1], [2]]), got {}",
+                        type_name(d)
+                    ))
+                })?;
+                Some(
+                    arr.iter()
+                        .enumerate()
+                        .map(|(i, g)| dof_indices(g, &format!("stack: option `dofs`[{i}]")))
+                        .collect::<RResult<Vec<_>>>()?,
+                )
+            }
+        };
+        Ok(ProMp::stack(&ps, groups.as_deref())?)
+    }
+    r.func(
+        "stack",
+        "stack([p, q, ...], #{ dofs }) -> ProMP",
+        "one ProMP over disjoint DOF groups (dofs: where each ProMP's DOFs go, e.g. [[0, 1], [2]]); independent groups, block-diagonal weights",
+        |ps: Dynamic, opts: Map| -> RResult<ProMp> {
+            guard(|| {
+                let o = Opts::new(&opts, "stack", &["dofs"])?;
+                stack_impl(&ps, &o)
+            })
+        },
+    );
+    r.func(
+        "stack",
+        "stack([p, q, ...]) -> ProMP",
+        "one ProMP over the DOFs of p, then q, ... (independent groups)",
+        |ps: Dynamic| -> RResult<ProMp> { guard(|| stack_impl(&ps, &Opts::empty("stack"))) },
+    );
+
     fn blend_impl(
         ctx: &NativeCallContext,
         ps: &Dynamic,
