@@ -609,6 +609,136 @@ fn the_scene_picture_draws_the_arm_postures() {
     assert!(differ > 500, "the arm changed only {differ} pixels");
 }
 
+// ------------------------------------------- joint trajectories as strikes ----
+
+fn term(o: &Outcome, n: &str) -> f64 {
+    o.term(n).unwrap_or_else(|| panic!("no term {n}"))
+}
+
+/// A demonstrated strike's joint path, executed as a trajectory, is the strike:
+/// the same outcome, bit for bit, as the rollout of its θ (the stage records
+/// aside); shifted in time it is the same strike again.
+#[test]
+fn a_demonstrated_trajectory_runs_as_its_strike() {
+    let t = HockeyTarget::new(HockeyOptions::default()).unwrap();
+    let s = t.mean_context();
+    let mut other = t.demo_theta();
+    other[0] += 0.02;
+    other[7] *= 1.1;
+    let trajs = t.demonstrate(&[t.demo_theta(), other.clone()]).unwrap();
+    assert_eq!(trajs.len(), 2);
+    for (th, traj) in [t.demo_theta(), other].iter().zip(&trajs) {
+        assert_eq!(traj.dof(), 7);
+        let a = t.rollout(&s, th, &mut rng()).unwrap();
+        let b = t.rollout_trajectory(&s, traj).unwrap();
+        assert_eq!(a.reward, b.reward);
+        assert_eq!(a.terms, b.terms);
+        assert_eq!(a.paths, b.paths);
+        assert!(b.stages.is_empty() && !a.stages.is_empty());
+        let shifted = modpol::primitives::trajectory::Trajectory::with_velocities(
+            traj.times().iter().map(|x| x + 0.25).collect(),
+            traj.positions().clone(),
+            traj.given_velocities().cloned(),
+        )
+        .unwrap();
+        assert_eq!(t.rollout_trajectory(&s, &shifted).unwrap().terms, b.terms);
+    }
+}
+
+/// A trajectory on another time grid is interpolated onto the stick's step:
+/// the demonstration kept at every other sample (positions only) shoots the
+/// target puck nearly the same distance.
+#[test]
+fn a_trajectory_on_a_coarser_grid_is_resampled() {
+    use modpol::primitives::trajectory::Trajectory;
+    let t = HockeyTarget::new(HockeyOptions::default()).unwrap();
+    let s = t.mean_context();
+    let fine = t.demonstrate(&[t.demo_theta()]).unwrap().remove(0);
+    let keep: Vec<usize> = (0..fine.len()).step_by(2).collect();
+    let coarse = Trajectory::new(
+        keep.iter().map(|&k| fine.times()[k]).collect(),
+        modpol::math::Matrix::from_fn(keep.len(), 7, |i, j| fine.positions()[(keep[i], j)]),
+    )
+    .unwrap();
+    let (a, b) = (
+        t.rollout_trajectory(&s, &fine).unwrap(),
+        t.rollout_trajectory(&s, &coarse).unwrap(),
+    );
+    let (da, db) = (
+        term(&a, "target_displacement"),
+        term(&b, "target_displacement"),
+    );
+    eprintln!("target displacement: fine {da}, every other sample {db}");
+    assert!(da > 0.1, "the demonstration moves the target puck ({da} m)");
+    // Measured: 1.9 mm apart (0.4206 vs 0.4187 m).
+    assert!((da - db).abs() < 0.005, "{da} vs {db}");
+}
+
+#[test]
+fn bad_trajectories_are_refused_or_clamped_and_reported() {
+    use modpol::primitives::trajectory::Trajectory;
+    let t = HockeyTarget::new(HockeyOptions::default()).unwrap();
+    let s = t.mean_context();
+    let demo = t.demonstrate(&[t.demo_theta()]).unwrap().remove(0);
+    let three = Trajectory::new(
+        demo.times().to_vec(),
+        demo.positions().columns(0, 3).into_owned(),
+    )
+    .unwrap();
+    let e = t.rollout_trajectory(&s, &three).unwrap_err().to_string();
+    assert!(e.contains("needs 7 joints") && e.contains("got 3"), "{e}");
+    let e = t
+        .rollout_trajectory(&Vector::from_vec(vec![9.0, 0.75, 0.5]), &demo)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("b_x"), "{e}");
+    let e = t.demonstrate(&[Vector::zeros(3)]).unwrap_err().to_string();
+    assert!(e.contains("demonstrate"), "{e}");
+    // Joint a1 turned 6 rad over 6 s (within its speed limit): past the
+    // LWR's ±2.97 rad.
+    let mut q = demo.positions().clone();
+    let n = q.nrows();
+    for k in 0..n {
+        q[(k, 0)] = demo.positions()[(0, 0)] + 6.0 * k as f64 / (n - 1) as f64;
+    }
+    let far = Trajectory::new(demo.times().iter().map(|x| 6.0 * x).collect(), q).unwrap();
+    let o = t.rollout_trajectory(&s, &far).unwrap();
+    assert!(term(&o, "clamped_steps") > 0.0, "{:?}", o.terms);
+    assert!(
+        note(&o, "clamped").is_some_and(|n| n.contains("a1")),
+        "{:?}",
+        o.notes
+    );
+}
+
+#[test]
+fn scripts_demonstrate_and_run_trajectories() {
+    let mut rt = modpol::Runtime::new();
+    let v = rt
+        .eval(
+            r#"
+            let h = hockey_target();
+            let s = [2.0, 0.75, 0.5];
+            let d = h.demonstrate([h.demo_theta()]);
+            let a = h.rollout(s, h.demo_theta());
+            let b = h.rollout_trajectory(s, d[0]);
+            [d.len(), a.reward == b.reward, b.control_final.len(),
+             b.control_final[0] == a.control_final[0], type_of(d[0])]
+            "#,
+        )
+        .unwrap();
+    let v: rhai::Array = v.cast();
+    assert_eq!(v[0].as_int().unwrap(), 1);
+    assert!(v[1].as_bool().unwrap() && v[3].as_bool().unwrap());
+    assert_eq!(v[2].as_int().unwrap(), 2);
+    assert_eq!(v[4].clone().into_string().unwrap(), "Trajectory");
+    let e = rt
+        .eval("hockey_target().rollout_trajectory([2.0, 0.75, 0.5], 3)")
+        .unwrap_err()
+        .message;
+    assert!(e.contains("rollout_trajectory"), "{e}");
+}
+
 // ------------------------------------------------------------- scripts ----
 
 #[test]

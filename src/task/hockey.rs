@@ -426,18 +426,86 @@ impl HockeyRig {
     /// position limits, braking after the movement, the blade riding on the
     /// ice) and simulate the pucks.
     pub fn strike(&self, dmp: &Dmp, target: Option<&Vector2<f64>>) -> Result<Strike> {
-        let scene = &self.opts.scene;
-        let sub = scene.stick_substeps;
-        let h = scene.dt / sub as f64;
-        // Longer movements than the time limit are cut by the limit.
-        let duration = dmp.duration().min(scene.max_time);
-        let traj = dmp.rollout(&RolloutSpec {
-            dt: Some(h),
+        self.execute(&self.command(dmp)?, target)
+    }
+
+    /// The step at which the arm is commanded: the physics step while the
+    /// stick moves, dt / `stick_substeps`.
+    fn stick_step(&self) -> f64 {
+        self.opts.scene.dt / self.opts.scene.stick_substeps as f64
+    }
+
+    /// The joint trajectory the arm is commanded for `dmp`: its rollout at
+    /// the stick's step, cut at the scene's time limit.
+    pub(crate) fn command(&self, dmp: &Dmp) -> Result<Trajectory> {
+        let duration = dmp.duration().min(self.opts.scene.max_time);
+        dmp.rollout(&RolloutSpec {
+            dt: Some(self.stick_step()),
             duration: Some(duration),
             ..Default::default()
-        })?;
+        })
+    }
+
+    /// `traj` as a command: on the stick's time grid from its first time
+    /// (positions, and velocities if it has them, interpolated linearly; a
+    /// trajectory already on that grid is taken as it is), cut at the
+    /// scene's time limit.
+    pub(crate) fn command_from(&self, traj: &Trajectory) -> Result<Trajectory> {
+        let dof = self.arm.robot.dof();
+        if traj.dof() != dof {
+            return Err(Error::invalid(format!(
+                "hockey: a strike's joint trajectory needs {dof} joints (the {}), got {}",
+                self.arm.robot.name(),
+                traj.dof()
+            )));
+        }
+        if traj.len() < 2 {
+            return Err(Error::invalid(
+                "hockey: a strike's joint trajectory needs at least two samples",
+            ));
+        }
+        let h = self.stick_step();
+        let ts = traj.times();
+        let t0 = ts[0];
+        let duration = traj.duration().min(self.opts.scene.max_time);
+        let n = (duration / h + 1e-9).floor() as usize;
+        let on_grid = n + 1 == ts.len()
+            && ts
+                .iter()
+                .enumerate()
+                .all(|(k, t)| (t - t0 - k as f64 * h).abs() <= 1e-9 * h.max(t.abs()));
+        if on_grid {
+            return Ok(traj.from_zero());
+        }
+        let times: Vec<f64> = (0..=n).map(|k| k as f64 * h).collect();
+        let lerp = |m: &Matrix, t: f64| -> Vec<f64> {
+            let i = ts.partition_point(|&x| x <= t).clamp(1, ts.len() - 1);
+            let a = ((t - ts[i - 1]) / (ts[i] - ts[i - 1])).clamp(0.0, 1.0);
+            (0..dof)
+                .map(|j| m[(i - 1, j)] * (1.0 - a) + m[(i, j)] * a)
+                .collect()
+        };
+        let grid = |m: &Matrix| {
+            let rows: Vec<Vec<f64>> = times.iter().map(|t| lerp(m, t0 + t)).collect();
+            Matrix::from_fn(times.len(), dof, |k, j| rows[k][j])
+        };
+        let positions = grid(traj.positions());
+        let velocities = traj.given_velocities().map(grid);
+        Trajectory::with_velocities(times, positions, velocities)
+    }
+
+    /// Execute a command (on the stick's grid) on the arm ([`Arm::drive`])
+    /// and simulate the pucks.
+    pub(crate) fn execute(
+        &self,
+        traj: &Trajectory,
+        target: Option<&Vector2<f64>>,
+    ) -> Result<Strike> {
+        let scene = &self.opts.scene;
+        let sub = scene.stick_substeps;
+        let h = self.stick_step();
         let arm = self.arm.drive(
-            &traj,
+            traj,
             &Drive {
                 dt: h,
                 brake_time: self.opts.brake_time,
@@ -570,6 +638,47 @@ impl HockeyTarget {
     /// The mean context [2.0, 0.75, 0.5].
     pub fn mean_context(&self) -> Vector {
         Vector::from_iterator(3, TARGET_SUPPORT.iter().map(|(lo, hi)| 0.5 * (lo + hi)))
+    }
+
+    /// Strikes as joint trajectories, for learning ProMPs from: for each θ
+    /// the joint path the striking DMP commands (at the stick's step, from
+    /// t = 0), which [`Self::rollout_trajectory`] executes exactly as
+    /// [`Task::rollout`] executes θ.
+    pub fn demonstrate(&self, thetas: &[Vector]) -> Result<Vec<Trajectory>> {
+        thetas
+            .iter()
+            .enumerate()
+            .map(|(i, th)| {
+                check_theta(
+                    th,
+                    self.param_dim(),
+                    &format!("hockey_target.demonstrate: θ {i}"),
+                )?;
+                self.rig
+                    .command(&self.rig.demo.with_params(th, &TARGET_SELECT)?)
+            })
+            .collect()
+    }
+
+    /// Execute a joint trajectory (a ProMP's sample, a controller's rollout)
+    /// in place of a DMP strike in context `s`: resampled onto the stick's
+    /// step, then driven as a strike is (velocity and position limits clamped
+    /// and reported, braking, the blade on the ice). The outcome is
+    /// [`Task::rollout`]'s (reward, terms, paths, notes), without stage
+    /// records: their first input would be a θ, and a trajectory has none.
+    pub fn rollout_trajectory(&self, s: &Vector, traj: &Trajectory) -> Result<Outcome> {
+        check_context(s, &TARGET_SUPPORT, &["b_x", "b_y", "d*"], "hockey_target")?;
+        let command = self.rig.command_from(traj)?;
+        let b = Vector2::new(s[0], s[1]);
+        let strike = self.rig.execute(&command, Some(&b))?;
+        let mut sim = model::Simulated::new(&self.rig, &strike.run, b);
+        let ch = model::chain(&self.rig, b, &Vector::zeros(0), &mut |i, x| {
+            sim.answer(i, x)
+        })?;
+        let mut out = self.outcome_of(s, ch);
+        out.stages.clear();
+        self.rig.describe(&strike, "", &mut out);
+        Ok(out)
     }
 }
 

@@ -3,7 +3,8 @@
 //! `o.direction`, and `terms`, `paths` (Matrix values, rows = time steps) and
 //! `notes` as maps), the map read back (`render`/`animate` take it), and the
 //! outcome a script task's reward closure returns (a number, or
-//! `#{ reward, terms, notes }`).
+//! `#{ reward, terms, notes }`). Hockey outcomes also carry `control_final`,
+//! the control puck's resting place [x, y].
 
 use super::super::core::{err, matrix, num, type_name, RResult};
 use crate::task::Outcome;
@@ -26,6 +27,18 @@ pub fn outcome_to_map(o: &Outcome) -> Map {
     let mut paths = Map::new();
     for (k, v) in &o.paths {
         paths.insert(k.as_str().into(), Dynamic::from(v.clone()));
+    }
+    // Hockey: where the control puck came to rest, as [x, y].
+    if let Some(p) = o
+        .path("control_puck")
+        .filter(|p| p.nrows() > 0 && p.ncols() >= 3)
+    {
+        let last = p.nrows() - 1;
+        let xy: rhai::Array = vec![
+            Dynamic::from_float(p[(last, 1)]),
+            Dynamic::from_float(p[(last, 2)]),
+        ];
+        m.insert("control_final".into(), xy.into());
     }
     m.insert("terms".into(), terms.into());
     m.insert("notes".into(), notes.into());

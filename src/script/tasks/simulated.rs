@@ -12,6 +12,7 @@ use super::outcome::{outcome_from_map, outcome_to_map};
 use crate::math::Vector;
 use crate::plot::scenes::{self, SceneKind, Zones};
 use crate::policy::linear_gaussian::LinearGaussian;
+use crate::primitives::trajectory::Trajectory;
 use crate::task::hockey::{HockeyOptions, HockeySequential, HockeyTarget};
 use crate::task::tetherball::{TetherOptions, Tetherball};
 use crate::task::{Outcome, Task};
@@ -286,6 +287,32 @@ pub(super) fn register(r: &mut Registrar) {
         "animate",
         "t.animate(outcome, path, #{ frames: 60, delay: 50 })",
         "a GIF of the rollout (delay in ms per frame)",
+    );
+    r.func(
+        "demonstrate",
+        "h.demonstrate([theta, ...]) -> array of trajectory",
+        "hockey_target: the joint paths the strikes of these theta command (for promp_fit); h.rollout_trajectory runs them as rollout runs theta",
+        |t: &mut HockeyTarget, thetas: Array| -> RResult<Array> {
+            guard(|| {
+                let ths = thetas
+                    .iter()
+                    .enumerate()
+                    .map(|(i, d)| vector(d, &format!("demonstrate: theta {i}")))
+                    .collect::<RResult<Vec<_>>>()?;
+                Ok(t.demonstrate(&ths)?.into_iter().map(Dynamic::from).collect())
+            })
+        },
+    );
+    r.func(
+        "rollout_trajectory",
+        "h.rollout_trajectory(s, traj) -> map",
+        "hockey_target: execute a joint trajectory (a ProMP sample) as a strike in context s; the outcome map of rollout, with o.control_final = [x, y]",
+        |t: &mut HockeyTarget, s: Dynamic, traj: Trajectory| -> RResult<Map> {
+            guard(|| {
+                let s = vector(&s, "rollout_trajectory: the context s")?;
+                Ok(outcome_to_map(&t.rollout_trajectory(&s, &traj)?))
+            })
+        },
     );
     r.func(
         "mirrored_theta",
