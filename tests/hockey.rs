@@ -751,6 +751,67 @@ fn the_hockey_target_script_runs_in_reduced_mode() {
     }
 }
 
+/// The ProMP co-activation experiment (tasks.md "Hockey with ProMPs"): A's
+/// shots vary in distance, B's in angle, the union's in both, and the
+/// product's land in the intersection with a smaller spread than either.
+#[test]
+fn the_hockey_promp_product_script_shows_the_intersection() {
+    let run = run_script("hockey_promp_product.rhai");
+    // "  NAME: distance D ± SD m, angle A ± SA rad"
+    let stats: Vec<[f64; 4]> = run
+        .stdout
+        .lines()
+        .filter(|l| l.contains(": distance "))
+        .map(|l| {
+            let nums: Vec<f64> = l
+                .rsplit(": distance ")
+                .next()
+                .unwrap()
+                .split([' ', ','])
+                .filter_map(|w| w.parse().ok())
+                .collect();
+            [nums[0], nums[1], nums[2], nums[3]]
+        })
+        .collect();
+    assert_eq!(stats.len(), 4, "{}", run.stdout);
+    let [a, b, u, p] = [stats[0], stats[1], stats[2], stats[3]];
+    let (dist, dist_sd, ang, ang_sd) = (0, 1, 2, 3);
+    // A varies in distance, hardly in angle; B the other way round.
+    assert!(
+        a[dist_sd] > 0.3 && a[ang_sd] < 0.25 * b[ang_sd],
+        "A {a:?} B {b:?}"
+    );
+    assert!(b[dist_sd] < 0.25 * a[dist_sd], "A {a:?} B {b:?}");
+    // The union varies in both.
+    assert!(
+        u[dist_sd] > 3.0 * b[dist_sd] && u[ang_sd] > 3.0 * a[ang_sd],
+        "union {u:?}"
+    );
+    // The product: less spread than either, in both directions ...
+    assert!(p[dist_sd] < a[dist_sd].min(b[dist_sd]), "product {p:?}");
+    assert!(p[ang_sd] < a[ang_sd].min(b[ang_sd]), "product {p:?}");
+    // ... at the intersection: B's distance (medium) and A's angle (centre).
+    assert!(
+        (p[dist] - b[dist]).abs() < b[dist_sd],
+        "product {p:?} B {b:?}"
+    );
+    assert!((p[ang] - a[ang]).abs() < a[ang_sd], "product {p:?} A {a:?}");
+    let png = run.out.path().join("hockey_promp_product.png");
+    let img = image::open(&png).unwrap().to_rgb8();
+    assert_eq!(img.dimensions(), (840, 840));
+    // Each of the four panels holds its cloud: coloured (not grey) pixels.
+    for (c, r) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+        let n = (r * 420..r * 420 + 420)
+            .flat_map(|y| (c * 420..c * 420 + 420).map(move |x| (x, y)))
+            .filter(|&(x, y)| {
+                let p = img.get_pixel(x, y).0;
+                p.iter().max().unwrap() - p.iter().min().unwrap() > 60
+            })
+            .count();
+        assert!(n > 100, "panel ({c}, {r}) has {n} coloured pixels");
+    }
+}
+
 #[test]
 fn the_hockey_sequential_script_runs_in_reduced_mode() {
     let d = run_script("hockey_sequential.rhai");

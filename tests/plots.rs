@@ -289,3 +289,56 @@ fn promp_legends_cover_no_band() {
         }
     }
 }
+
+/// Coloured (not grey) pixels in the rectangle [x0, x1) × [y0, y1) of a PNG:
+/// the points of a cloud, not the axes, grid or text.
+fn coloured_pixels(path: &std::path::Path, x0: u32, x1: u32, y0: u32, y1: u32) -> usize {
+    let img = image::open(path).unwrap().to_rgb8();
+    let mut n = 0;
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let p = img.get_pixel(x, y).0;
+            let (hi, lo) = (p.iter().max().unwrap(), p.iter().min().unwrap());
+            if hi - lo > 60 {
+                n += 1;
+            }
+        }
+    }
+    n
+}
+
+/// plot_points draws each cloud in its own square panel (two per row), on
+/// common axes: a panel holds coloured points only where its cloud has some.
+#[test]
+fn plot_points_draws_one_panel_per_cloud() {
+    let d = tempfile::tempdir().unwrap();
+    let png = d.path().join("p.png");
+    let mut rt = Runtime::new();
+    let _ = rt
+        .eval(&format!(
+            r#"
+        let a = [];
+        let b = [];
+        for i in 0..30 {{ a.push([i * 0.1, 0.0]); b.push([0.0, i * 0.1]); }}
+        plot_points([a, b, mat([[1.0, 1.0], [2.0, 2.0]])], "{}", #{{
+            labels: ["a", "b", "c"], marks: #{{ start: [0.0, 0.0] }}, size: 300 }});
+        "#,
+            png.display()
+        ))
+        .unwrap();
+    // Three clouds: two rows of two 300-pixel panels, the fourth left empty.
+    pictures::assert_drawn(&png, Some((600, 600)));
+    let panel =
+        |c: u32, r: u32| coloured_pixels(&png, c * 300, c * 300 + 300, r * 300, r * 300 + 300);
+    let (a, b, c, empty) = (panel(0, 0), panel(1, 0), panel(0, 1), panel(1, 1));
+    assert!(a > 300 && b > 300, "{a} {b}");
+    assert!(c > 20 && c < a, "{c} (two points) vs {a} (thirty)");
+    assert_eq!(empty, 0);
+    let mut e = |src: &str| rt.eval(src).unwrap_err().message;
+    assert!(e(r#"plot_points([], "x.png")"#).contains("1 to 12"));
+    assert!(e(r#"plot_points([[[1.0, 2.0, 3.0]]], "x.png")"#).contains("point [x, y]"));
+    assert!(e(r#"plot_points([mat([[1.0, 2.0, 3.0]])], "x.png")"#).contains("two columns"));
+    assert!(e(r#"plot_points([[[1.0, 2.0]]], "x.png", #{ colour: 1 })"#).contains("colour"));
+    assert!(e(r#"plot_points([[[1.0, 1.0 / 0.0]]], "x.png")"#).contains("finite"));
+    assert!(e(r#"plot_points([[]], "x.png")"#).contains("no point"));
+}

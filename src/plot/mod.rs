@@ -9,6 +9,7 @@
 pub mod arm;
 pub mod curves;
 pub mod font;
+pub mod points;
 pub mod promp;
 pub mod scenes;
 pub mod trajectories;

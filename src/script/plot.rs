@@ -1,9 +1,10 @@
-//! Learning curves as script values (`curve`, its properties, `to_csv`) and
-//! `plot_curves`.
+//! Learning curves as script values (`curve`, its properties, `to_csv`),
+//! `plot_curves`, and `plot_points` (point clouds side by side).
 
 use super::core::{array_of, err, guard, vector, Opts, RResult, Registrar};
 use crate::experiment::curve::Curve;
 use crate::plot::curves::{plot_curves, CurvePlot};
+use crate::plot::points::{plot_points, PointsPlot};
 use rhai::{Array, Dynamic, ImmutableString, Map};
 
 fn floats(v: &[f64]) -> Array {
@@ -50,6 +51,90 @@ fn pixels(o: &Opts, key: &str, default: usize) -> RResult<u32> {
             "plot_curves: option `{key}` must be between 16 and 16384 pixels, got {n}"
         )))
     }
+}
+
+/// One point [x, y] of a cloud.
+fn point(d: &Dynamic, what: &str) -> RResult<(f64, f64)> {
+    let v = vector(d, what)?;
+    if v.len() != 2 {
+        return Err(err(format!(
+            "{what} must be a point [x, y], got {} numbers",
+            v.len()
+        )));
+    }
+    Ok((v[0], v[1]))
+}
+
+/// A cloud: an array of [x, y] points, or a Matrix with two columns.
+fn cloud(d: &Dynamic, i: usize) -> RResult<Vec<(f64, f64)>> {
+    if let Some(m) = d.clone().try_cast::<crate::math::Matrix>() {
+        if m.ncols() != 2 {
+            return Err(err(format!(
+                "plot_points: set {i} must have two columns (x, y), got a {} x {} Matrix",
+                m.nrows(),
+                m.ncols()
+            )));
+        }
+        return Ok((0..m.nrows()).map(|k| (m[(k, 0)], m[(k, 1)])).collect());
+    }
+    array_of::<Dynamic>(
+        d,
+        &format!("plot_points: set {i}"),
+        "array of [x, y] points",
+    )?
+    .iter()
+    .enumerate()
+    .map(|(k, p)| point(p, &format!("plot_points: set {i}, point {k}")))
+    .collect()
+}
+
+fn points_plot(sets: Dynamic, path: ImmutableString, map: Map) -> RResult<()> {
+    guard(|| {
+        let o = Opts::new(
+            &map,
+            "plot_points",
+            &["labels", "marks", "xlabel", "ylabel", "size"],
+        )?;
+        let sets = array_of::<Dynamic>(&sets, "plot_points: the sets", "array of point sets")?
+            .iter()
+            .enumerate()
+            .map(|(i, d)| cloud(d, i))
+            .collect::<RResult<Vec<_>>>()?;
+        let mut opts = PointsPlot::default();
+        if let Some(l) = o.get("labels") {
+            opts.labels =
+                array_of::<Dynamic>(l, "plot_points: option `labels`", "array of strings")?
+                    .iter()
+                    .map(|d| d.to_string())
+                    .collect();
+        }
+        if let Some(m) = o.get("marks") {
+            let m = m
+                .clone()
+                .try_cast::<Map>()
+                .ok_or_else(|| err("plot_points: option `marks` must be a map of name: [x, y]"))?;
+            for (k, v) in m {
+                opts.marks.push((
+                    k.to_string(),
+                    point(&v, &format!("plot_points: mark `{k}`"))?,
+                ));
+            }
+        }
+        if let Some(x) = o.string_opt("xlabel")? {
+            opts.xlabel = x;
+        }
+        if let Some(y) = o.string_opt("ylabel")? {
+            opts.ylabel = y;
+        }
+        let size = o.usize("size", 420)?;
+        if !(100..=4096).contains(&size) {
+            return Err(err(format!(
+                "plot_points: option `size` (one panel's side) must be between 100 and 4096 pixels, got {size}"
+            )));
+        }
+        opts.panel = size as u32;
+        Ok(plot_points(&sets, path.as_str(), &opts)?)
+    })
 }
 
 /// Register curves and plotting.
@@ -144,6 +229,20 @@ pub fn register(r: &mut Registrar) {
         "plot_curves(curves, path, #{ title, xlabel, ylabel, log_x, width, height })",
         "draw mean ± std bands of curves with a legend; PNG or SVG by the file extension",
         plot,
+    );
+    r.func(
+        "plot_points",
+        "plot_points(sets, path, #{ labels, marks, xlabel, ylabel, size })",
+        "point clouds (each an array of [x, y] or an n x 2 Matrix), one square panel each on common, equally scaled axes; marks: #{ name: [x, y] } drawn in every panel",
+        points_plot,
+    );
+    r.func(
+        "plot_points",
+        "plot_points(sets, path)",
+        "plot_points with default options",
+        |sets: Dynamic, path: ImmutableString| -> RResult<()> {
+            points_plot(sets, path, Map::new())
+        },
     );
     r.func(
         "plot_curves",
