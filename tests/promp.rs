@@ -1172,6 +1172,118 @@ fn script_stack() {
     assert!(e.contains("must not overlap"), "{e}");
     let e = script_err(&mut rt, "stack([p, q], #{ dof: [[0, 1], [2, 3]] })");
     assert!(e.contains("dof"), "{e}");
+    let e = script_err(&mut rt, "stack([p, q], #{ demos: demos })");
+    assert!(
+        e.contains("all 4 stacked DOFs") && e.contains("has 2"),
+        "{e}"
+    );
     let e = script_err(&mut rt, "stack([p, q], #{ dofs: [0, 1] })");
     assert!(e.contains("dofs"), "{e}");
+}
+
+/// With demonstrations of both groups, stack learns how the groups covary:
+/// each group's marginal stays its own ProMP, and conditioning one group's
+/// DOF moves the other group's as the demonstrations did; blending and
+/// products work on the result.
+#[test]
+fn stack_learns_the_cross_covariance_from_joint_demos() {
+    use modpol::primitives::trajectory::Trajectory;
+    let times: Vec<f64> = (0..=50).map(|k| k as f64 / 50.0).collect();
+    let mut rng = from_seed(77);
+    let mut demos = Vec::new();
+    for _ in 0..30 {
+        // DOF 1 follows DOF 0 (amplitude shared), DOF 2 on its own.
+        let a: f64 = rand_distr::Distribution::sample(&rand_distr::StandardNormal, &mut rng);
+        let c: f64 = rand_distr::Distribution::sample(&rand_distr::StandardNormal, &mut rng);
+        let q = Matrix::from_fn(times.len(), 3, |k, j| {
+            let s = (std::f64::consts::PI * times[k]).sin();
+            match j {
+                0 => 0.3 * a * s,
+                1 => 0.3 * a * s + 0.01 * c,
+                _ => 0.2 * c * s,
+            }
+        });
+        demos.push(Trajectory::new(times.clone(), q).unwrap());
+    }
+    let part = |cols: &[usize]| {
+        let ds: Vec<Trajectory> = demos
+            .iter()
+            .map(|d| {
+                Trajectory::new(
+                    times.clone(),
+                    Matrix::from_fn(times.len(), cols.len(), |k, j| d.positions()[(k, cols[j])]),
+                )
+                .unwrap()
+            })
+            .collect();
+        fit(
+            &ds,
+            &FitOptions {
+                basis: 6,
+                ..Default::default()
+            },
+        )
+        .unwrap()
+    };
+    let (arm, base) = (part(&[0]), part(&[1, 2]));
+    let groups = vec![vec![0], vec![1, 2]];
+    let joint =
+        ProMp::stack_correlated(&[arm.clone(), base.clone()], Some(&groups), &demos).unwrap();
+    let independent = ProMp::stack(&[arm.clone(), base.clone()], Some(&groups)).unwrap();
+    for t in [0.25, 0.5] {
+        let c = joint.cov(t).unwrap();
+        assert!((c[(0, 0)] - arm.cov(t).unwrap()[(0, 0)]).abs() < 1e-9 * c[(0, 0)]);
+        let bc = base.cov(t).unwrap();
+        for (i, j) in [(0, 0), (0, 1), (1, 1)] {
+            assert!((c[(1 + i, 1 + j)] - bc[(i, j)]).abs() < 1e-9 * bc.amax());
+        }
+        // DOF 0 and DOF 1 covary as in the demos (correlation near 1).
+        let rho = c[(0, 1)] / (c[(0, 0)] * c[(1, 1)]).sqrt();
+        assert!(rho > 0.95, "correlation {rho} at t = {t}");
+        assert_eq!(independent.cov(t).unwrap()[(0, 1)], 0.0);
+    }
+    // Pinning the arm's DOF at t = 0.5 moves the base's first DOF with it,
+    // and only when the groups' covariance was learned.
+    let via = |p: &ProMp| {
+        p.condition_on(
+            0.5,
+            &ViaPoint {
+                dofs: Some(vec![0]),
+                pos: Some(Vector::from_vec(vec![0.25])),
+                vel: None,
+                sigma: Accuracy::Scalar(1e-8),
+            },
+        )
+        .unwrap()
+        .mean(0.5)
+        .unwrap()
+    };
+    let (mj, mi) = (via(&joint), via(&independent));
+    assert!((mj[1] - 0.25).abs() < 0.03, "base DOF follows: {}", mj[1]);
+    assert!((mi[1] - independent.mean(0.5).unwrap()[1]).abs() < 1e-9);
+    // The operators work on the stacked ProMP.
+    let b = blend(
+        &[joint.clone(), joint.clone()],
+        &[vec![0.5; 3], vec![0.5; 3]],
+        &[0.0, 0.5, 1.0],
+    )
+    .unwrap();
+    assert!((b.mean_at(1).rows(0, 3) - joint.mean(0.5).unwrap()).amax() < 1e-9);
+    assert!(joint.product(&independent).is_ok());
+    // Demos of the wrong size are refused.
+    let e = ProMp::stack_correlated(&[arm.clone(), base.clone()], Some(&groups), &demos[..1])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("at least two"), "{e}");
+    let e = ProMp::stack_correlated(
+        &[arm, base],
+        None,
+        &[
+            demos[0].clone(),
+            Trajectory::new(times.clone(), Matrix::zeros(51, 2)).unwrap(),
+        ],
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("all 3 stacked DOFs"), "{e}");
 }

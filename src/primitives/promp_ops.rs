@@ -14,9 +14,9 @@
 //! - stacking over disjoint groups of DOFs (a stroke of the arm co-activated
 //!   with a step of the base): the weights of the groups side by side, a
 //!   block-diagonal Σ_w — the product of the groups' ProMPs each embedded with
-//!   zero precision on the other DOFs. Groups that move together are learned
-//!   as one ProMP (`ProMp::fit` on demonstrations of all DOFs) instead, which
-//!   also learns their cross-covariance.
+//!   zero precision on the other DOFs; or, given demonstrations of all the
+//!   DOFs, the groups' cross-covariance learned from them while each group
+//!   keeps its own ProMP as its marginal ([`ProMp::stack_correlated`]).
 //!
 //! A blend's marginals are not kinematically consistent (see `trajdist.rs`);
 //! the process its controller follows is built to reproduce the blended
@@ -269,6 +269,117 @@ impl ProMp {
             p0.duration(),
             Gaussian::new(mean, cov)?,
             noise,
+        )
+    }
+
+    /// [`ProMp::stack`] with the groups' cross-covariance learned from
+    /// `demos`, demonstrations of all the DOFs (in the stacked order): each
+    /// group keeps its own ProMP (its marginal is the original), and the
+    /// groups covary as they did in the demonstrations. With S the weight
+    /// covariance fitted to the demos (least squares, the parts' bases),
+    /// L_i the Cholesky factor of its block of group i and M_i that of group
+    /// i's own Σ_i, the result is Σ = M C Mᵀ, M = blockdiag(M_i), with the
+    /// block correlation C = L⁻¹ S L⁻ᵀ (identity blocks on its diagonal):
+    /// positive definite because S is, and Σ's diagonal blocks are the Σ_i.
+    pub fn stack_correlated(
+        parts: &[ProMp],
+        dofs: Option<&[Vec<usize>]>,
+        demos: &[super::trajectory::Trajectory],
+    ) -> Result<ProMp> {
+        let stacked = ProMp::stack(parts, dofs)?;
+        let (n, p0) = (stacked.dof(), &parts[0]);
+        let nb = p0.basis().len();
+        if let Some((i, d)) = demos.iter().enumerate().find(|(_, d)| d.dof() != n) {
+            return Err(Error::invalid(format!(
+                "stack: option `demos` needs demonstrations of all {n} stacked DOFs, demo {i} has {}",
+                d.dof()
+            )));
+        }
+        if demos.len() < 2 {
+            return Err(Error::invalid(format!(
+                "stack: option `demos` needs at least two demonstrations to learn how the groups covary, got {}",
+                demos.len()
+            )));
+        }
+        let joint = super::promp_fit::fit(
+            demos,
+            &super::promp_fit::FitOptions {
+                basis: nb,
+                width: Some(p0.basis().width()),
+                ..Default::default()
+            },
+        )?;
+        if joint.basis() != p0.basis() {
+            return Err(Error::invalid(
+                "stack: with `demos` the ProMPs' bases must be evenly spaced Gaussian bases, as promp_fit makes them",
+            ));
+        }
+        // The weight indices of each group, in the order of its own DOFs.
+        let groups: Vec<Vec<usize>> = match dofs {
+            Some(d) => d.to_vec(),
+            None => {
+                let mut next = 0;
+                parts
+                    .iter()
+                    .map(|p| {
+                        next += p.dof();
+                        (next - p.dof()..next).collect()
+                    })
+                    .collect()
+            }
+        };
+        let idx: Vec<Vec<usize>> = groups
+            .iter()
+            .map(|g| g.iter().flat_map(|&d| d * nb..(d + 1) * nb).collect())
+            .collect();
+        let s = joint.weights().cov();
+        let block = |m: &Matrix, a: &[usize], b: &[usize]| {
+            Matrix::from_fn(a.len(), b.len(), |i, j| m[(a[i], b[j])])
+        };
+        let mut l = Vec::with_capacity(parts.len());
+        let mut mf = Vec::with_capacity(parts.len());
+        for (i, p) in parts.iter().enumerate() {
+            l.push(
+                cholesky_jitter(
+                    &block(s, &idx[i], &idx[i]),
+                    "stack: the demos' weight covariance",
+                )?
+                .l(),
+            );
+            mf.push(
+                cholesky_jitter(
+                    p.weights().cov(),
+                    &format!("stack: ProMP {i}'s weight covariance"),
+                )?
+                .l(),
+            );
+        }
+        let mut cov = stacked.weights().cov().clone();
+        for i in 0..parts.len() {
+            for j in (i + 1)..parts.len() {
+                // C_ij = L_i⁻¹ S_ij L_j⁻ᵀ, then Σ_ij = M_i C_ij M_jᵀ.
+                let sij = block(s, &idx[i], &idx[j]);
+                let left = l[i].solve_lower_triangular(&sij).ok_or_else(|| {
+                    Error::numerical("stack: the demos' weight covariance is singular")
+                })?;
+                let c = l[j]
+                    .solve_lower_triangular(&left.transpose())
+                    .ok_or_else(|| {
+                        Error::numerical("stack: the demos' weight covariance is singular")
+                    })?
+                    .transpose();
+                let sigma = &mf[i] * c * mf[j].transpose();
+                for (a, &ga) in idx[i].iter().enumerate() {
+                    for (b, &gb) in idx[j].iter().enumerate() {
+                        cov[(ga, gb)] = sigma[(a, b)];
+                        cov[(gb, ga)] = sigma[(a, b)];
+                    }
+                }
+            }
+        }
+        stacked.with_weights(
+            Gaussian::new(stacked.weights().mean().clone(), symmetrize(&cov))?,
+            stacked.noise().clone(),
         )
     }
 }

@@ -592,15 +592,21 @@ pub fn register(r: &mut Registrar) {
                 )
             }
         };
-        Ok(ProMp::stack(&ps, groups.as_deref())?)
+        match o.get("demos") {
+            None => Ok(ProMp::stack(&ps, groups.as_deref())?),
+            Some(d) => {
+                let demos = array_of::<Trajectory>(d, "stack: option `demos`", "trajectory")?;
+                Ok(ProMp::stack_correlated(&ps, groups.as_deref(), &demos)?)
+            }
+        }
     }
     r.func(
         "stack",
-        "stack([p, q, ...], #{ dofs }) -> ProMP",
-        "one ProMP over disjoint DOF groups (dofs: where each ProMP's DOFs go, e.g. [[0, 1], [2]]); independent groups, block-diagonal weights",
+        "stack([p, q, ...], #{ dofs, demos }) -> ProMP",
+        "one ProMP over disjoint DOF groups (dofs: where each ProMP's DOFs go, e.g. [[0, 1], [2]]); independent groups (block-diagonal weights), or covarying as in `demos` (trajectories of all DOFs), each group's marginal kept",
         |ps: Dynamic, opts: Map| -> RResult<ProMp> {
             guard(|| {
-                let o = Opts::new(&opts, "stack", &["dofs"])?;
+                let o = Opts::new(&opts, "stack", &["dofs", "demos"])?;
                 stack_impl(&ps, &o)
             })
         },
