@@ -13,6 +13,7 @@ fn main() {
         max_operations: Some(10_000_000),
         max_call_depth: Some(64),
         deadline: Some(Duration::from_secs(5)),
+        ..Default::default()
     });
     rt.set_seed(42);
     // Give the script an input value through the scope.

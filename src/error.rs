@@ -50,5 +50,38 @@ impl Error {
     }
 }
 
+/// The most characters of a file's own text that an error message quotes
+/// (a field, a header, a name): enough to recognise the place, too few to
+/// read a file through its error messages. Messages of the parsers modpol
+/// uses (serde_json, urdf-rs), which may quote the offending token, are cut
+/// to [`PARSER_MESSAGE_CHARS`] as a whole.
+pub const EXCERPT_CHARS: usize = 80;
+
+/// The most characters of a third-party parser's message about a file.
+pub const PARSER_MESSAGE_CHARS: usize = 200;
+
+/// `text` cut to `max` characters, with `…` marking a cut.
+pub fn bounded(text: &str, max: usize) -> String {
+    match text.char_indices().nth(max) {
+        None => text.to_string(),
+        Some((i, _)) => format!("{}…", &text[..i]),
+    }
+}
+
+/// Text quoted from a file in an error message, at most [`EXCERPT_CHARS`].
+pub fn excerpt(text: &str) -> String {
+    bounded(text, EXCERPT_CHARS)
+}
+
 /// Result with the crate's [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn excerpts_are_cut_at_a_character_boundary() {
+        assert_eq!(super::bounded("abc", 3), "abc");
+        assert_eq!(super::bounded("äöüß", 2), "äö…");
+        assert_eq!(super::excerpt(&"x".repeat(500)).chars().count(), 81);
+    }
+}

@@ -55,7 +55,14 @@ pub fn write_atomic(path: impl AsRef<Path>, bytes: &[u8]) -> Result<()> {
         std::process::id()
     ));
     {
-        let mut f = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        // A leftover of a crashed write is removed, and the file is created
+        // anew: an existing name (a symlink put there) is never followed.
+        let _ = std::fs::remove_file(&tmp);
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)
+            .map_err(|e| Error::io(&tmp, e))?;
         f.write_all(bytes).map_err(|e| Error::io(&tmp, e))?;
         f.sync_all().map_err(|e| Error::io(&tmp, e))?;
     }
@@ -91,7 +98,10 @@ pub fn load_envelope(path: impl AsRef<Path>) -> Result<Envelope> {
     let env: Envelope = serde_json::from_str(&text).map_err(|e| Error::Parse {
         file: path.display().to_string(),
         line: e.line(),
-        msg: format!("not a modpol object file: {e}"),
+        msg: format!(
+            "not a modpol object file: {}",
+            crate::error::bounded(&e.to_string(), crate::error::PARSER_MESSAGE_CHARS)
+        ),
     })?;
     if env.version > FORMAT_VERSION {
         return Err(Error::invalid(format!(
@@ -112,13 +122,16 @@ pub fn load_json<T: for<'de> Deserialize<'de>>(path: impl AsRef<Path>, tag: &str
         return Err(Error::invalid(format!(
             "{} holds a {}, expected a {tag}",
             path.display(),
-            env.tag
+            crate::error::excerpt(&env.tag)
         )));
     }
     serde_json::from_value(env.data).map_err(|e| Error::Parse {
         file: path.display().to_string(),
         line: 0,
-        msg: format!("malformed {tag}: {e}"),
+        msg: format!(
+            "malformed {tag}: {}",
+            crate::error::bounded(&e.to_string(), crate::error::PARSER_MESSAGE_CHARS)
+        ),
     })
 }
 

@@ -21,11 +21,13 @@ pub mod primitives;
 pub mod progress;
 pub mod repl;
 pub mod rng;
+pub mod sandbox;
 pub mod script;
 pub mod sim;
 pub mod task;
 
 pub use error::{Error, Result};
+pub use sandbox::FileAccess;
 pub use script::{Limits, Runtime, ScriptError};
 
 /// serde_json, for the exported `policy_plumbing!` and `learner_plumbing!`

@@ -6,7 +6,7 @@
 
 use clap::{Parser, Subcommand};
 use modpol::script::Limits;
-use modpol::Runtime;
+use modpol::{FileAccess, Runtime};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -34,6 +34,16 @@ struct Cli {
     /// The deepest nesting of function calls a script may reach.
     #[arg(long, global = true, value_name = "N", default_value_t = 256)]
     max_depth: usize,
+    /// Let the script read and write files only under DIR, which must exist
+    /// (`run` may also read the script's own folder, for its imports);
+    /// every other file access is a script error. Default: any file.
+    #[arg(long, global = true, value_name = "DIR")]
+    sandbox: Option<PathBuf>,
+    /// The most memory one value may take: every vector, matrix, sample set
+    /// or picture a script asks for is checked against it before it is
+    /// allocated (bytes, or with K, M, G: 256M, 1G). Default: the machine's.
+    #[arg(long, global = true, value_name = "SIZE", value_parser = modpol::memory::parse_size)]
+    max_memory: Option<u64>,
     #[command(subcommand)]
     command: Command,
 }
@@ -87,8 +97,9 @@ fn main() -> ExitCode {
     }
 }
 
-/// The runtime limits the command line asks for.
-fn limits(cli: &Cli) -> Result<Limits, String> {
+/// The runtime limits the command line asks for; `script` is the file
+/// `run` runs (its folder is readable in a sandbox).
+fn limits(cli: &Cli, script: Option<&std::path::Path>) -> Result<Limits, String> {
     let deadline = match cli.timeout {
         None => None,
         Some(t) if t.is_finite() && t > 0.0 && t < 1e9 => Some(Duration::from_secs_f64(t)),
@@ -101,15 +112,32 @@ fn limits(cli: &Cli) -> Result<Limits, String> {
     if cli.max_depth == 0 {
         return Err("--max-depth must be at least 1".into());
     }
+    let files = match &cli.sandbox {
+        None => FileAccess::Unrestricted,
+        Some(dir) => {
+            let own = script.map(|f| match f.parent() {
+                Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+                _ => PathBuf::from("."),
+            });
+            FileAccess::roots(own.as_slice(), &[dir]).map_err(|e| format!("--sandbox: {e}"))?
+        }
+    };
     Ok(Limits {
         max_operations: cli.max_ops,
         max_call_depth: Some(cli.max_depth),
         deadline,
+        files,
+        max_memory: cli.max_memory,
+        max_expr_depth: None,
     })
 }
 
 fn run(cli: Cli) -> ExitCode {
-    let limits = match limits(&cli) {
+    let script = match &cli.command {
+        Command::Run { file, .. } => Some(file.as_path()),
+        _ => None,
+    };
+    let limits = match limits(&cli, script) {
         Ok(l) => l,
         Err(e) => {
             eprintln!("modpol: {e}");

@@ -4,8 +4,41 @@
 //! than the allocator's abort ("memory allocation of N bytes failed" ended
 //! the process for `zeros(1e9)` under a memory limit, and `eye(4294967296)`'s
 //! rows × cols wrapped around).
+//!
+//! A host may also set a budget (`Limits::max_memory`): the most one request
+//! may take, below the machine's limit. It is kept per thread
+//! ([`with_budget`]), because the layers below the script layer check sizes
+//! without knowing which runtime asked; the runtime sets it around every
+//! evaluation, and parallel code hands the caller's budget to its workers
+//! ([`budget`] read before, [`with_budget`] inside each job).
 
 use crate::error::{Error, Result};
+use std::cell::Cell;
+
+thread_local! {
+    /// The budget of the runtime whose script runs on this thread, if any.
+    static BUDGET: Cell<Option<u64>> = const { Cell::new(None) };
+}
+
+/// The memory budget in force on this thread (see [`with_budget`]).
+pub fn budget() -> Option<u64> {
+    BUDGET.with(|b| b.get())
+}
+
+/// Run `f` with `budget` bytes as the most one request may take on this
+/// thread (`None`: the machine's limit only). The previous budget is restored
+/// afterwards, also when `f` panics, so a rayon worker that runs jobs of two
+/// runtimes in turn applies each one's own budget.
+pub fn with_budget<T>(budget: Option<u64>, f: impl FnOnce() -> T) -> T {
+    struct Restore(Option<u64>);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            BUDGET.with(|b| b.set(self.0));
+        }
+    }
+    let _restore = Restore(BUDGET.with(|b| b.replace(budget)));
+    f()
+}
 
 /// The machine's physical memory in bytes (16 GiB where it cannot be read).
 pub fn physical_memory() -> u64 {
@@ -83,20 +116,68 @@ pub fn check(what: &str, counts: &[usize], item_bytes: usize) -> Result<usize> {
         .try_fold(1usize, |acc, &n| acc.checked_mul(n))
         .filter(|n| n.checked_mul(item_bytes).is_some());
     let total: f64 = counts.iter().map(|&n| n as f64).product::<f64>() * item_bytes as f64;
+    let sizes = || {
+        counts
+            .iter()
+            .map(|n| n.to_string())
+            .collect::<Vec<_>>()
+            .join(" × ")
+    };
+    // The budget is checked first: it is a thread-local read, while the
+    // machine's limit reads /proc/meminfo.
+    if let Some(b) = budget() {
+        if !matches!(items, Some(n) if (n as u128) * (item_bytes as u128) <= b as u128) {
+            return Err(Error::invalid(format!(
+                "{what} would need {} ({} items of {item_bytes} bytes), more than the memory budget of {} ({b} bytes) this script runs with",
+                human(total),
+                sizes(),
+                human(b as f64)
+            )));
+        }
+    }
     let limit = request_limit();
     match items {
         Some(n) if (n as u128) * (item_bytes as u128) <= limit as u128 => Ok(n),
         _ => Err(Error::invalid(format!(
             "{what} would need {} ({} items of {item_bytes} bytes), more than the {} of memory this process can have",
             human(total),
-            counts
-                .iter()
-                .map(|n| n.to_string())
-                .collect::<Vec<_>>()
-                .join(" × "),
+            sizes(),
             human(limit as f64)
         ))),
     }
+}
+
+/// A size as people write it on a command line: plain bytes (`1048576`) or a
+/// number with a unit, `K`, `M`, `G` or `T` (powers of 1024; `KB`, `MiB`
+/// and lower case are accepted too): `256M`, `1.5G`.
+pub fn parse_size(text: &str) -> std::result::Result<u64, String> {
+    let t = text.trim();
+    let split = t
+        .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .unwrap_or(t.len());
+    let (num, unit) = t.split_at(split);
+    let scale: u64 = match unit.trim().to_ascii_lowercase().as_str() {
+        "" | "b" => 1,
+        "k" | "kb" | "kib" => 1 << 10,
+        "m" | "mb" | "mib" => 1 << 20,
+        "g" | "gb" | "gib" => 1 << 30,
+        "t" | "tb" | "tib" => 1 << 40,
+        _ => {
+            return Err(format!(
+                "\"{text}\" is not a size: expected bytes or a number with K, M, G or T (e.g. 256M, 1G)"
+            ))
+        }
+    };
+    let x: f64 = num
+        .parse()
+        .map_err(|_| format!("\"{text}\" is not a size: expected bytes or a number with K, M, G or T (e.g. 256M, 1G)"))?;
+    let bytes = x * scale as f64;
+    if !(1.0..1.8e19).contains(&bytes) {
+        return Err(format!(
+            "\"{text}\" is not a usable size: it must be at least 1 byte and below 16 EiB"
+        ));
+    }
+    Ok(bytes as u64)
 }
 
 /// A buffer of `n` copies of `x` for `what`, or an error when it cannot be
@@ -143,5 +224,37 @@ mod tests {
         assert!(check("zeros(n)", &[too_big], 8).is_err());
         assert_eq!(filled("ones(n)", 3, 1.0).unwrap(), vec![1.0; 3]);
         assert_eq!(human(8e9), "8.0 GB");
+    }
+
+    #[test]
+    fn a_budget_lowers_the_limit_on_its_thread_only_and_is_restored() {
+        assert!(check("zeros(n)", &[1 << 20], 8).is_ok());
+        let e = with_budget(Some(1 << 20), || {
+            // Another thread does not see this thread's budget.
+            let other = std::thread::spawn(|| check("zeros(n)", &[1 << 20], 8).is_ok());
+            assert!(other.join().unwrap());
+            assert!(check("zeros(n)", &[1 << 17], 8).is_ok());
+            check("zeros(n)", &[(1 << 17) + 1], 8)
+                .unwrap_err()
+                .to_string()
+        });
+        assert!(e.contains("zeros(n) would need 1.0 MB"), "{e}");
+        assert!(e.contains("memory budget of 1.0 MB (1048576 bytes)"), "{e}");
+        assert_eq!(budget(), None);
+        let caught = std::panic::catch_unwind(|| with_budget(Some(1), || panic!("inside")));
+        assert!(caught.is_err());
+        assert_eq!(budget(), None);
+    }
+
+    #[test]
+    fn sizes_parse_with_units_and_refuse_other_text() {
+        assert_eq!(parse_size("256M"), Ok(256 << 20));
+        assert_eq!(parse_size("1G"), Ok(1 << 30));
+        assert_eq!(parse_size("1.5g"), Ok(3 << 29));
+        assert_eq!(parse_size("4096"), Ok(4096));
+        assert_eq!(parse_size("64KiB"), Ok(64 << 10));
+        for bad in ["", "M", "12Q", "-5M", "0", "1e3", "1.2.3G", "99999999999T"] {
+            assert!(parse_size(bad).is_err(), "{bad} was accepted");
+        }
     }
 }

@@ -731,6 +731,7 @@ fn child_loop(limits: &CaseLimits) {
             max_operations: Some(limits.max_operations),
             max_call_depth: Some(64),
             deadline: Some(limits.wall.mul_f64(0.8)),
+            ..Default::default()
         });
         let res = rt.run_source(&source, CASE_FILE);
         let msg = match &res {

@@ -73,6 +73,8 @@ pub fn save_figure(fig: &impl Figure, path: impl AsRef<Path>, size: (u32, u32)) 
         .unwrap_or_default();
     let ext = if format == Format::Png { "png" } else { "svg" };
     let tmp = dir.join(format!(".{stem}.tmp{}.{ext}", std::process::id()));
+    // A name left there (a crashed write, a symlink) is not written through.
+    let _ = std::fs::remove_file(&tmp);
     let drawn = match format {
         Format::Png => {
             let root = BitMapBackend::new(&tmp, size).into_drawing_area();

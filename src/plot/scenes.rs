@@ -583,6 +583,8 @@ pub fn animate(
             .unwrap_or_default(),
         std::process::id()
     ));
+    // A name left there (a crashed write, a symlink) is not written through.
+    let _ = std::fs::remove_file(&tmp);
     let total = total_time(outcome);
     let drawn = draw_frames(outcome, kind, &tmp, frames, delay_ms, total);
     if let Err(e) = drawn {

@@ -37,7 +37,12 @@ pub type PolicyDecoder = fn(serde_json::Value) -> Result<Box<dyn Policy>>;
 fn decode_as<T: Policy + DeserializeOwned>(v: serde_json::Value) -> Result<Box<dyn Policy>> {
     serde_json::from_value::<T>(v)
         .map(|p| Box::new(p) as Box<dyn Policy>)
-        .map_err(|e| Error::invalid(format!("the saved policy is malformed: {e}")))
+        .map_err(|e| {
+            Error::invalid(format!(
+                "the saved policy is malformed: {}",
+                crate::error::bounded(&e.to_string(), crate::error::PARSER_MESSAGE_CHARS)
+            ))
+        })
 }
 
 /// The policy kinds a program can read back, by tag.

@@ -2,11 +2,14 @@
 //! optional `demo` column that splits one file into several demonstrations,
 //! and one column per degree of freedom. `load_demos` reads one file or every
 //! file a glob pattern matches (sorted by path); `save_demos` writes the same
-//! format, which `load_demos` reads back exactly.
+//! format, which `load_demos` reads back exactly. Errors name the file and
+//! line and quote at most [`crate::error::EXCERPT_CHARS`] characters of it.
 
 use super::trajectory::Trajectory;
+use crate::error::excerpt;
 use crate::error::{Error, Result};
 use crate::math::Matrix;
+use crate::sandbox::{Access, FileAccess};
 use std::path::Path;
 
 fn perr(file: &str, line: usize, msg: impl Into<String>) -> Error {
@@ -20,7 +23,17 @@ fn perr(file: &str, line: usize, msg: impl Into<String>) -> Error {
 /// Read every demonstration from a CSV file or from all files a glob pattern
 /// (`*`, `?`, `[..]`) matches, in sorted path order.
 pub fn load_demos(path_or_glob: &str) -> Result<Vec<Trajectory>> {
+    load_demos_within(path_or_glob, &FileAccess::Unrestricted)
+}
+
+/// [`load_demos`] through the file gate: a pattern's folder is checked before
+/// it is listed, and every file before it is read (a match may be a symlink
+/// that leads out of the readable folders).
+pub fn load_demos_within(path_or_glob: &str, access: &FileAccess) -> Result<Vec<Trajectory>> {
     let is_glob = path_or_glob.contains(['*', '?', '[']);
+    if is_glob {
+        access.gate_glob("load_demos", path_or_glob)?;
+    }
     let files: Vec<String> = if is_glob {
         let mut v: Vec<String> = glob::glob(path_or_glob)
             .map_err(|e| Error::invalid(format!("bad file pattern \"{path_or_glob}\": {e}")))?
@@ -40,7 +53,8 @@ pub fn load_demos(path_or_glob: &str) -> Result<Vec<Trajectory>> {
     };
     let mut out = Vec::new();
     for f in files {
-        let text = std::fs::read_to_string(&f).map_err(|e| Error::io(&f, e))?;
+        let open = access.gate("load_demos", Path::new(&f), Access::Read)?;
+        let text = std::fs::read_to_string(&open).map_err(|e| Error::io(&f, e))?;
         out.extend(parse_demos(&text, &f)?);
     }
     Ok(out)
@@ -71,7 +85,8 @@ pub fn parse_demos(text: &str, file: &str) -> Result<Vec<Trajectory>> {
             file,
             hline,
             format!(
-                "the header names column `{n}` twice (column {} repeats an earlier one)",
+                "the header names column `{}` twice (column {} repeats an earlier one)",
+                excerpt(n),
                 i + 1
             ),
         ));
@@ -80,7 +95,10 @@ pub fn parse_demos(text: &str, file: &str) -> Result<Vec<Trajectory>> {
         perr(
             file,
             hline,
-            format!("the header has no `t` column (found: {})", names.join(", ")),
+            format!(
+                "the header has no `t` column (found: {})",
+                excerpt(&names.join(", "))
+            ),
         )
     })?;
     let demo_col = names.iter().position(|n| *n == "demo");
@@ -121,7 +139,8 @@ pub fn parse_demos(text: &str, file: &str) -> Result<Vec<Trajectory>> {
                         ln,
                         format!(
                             "column `{}` must be a finite number, found \"{}\"",
-                            names[c], fields[c]
+                            excerpt(names[c]),
+                            excerpt(fields[c])
                         ),
                     )
                 })
@@ -138,7 +157,7 @@ pub fn parse_demos(text: &str, file: &str) -> Result<Vec<Trajectory>> {
         if let Some(&prev) = groups[g].2.last() {
             if t <= prev {
                 let which = if demo_col.is_some() {
-                    format!(" in demo {label}")
+                    format!(" in demo {}", excerpt(&label))
                 } else {
                     String::new()
                 };

@@ -3,8 +3,12 @@
 //! itself (or a ring of files that import each other) recursed until the
 //! stack overflowed and the process aborted. [`CycleCheckedFiles`] keeps the
 //! chain of files being imported on this thread and refuses the import that
-//! would close a ring, naming it.
+//! would close a ring, naming it. Every file import passes the runtime's
+//! file gate first (`ScriptEnv::gate`), so a sandboxed script imports only
+//! from folders it may read.
 
+use super::core::ScriptEnv;
+use crate::sandbox::Access;
 use rhai::module_resolvers::FileModuleResolver;
 use rhai::{
     Engine, EvalAltResult, GlobalRuntimeState, Module, ModuleResolver, Position, Scope, Shared,
@@ -23,13 +27,15 @@ thread_local! {
 /// cached) that refuses an import cycle with an error naming it.
 pub struct CycleCheckedFiles {
     files: FileModuleResolver,
+    env: ScriptEnv,
 }
 
 impl CycleCheckedFiles {
-    /// Resolve `import "name"` as `dir/name.rhai`.
-    pub fn new(dir: &Path) -> Self {
+    /// Resolve `import "name"` as `dir/name.rhai`, through `env`'s file gate.
+    pub fn new(dir: &Path, env: ScriptEnv) -> Self {
         CycleCheckedFiles {
             files: FileModuleResolver::new_with_path(dir.to_path_buf()),
+            env,
         }
     }
 
@@ -48,6 +54,21 @@ impl CycleCheckedFiles {
         pos: Position,
         load: impl FnOnce() -> Result<SharedModule, Box<EvalAltResult>>,
     ) -> Result<SharedModule, Box<EvalAltResult>> {
+        // The gate looks at the file Rhai would open, before it is opened.
+        let wanted = self.files.get_file_path(path, None);
+        if let Err(e) = self.env.files().gate("import", &wanted, Access::Read) {
+            // Rhai takes only module errors from a resolver; without a
+            // position inside the module, it is reported at the import
+            // statement (nothing of the file was read).
+            return Err(Box::new(EvalAltResult::ErrorInModule(
+                path.to_string(),
+                Box::new(EvalAltResult::ErrorRuntime(
+                    e.to_string().into(),
+                    Position::NONE,
+                )),
+                pos,
+            )));
+        }
         let file = self.file(path);
         let ring = IMPORTING.with(|s| {
             let s = s.borrow();

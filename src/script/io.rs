@@ -2,6 +2,7 @@
 //! every saveable modpol object.
 
 use super::core::{err, guard, int, RResult, Registrar, Saveables};
+use crate::sandbox::Access;
 use rand::Rng as _;
 use rand_distr::StandardNormal;
 use rhai::{Dynamic, ImmutableString};
@@ -42,12 +43,14 @@ pub fn register(r: &mut Registrar) {
 pub fn register_save_load(r: &mut Registrar, kinds: Arc<RwLock<Saveables>>) {
     r.domain("files");
     let k = kinds.clone();
+    let env = r.env();
     r.func(
         "save",
         "save(value, path)",
         "write a modpol object as JSON with a type tag and format version (atomic)",
         move |v: Dynamic, path: ImmutableString| -> RResult<()> {
             guard(|| {
+                let file = env.gate("save", &path, Access::Write)?;
                 let k = k.read().unwrap_or_else(|p| p.into_inner());
                 let (tag, data) = k.to_json(&v).ok_or_else(|| {
                     err(format!(
@@ -67,22 +70,24 @@ pub fn register_save_load(r: &mut Registrar, kinds: Arc<RwLock<Saveables>>) {
                     };
                     return Err(err(format!("save: this {tag} would not load back ({e}){why}")));
                 }
-                crate::io::save_envelope(path.as_str(), &tag, data)?;
+                crate::io::save_envelope(&file, &tag, data)?;
                 Ok(())
             })
         },
     );
+    let env = r.env();
     r.func(
         "load",
         "load(path) -> object",
         "read an object written by save()",
         move |path: ImmutableString| -> RResult<Dynamic> {
             guard(|| {
-                let env = crate::io::load_envelope(path.as_str())?;
+                let file = env.gate("load", &path, Access::Read)?;
+                let saved = crate::io::load_envelope(&file)?;
                 kinds
                     .read()
                     .unwrap_or_else(|p| p.into_inner())
-                    .from_json(&env.tag, env.data)
+                    .from_json(&saved.tag, saved.data)
                     .map_err(|e| err(format!("load: {path}: {e}")))
             })
         },

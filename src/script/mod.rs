@@ -26,6 +26,7 @@ pub mod tasks;
 pub mod trajectory;
 
 use self::core::{Docs, Registrar, Saveables, ScriptEnv};
+use crate::sandbox::FileAccess;
 use rhai::module_resolvers::{ModuleResolversCollection, StaticModuleResolver};
 use rhai::{Dynamic, Engine, EvalAltResult, Module, ParseError, Position, Scope, AST};
 use std::path::{Path, PathBuf};
@@ -36,6 +37,8 @@ use std::time::{Duration, Instant};
 pub const STDLIB: &[(&str, &str)] = &[("stats", include_str!("../../stdlib/stats.rhai"))];
 
 /// Limits a host puts on the scripts it runs (sandboxing untrusted code).
+/// The default is no limit at all, which is what `modpol run` does without
+/// options; README's "Running untrusted scripts" says what each one covers.
 #[derive(Clone, Debug, Default)]
 pub struct Limits {
     /// Abort after this many Rhai operations.
@@ -44,6 +47,27 @@ pub struct Limits {
     pub max_call_depth: Option<usize>,
     /// Abort a run that takes longer than this (wall clock).
     pub deadline: Option<Duration>,
+    /// Which files scripts may read and write (default: any).
+    pub files: FileAccess,
+    /// The most memory, in bytes, that one value may take: every size a
+    /// script chooses (a vector, matrix, trajectory set, sample batch,
+    /// picture, learning run) is checked against it before it is allocated,
+    /// and Rhai's own arrays, strings and maps are bounded by it too. It
+    /// bounds each request, not the sum of the values a script keeps.
+    pub max_memory: Option<u64>,
+    /// Maximum nesting of expressions in the parsed script (default 256).
+    pub max_expr_depth: Option<usize>,
+}
+
+/// Rhai's size limits from a memory budget: a string of `budget` bytes, an
+/// array of as many values (16 bytes each) as fit in it, a map of as many
+/// entries (a value, a key and the tree's node, about 64 bytes). Rhai counts
+/// nested arrays and maps together, and reads 0 as "no limit", hence the
+/// floor of 1.
+fn rhai_sizes(budget: u64) -> (usize, usize, usize) {
+    let cap = |n: u64| usize::try_from(n.max(1)).unwrap_or(usize::MAX);
+    let value = std::mem::size_of::<Dynamic>() as u64;
+    (cap(budget), cap(budget / value), cap(budget / 64))
 }
 
 /// Where an error arose: compiling the script or running it.
@@ -99,7 +123,7 @@ impl Runtime {
     /// A runtime with the given limits.
     pub fn with_limits(limits: Limits) -> Self {
         self::core::install_panic_hook();
-        let env = ScriptEnv::new(0);
+        let env = ScriptEnv::with_files(0, limits.files.clone());
         let mut engine = Engine::new();
         let mut docs = Docs::default();
         let mut saveables = Saveables::default();
@@ -113,7 +137,8 @@ impl Runtime {
             let mut r = Registrar::new(&mut engine, &mut docs, &mut none, env.clone());
             io::register_save_load(&mut r, saveables.clone());
         }
-        engine.set_max_expr_depths(256, 256);
+        let depth = limits.max_expr_depth.unwrap_or(256);
+        engine.set_max_expr_depths(depth, depth);
         if let Some(n) = limits.max_operations {
             engine.set_max_operations(n);
         }
@@ -154,6 +179,14 @@ impl Runtime {
                 .unwrap_or_else(|e| panic!("stdlib module {name} fails to load: {e}"));
             stdlib.insert(*name, module);
         }
+        // Set after the stdlib is loaded, so that a tiny budget refuses the
+        // script's values, not the stdlib's own.
+        if let Some(b) = limits.max_memory {
+            let (string, array, map) = rhai_sizes(b);
+            engine.set_max_string_size(string);
+            engine.set_max_array_size(array);
+            engine.set_max_map_size(map);
+        }
         let mut rt = Runtime {
             engine,
             scope: Scope::new(),
@@ -174,7 +207,7 @@ impl Runtime {
     fn set_import_base(&mut self, dir: &Path) {
         let mut resolvers = ModuleResolversCollection::new();
         resolvers.push((*self.stdlib).clone());
-        resolvers.push(imports::CycleCheckedFiles::new(dir));
+        resolvers.push(imports::CycleCheckedFiles::new(dir, self.env.clone()));
         self.engine.set_module_resolver(resolvers);
     }
 
@@ -187,11 +220,12 @@ impl Runtime {
     /// `alias::...` in later calls (Rhai drops a script's imports when it
     /// ends; the REPL keeps them from one entry to the next).
     pub fn keep_import(&mut self, path: &str, alias: &str) -> Result<(), ScriptError> {
-        let module = self
-            .engine
-            .module_resolver()
-            .resolve(&self.engine, None, path, Position::NONE)
-            .map_err(|e| runtime_error(&e, "<import>"))?;
+        let module = crate::memory::with_budget(self.limits.max_memory, || {
+            self.engine
+                .module_resolver()
+                .resolve(&self.engine, None, path, Position::NONE)
+        })
+        .map_err(|e| runtime_error(&e, "<import>"))?;
         self.engine.register_static_module(alias, module);
         Ok(())
     }
@@ -331,9 +365,14 @@ impl Runtime {
         }
         // A panic that escaped a binding's own guard is still caught here
         // (silently, with its Rust location) and reported as a modpol bug.
-        let out = self::core::guard(|| {
-            self.engine
-                .eval_ast_with_scope::<Dynamic>(&mut self.scope, &merged)
+        // The memory budget holds on this thread for the whole evaluation;
+        // parallel code hands it on to its workers (see memory::with_budget).
+        let budget = self.limits.max_memory;
+        let out = crate::memory::with_budget(budget, || {
+            self::core::guard(|| {
+                self.engine
+                    .eval_ast_with_scope::<Dynamic>(&mut self.scope, &merged)
+            })
         });
         // Keep only the function definitions for later entries.
         self.defined = merged.clone_functions_only();
@@ -349,7 +388,10 @@ impl Runtime {
     pub fn display(&self, v: &Dynamic) -> String {
         let f = rhai::FnPtr::new("to_string");
         if let Ok(f) = f {
-            if let Ok(s) = f.call::<String>(&self.engine, &self.defined, (v.clone(),)) {
+            let shown = crate::memory::with_budget(self.limits.max_memory, || {
+                f.call::<String>(&self.engine, &self.defined, (v.clone(),))
+            });
+            if let Ok(s) = shown {
                 return s;
             }
         }
@@ -436,8 +478,16 @@ fn runtime_error(e: &EvalAltResult, name: &str) -> ScriptError {
     let mut frames: Vec<String> = Vec::new();
     let mut file = name.to_string();
     let mut cur = e;
+    let mut at = None;
     loop {
         match cur {
+            // An error without a place inside the module (a refused import)
+            // is the import statement's own.
+            EvalAltResult::ErrorInModule(_, inner, pos) if inner.position().is_none() => {
+                at = Some(*pos);
+                cur = inner;
+                break;
+            }
             EvalAltResult::ErrorInFunctionCall(func, src, inner, pos) => {
                 frames.push(format!(
                     "  in {func}(), called at {}",
@@ -459,7 +509,8 @@ fn runtime_error(e: &EvalAltResult, name: &str) -> ScriptError {
             _ => break,
         }
     }
-    let mut message = format!("{}: {}", pos_text(&file, cur.position()), bare_message(cur));
+    let place = at.unwrap_or(cur.position());
+    let mut message = format!("{}: {}", pos_text(&file, place), bare_message(cur));
     for f in frames.iter().rev() {
         message.push('\n');
         message.push_str(f);
@@ -467,6 +518,6 @@ fn runtime_error(e: &EvalAltResult, name: &str) -> ScriptError {
     ScriptError {
         kind: ErrorKind::Runtime,
         message,
-        line: cur.position().line(),
+        line: place.line(),
     }
 }

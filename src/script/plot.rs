@@ -4,6 +4,7 @@
 use super::core::{array_of, err, guard, vector, Opts, RResult, Registrar};
 use crate::experiment::curve::Curve;
 use crate::plot::curves::{plot_curves, CurvePlot};
+use crate::sandbox::Access;
 use rhai::{Array, Dynamic, ImmutableString, Map};
 
 fn floats(v: &[f64]) -> Array {
@@ -89,16 +90,15 @@ pub fn register(r: &mut Registrar) {
         "number of points of a curve",
         |c: &mut Curve| c.len() as i64,
     );
+    let env = r.env();
     r.func(
         "to_csv",
         "c.to_csv(path)",
         "write a curve as a CSV table: x, mean, std, one column per trial (atomic)",
-        |c: &mut Curve, path: ImmutableString| -> RResult<()> {
+        move |c: &mut Curve, path: ImmutableString| -> RResult<()> {
             guard(|| {
-                Ok(crate::io::write_atomic(
-                    path.as_str(),
-                    c.to_csv().as_bytes(),
-                )?)
+                let file = env.gate("to_csv", &path, Access::Write)?;
+                Ok(crate::io::write_atomic(file, c.to_csv().as_bytes())?)
             })
         },
     );
@@ -116,8 +116,10 @@ pub fn register(r: &mut Registrar) {
         },
         |c| format!("Curve \"{}\" ({} points)", c.label, c.len()),
     );
-    let plot = |curves: Dynamic, path: ImmutableString, m: Map| -> RResult<()> {
+    let env = r.env();
+    let plot = move |curves: Dynamic, path: ImmutableString, m: Map| -> RResult<()> {
         guard(|| {
+            let file = env.gate("plot_curves", &path, Access::Write)?;
             let o = Opts::new(
                 &m,
                 "plot_curves",
@@ -136,14 +138,14 @@ pub fn register(r: &mut Registrar) {
                 log_x: o.bool("log_x", false)?,
                 size: (pixels(&o, "width", 900)?, pixels(&o, "height", 600)?),
             };
-            Ok(plot_curves(&curves, path.as_str(), &opts)?)
+            Ok(plot_curves(&curves, &file, &opts)?)
         })
     };
     r.func(
         "plot_curves",
         "plot_curves(curves, path, #{ title, xlabel, ylabel, log_x, width, height })",
         "draw mean ± std bands of curves with a legend; PNG or SVG by the file extension",
-        plot,
+        plot.clone(),
     );
     r.func(
         "plot_curves",

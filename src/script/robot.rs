@@ -9,10 +9,11 @@
 //! returns `#{ q, error, converged, iterations }` and accepts a 2-D target
 //! (z = 0) for planar arms.
 
-use super::core::{err, guard, vector, Opts, RResult, Registrar};
+use super::core::{err, guard, vector, Opts, RResult, Registrar, ScriptEnv};
 use super::trajectory::trajectories;
 use crate::math::{Matrix, Vector};
 use crate::plot::arm::{plot_arm, ArmPlot};
+use crate::sandbox::Access;
 use crate::sim::planner::{via_point_demos, ViaPointSpec};
 use crate::sim::robot::{IkOptions, Robot};
 use rhai::{Array, Dynamic, ImmutableString, Map, INT};
@@ -30,18 +31,20 @@ fn joints(r: &Robot, q: &Dynamic, what: &str) -> RResult<Vec<f64>> {
     Ok(v.as_slice().to_vec())
 }
 
-fn open(path: &str, map: &Map) -> RResult<Robot> {
+/// `robot(path_or_name, opts)`: a built-in name needs no file; a path passes
+/// the runtime's file gate before it is read.
+fn open(env: &ScriptEnv, path: &str, map: &Map) -> RResult<Robot> {
     let o = Opts::new(map, "robot", &["tip"])?;
-    Ok(match o.string_opt("tip")? {
-        None => Robot::open(path)?,
-        Some(tip) => {
-            let xml = match crate::sim::robot::BUILTIN.iter().find(|(n, _)| *n == path) {
-                Some((_, xml)) => xml.to_string(),
-                None => std::fs::read_to_string(path).map_err(|e| crate::Error::io(path, e))?,
-            };
-            Robot::from_urdf_str_to(&xml, path, Some(&tip))?
+    let tip = o.string_opt("tip")?;
+    let xml = match crate::sim::robot::BUILTIN.iter().find(|(n, _)| *n == path) {
+        Some(_) if tip.is_none() => return Ok(Robot::builtin(path)?),
+        Some((_, xml)) => xml.to_string(),
+        None => {
+            let file = env.gate("robot", path, Access::Read)?;
+            std::fs::read_to_string(&file).map_err(|e| crate::Error::io(path, e))?
         }
-    })
+    };
+    Ok(Robot::from_urdf_str_to(&xml, path, tip.as_deref())?)
 }
 
 fn point2(d: &Dynamic, what: &str) -> RResult<[f64; 2]> {
@@ -158,7 +161,8 @@ fn ik(r: &Robot, target: &Dynamic, q0: &Dynamic, map: &Map) -> RResult<Map> {
     Ok(m)
 }
 
-fn arm(robot: &Robot, trajs: &Dynamic, path: &str, map: &Map) -> RResult<()> {
+fn arm(env: &ScriptEnv, robot: &Robot, trajs: &Dynamic, path: &str, map: &Map) -> RResult<()> {
+    let file = env.gate("plot_arm", path, Access::Write)?;
     let o = Opts::new(map, "plot_arm", &["every", "points", "title"])?;
     let ts = trajectories(trajs, "plot_arm: trajs")?;
     let mut opts = ArmPlot {
@@ -179,7 +183,7 @@ fn arm(robot: &Robot, trajs: &Dynamic, path: &str, map: &Map) -> RResult<()> {
     if let Some(t) = o.string_opt("title")? {
         opts.title = t;
     }
-    Ok(plot_arm(robot, &ts, path, &opts)?)
+    Ok(plot_arm(robot, &ts, &file, &opts)?)
 }
 
 fn describe(r: &Robot) -> String {
@@ -195,17 +199,23 @@ fn describe(r: &Robot) -> String {
 pub fn register(r: &mut Registrar) {
     r.domain("robots");
     r.ty::<Robot>("Robot");
+    let env = r.env();
     r.func(
         "robot",
         "robot(path_or_name) -> Robot",
         "load a URDF file or a built-in robot (\"planar7\", \"kuka_lwr4\", \"barrett_wam\"); chain root → deepest leaf",
-        |p: ImmutableString| -> RResult<Robot> { guard(|| open(p.as_str(), &Map::new())) },
+        move |p: ImmutableString| -> RResult<Robot> {
+            guard(|| open(&env, p.as_str(), &Map::new()))
+        },
     );
+    let env = r.env();
     r.func(
         "robot",
         "robot(path_or_name, #{ tip })",
         "load a robot whose chain ends at the link named `tip`",
-        |p: ImmutableString, m: Map| -> RResult<Robot> { guard(|| open(p.as_str(), &m)) },
+        move |p: ImmutableString, m: Map| -> RResult<Robot> {
+            guard(|| open(&env, p.as_str(), &m))
+        },
     );
     r.func(
         "dof",
@@ -316,20 +326,22 @@ pub fn register(r: &mut Registrar) {
     );
 
     r.domain("plots");
+    let env = r.env();
     r.func(
         "plot_arm",
         "plot_arm(robot, trajs, path, #{ every, points, title })",
         "top view of the arm's postures every few steps with the end-effector paths; `points` marks [x, y] points",
-        |r: Robot, t: Dynamic, p: ImmutableString, m: Map| -> RResult<()> {
-            guard(|| arm(&r, &t, p.as_str(), &m))
+        move |r: Robot, t: Dynamic, p: ImmutableString, m: Map| -> RResult<()> {
+            guard(|| arm(&env, &r, &t, p.as_str(), &m))
         },
     );
+    let env = r.env();
     r.func(
         "plot_arm",
         "plot_arm(robot, trajs, path)",
         "plot_arm with about 10 postures per movement",
-        |r: Robot, t: Dynamic, p: ImmutableString| -> RResult<()> {
-            guard(|| arm(&r, &t, p.as_str(), &Map::new()))
+        move |r: Robot, t: Dynamic, p: ImmutableString| -> RResult<()> {
+            guard(|| arm(&env, &r, &t, p.as_str(), &Map::new()))
         },
     );
 }

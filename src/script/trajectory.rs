@@ -5,8 +5,9 @@
 use super::core::{array_of, err, guard, matrix, num, vector, Opts, RResult, Registrar};
 use crate::math::{Matrix, Vector};
 use crate::plot::trajectories::{plot_trajectories, TrajectoryPlot};
-use crate::primitives::demos::{load_demos, save_demos};
+use crate::primitives::demos::{load_demos_within, save_demos};
 use crate::primitives::trajectory::Trajectory;
+use crate::sandbox::Access;
 use rhai::{Array, Dynamic, ImmutableString, Map, INT};
 
 fn make(times: &Dynamic, pos: &Dynamic, vel: Option<&Dynamic>) -> RResult<Trajectory> {
@@ -106,33 +107,38 @@ pub fn register(r: &mut Registrar) {
     );
 
     r.domain("files");
+    let env = r.env();
     r.func(
         "load_demos",
         "load_demos(path_or_glob) -> [Trajectory]",
         "read CSV demonstrations: header row, a `t` column, optional `demo` column, one column per DOF",
-        |p: ImmutableString| -> RResult<Array> {
+        move |p: ImmutableString| -> RResult<Array> {
             guard(|| {
-                Ok(load_demos(p.as_str())?
+                Ok(load_demos_within(p.as_str(), env.files())?
                     .into_iter()
                     .map(Dynamic::from)
                     .collect())
             })
         },
     );
+    let env = r.env();
     r.func(
         "save_demos",
         "save_demos(trajs, path)",
         "write trajectories as one CSV file (`demo,t,q1,..`) that load_demos reads back",
-        |trajs: Dynamic, p: ImmutableString| -> RResult<()> {
+        move |trajs: Dynamic, p: ImmutableString| -> RResult<()> {
             guard(|| {
+                let file = env.gate("save_demos", &p, Access::Write)?;
                 let ts = trajectories(&trajs, "save_demos: trajs")?;
-                Ok(save_demos(&ts, std::path::Path::new(p.as_str()))?)
+                Ok(save_demos(&ts, &file)?)
             })
         },
     );
 
     r.domain("plots");
-    let plot = |trajs: &Dynamic, path: &str, map: &Map| -> RResult<()> {
+    let env = r.env();
+    let plot = move |trajs: &Dynamic, path: &str, map: &Map| -> RResult<()> {
+        let file = env.gate("plot_trajectories", path, Access::Write)?;
         let o = Opts::new(map, "plot_trajectories", &["dofs", "title"])?;
         let ts = trajectories(trajs, "plot_trajectories: trajs")?;
         let dofs = match o.get("dofs") {
@@ -159,8 +165,9 @@ pub fn register(r: &mut Registrar) {
         if let Some(t) = o.string_opt("title")? {
             opts.title = t;
         }
-        Ok(plot_trajectories(&ts, path, &opts)?)
+        Ok(plot_trajectories(&ts, &file, &opts)?)
     };
+    let plot2 = plot.clone();
     r.func(
         "plot_trajectories",
         "plot_trajectories(trajs, path, #{ dofs, title })",
@@ -174,7 +181,7 @@ pub fn register(r: &mut Registrar) {
         "plot_trajectories(trajs, path)",
         "plot_trajectories with all DOFs",
         move |t: Dynamic, p: ImmutableString| -> RResult<()> {
-            guard(|| plot(&t, p.as_str(), &Map::new()))
+            guard(|| plot2(&t, p.as_str(), &Map::new()))
         },
     );
 }

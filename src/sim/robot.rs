@@ -55,11 +55,14 @@ pub struct Robot {
     velocity_limits: Vec<f64>,
 }
 
+/// URDF messages quote names and parser text from the file: cut to
+/// [`crate::error::PARSER_MESSAGE_CHARS`] characters, so an error never shows
+/// more than that of a file.
 fn parse_err(source: &str, msg: impl Into<String>) -> Error {
     Error::Parse {
         file: source.to_string(),
         line: 0,
-        msg: msg.into(),
+        msg: crate::error::bounded(&msg.into(), crate::error::PARSER_MESSAGE_CHARS),
     }
 }
 
@@ -75,7 +78,7 @@ fn parse_err_at(source: &str, xml: &str, tag: &str, name: &str, msg: impl Into<S
     Error::Parse {
         file: source.to_string(),
         line,
-        msg: msg.into(),
+        msg: crate::error::bounded(&msg.into(), crate::error::PARSER_MESSAGE_CHARS),
     }
 }
 
@@ -151,7 +154,10 @@ impl Robot {
             Error::Parse {
                 file: source_name.to_string(),
                 line: line_in_message(&msg),
-                msg: format!("not a valid URDF: {msg}"),
+                msg: format!(
+                    "not a valid URDF: {}",
+                    crate::error::bounded(&msg, crate::error::PARSER_MESSAGE_CHARS)
+                ),
             }
         })?;
         Self::from_urdf(&urdf, source_name, xml, tip)

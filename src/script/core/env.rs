@@ -1,11 +1,13 @@
 //! The state bindings share with the runtime: the seeded generator behind
 //! `rand()` and every default seed (with a per-thread stand-in for episodes
 //! run in parallel), the AST being evaluated, and the runtime's registry of
-//! policy and task kinds.
+//! policy and task kinds, and the runtime's file capabilities (the gate every
+//! file-touching function calls).
 
 use super::opts::Opts;
 use super::RResult;
 use crate::rng::Rng;
+use crate::sandbox::{Access, FileAccess};
 use crate::script::kinds::ScriptKinds;
 use rhai::AST;
 use std::sync::{Arc, Mutex, RwLock, RwLockReadGuard};
@@ -40,16 +42,36 @@ pub struct ScriptEnv {
     rng: Arc<Mutex<Rng>>,
     ast: Arc<RwLock<Arc<AST>>>,
     kinds: Arc<RwLock<ScriptKinds>>,
+    files: Arc<FileAccess>,
 }
 
 impl ScriptEnv {
     /// A fresh environment seeded with `seed`.
     pub fn new(seed: u64) -> Self {
+        Self::with_files(seed, FileAccess::Unrestricted)
+    }
+
+    /// A fresh environment seeded with `seed` whose scripts may touch the
+    /// files `files` allows.
+    pub fn with_files(seed: u64, files: FileAccess) -> Self {
         ScriptEnv {
             rng: Arc::new(Mutex::new(crate::rng::from_seed(seed))),
             ast: Arc::new(RwLock::new(Arc::new(AST::empty()))),
             kinds: Arc::new(RwLock::new(ScriptKinds::default())),
+            files: Arc::new(files),
         }
+    }
+
+    /// The files this runtime's scripts may touch.
+    pub fn files(&self) -> &FileAccess {
+        &self.files
+    }
+
+    /// The file gate ([`FileAccess::gate`]): whether the script function
+    /// `func` may `access` `path`, checked before anything is opened. Returns
+    /// the path to open; every binding that touches a file calls this first.
+    pub fn gate(&self, func: &str, path: &str, access: Access) -> RResult<std::path::PathBuf> {
+        Ok(self.files.gate(func, std::path::Path::new(path), access)?)
     }
 
     /// The runtime's policy and task kinds.

@@ -30,7 +30,8 @@ impl Saveables {
         match self.kinds.get(tag) {
             Some((_, from)) => from(v),
             None => Err(format!(
-                "unknown object type \"{tag}\" (known: {})",
+                "unknown object type \"{}\" (known: {})",
+                crate::error::excerpt(tag),
                 self.kinds.keys().cloned().collect::<Vec<_>>().join(", ")
             )),
         }
@@ -147,7 +148,10 @@ impl<'a> Registrar<'a> {
                 .and_then(|v| serde_json::to_value(&*v).ok())
         });
         let from: FromJson = Box::new(move |v: serde_json::Value| {
-            let value = serde_json::from_value::<T>(v).map_err(|e| e.to_string())?;
+            // serde's message may quote the file's text: cut to a bound.
+            let value = serde_json::from_value::<T>(v).map_err(|e| {
+                crate::error::bounded(&e.to_string(), crate::error::PARSER_MESSAGE_CHARS)
+            })?;
             validate(&value).map_err(|e| format!("the file's parts do not agree: {e}"))?;
             Ok(Dynamic::from(value))
         });

@@ -9,6 +9,7 @@ use super::super::tasks::{task_arg, with_task};
 use super::{policy_arg, policy_value, stats_map, LearnerValue};
 use crate::experiment::history::IterationRecord;
 use crate::experiment::runner::{evaluate, learn, LearnOptions, Run};
+use crate::sandbox::Access;
 use rhai::{Array, Dynamic, Map, NativeCallContext};
 use std::sync::Arc;
 
@@ -51,7 +52,11 @@ fn learn_opts(m: &Map, env: &ScriptEnv) -> RResult<LearnOptions> {
         trials,
         seed: env.seed_from(&o, "seed")?,
         eval_episodes: o.usize("eval_episodes", d.eval_episodes)?,
-        checkpoint: o.string_opt("checkpoint")?.map(Into::into),
+        // A checkpoint is read back and rewritten: it needs a writable folder.
+        checkpoint: match o.string_opt("checkpoint")? {
+            Some(p) => Some(env.gate("learn", &p, Access::Write)?),
+            None => None,
+        },
         label: o.string_opt("label")?,
         kinds: env.kinds().policies.clone(),
     })

@@ -5,7 +5,8 @@ use super::dof_indices;
 use crate::plot::promp::{plot_promp, Dist, PlotOptions, Via};
 use crate::primitives::promp::ProMp;
 use crate::primitives::trajdist::TrajDist;
-use crate::script::core::{err, guard, type_name, Opts, RResult, Registrar};
+use crate::sandbox::Access;
+use crate::script::core::{err, guard, type_name, Opts, RResult, Registrar, ScriptEnv};
 use rhai::{Array, Dynamic, ImmutableString, Map};
 
 /// Register `plot_promp(ps, path, #{ times, samples, dofs, via_points, labels, seed })`.
@@ -67,6 +68,7 @@ pub fn register(r: &mut Registrar) {
         "mean ± 2 std bands per DOF (one panel each), a few samples, via-points marked; PNG or SVG",
         move |ps: Dynamic, path: ImmutableString, opts: Map| -> RResult<()> {
             guard(|| {
+                let file = gated(&env, &path)?;
                 let o = Opts::new(
                     &opts,
                     "plot_promp",
@@ -87,7 +89,7 @@ pub fn register(r: &mut Registrar) {
                     labels: o.strings_opt("labels")?,
                     seed: env.seed_from(&o, "seed")?,
                 };
-                Ok(plot_promp(&ds, path.as_str(), &po)?)
+                Ok(plot_promp(&ds, &file, &po)?)
             })
         },
     );
@@ -98,12 +100,25 @@ pub fn register(r: &mut Registrar) {
         "plot ProMPs / trajectory distributions with default options",
         move |ps: Dynamic, path: ImmutableString| -> RResult<()> {
             guard(|| {
+                let file = gated(&env, &path)?;
                 let po = PlotOptions {
                     seed: env.next_seed(),
                     ..PlotOptions::default()
                 };
-                Ok(plot_promp(&dists(&ps)?, path.as_str(), &po)?)
+                Ok(plot_promp(&dists(&ps)?, &file, &po)?)
             })
         },
     );
+}
+
+/// The path `plot_promp` writes, through the runtime's file gate (as text:
+/// the plotting layer takes a `&str`; a path that is not UTF-8 is refused).
+fn gated(env: &ScriptEnv, path: &str) -> RResult<String> {
+    let file = env.gate("plot_promp", path, Access::Write)?;
+    file.to_str().map(str::to_string).ok_or_else(|| {
+        err(format!(
+            "plot_promp: the path {} is not UTF-8",
+            file.display()
+        ))
+    })
 }

@@ -12,6 +12,7 @@ use super::outcome::{outcome_from_map, outcome_to_map};
 use crate::math::Vector;
 use crate::plot::scenes::{self, SceneKind, Zones};
 use crate::policy::linear_gaussian::LinearGaussian;
+use crate::sandbox::Access;
 use crate::task::hockey::{HockeyOptions, HockeySequential, HockeyTarget};
 use crate::task::tetherball::{TetherOptions, Tetherball};
 use crate::task::{Outcome, Task};
@@ -151,31 +152,29 @@ fn register_common<T: SimTask>(r: &mut Registrar, env: &ScriptEnv) {
     r.overload("initial_policy", |t: &mut T| -> RResult<LinearGaussian> {
         guard(|| Ok(t.policy(&[0.05])?))
     });
+    let files = env.clone();
     r.overload(
         "render",
-        |t: &mut T, outcome: Map, path: ImmutableString| -> RResult<()> {
+        move |t: &mut T, outcome: Map, path: ImmutableString| -> RResult<()> {
             guard(|| {
+                let file = files.gate("render", &path, Access::Write)?;
                 let o = outcome_from_map(&outcome, "render")?;
-                Ok(scenes::render(&o, &t.scene(&o), path.as_str())?)
+                Ok(scenes::render(&o, &t.scene(&o), file)?)
             })
         },
     );
-    let animate = |t: &mut T, outcome: Map, path: ImmutableString, m: Map| -> RResult<()> {
+    let files = env.clone();
+    let animate = move |t: &mut T, outcome: Map, path: ImmutableString, m: Map| -> RResult<()> {
         guard(|| {
+            let file = files.gate("animate", &path, Access::Write)?;
             let opts = Opts::new(&m, "animate", &["frames", "delay"])?;
             let frames = opts.usize("frames", 60)?;
             let delay = opts.usize("delay", 50)?.min(10_000) as u32;
             let o = outcome_from_map(&outcome, "animate")?;
-            Ok(scenes::animate(
-                &o,
-                &t.scene(&o),
-                path.as_str(),
-                frames,
-                delay,
-            )?)
+            Ok(scenes::animate(&o, &t.scene(&o), file, frames, delay)?)
         })
     };
-    r.overload("animate", animate);
+    r.overload("animate", animate.clone());
     r.overload(
         "animate",
         move |t: &mut T, outcome: Map, path: ImmutableString| -> RResult<()> {
