@@ -1,7 +1,9 @@
 //! Sandboxed scripts (issue 19): the file gate every file-touching function
 //! passes, error text that never shows a file the script may not read, the
 //! memory budget, and the `--sandbox` / `--max-memory` flags as a user
-//! drives them.
+//! drives them. Unix only: the tests make symlinks, and the peak memory is
+//! read with `wait4`.
+#![cfg(unix)]
 
 use modpol::{FileAccess, Limits, Runtime};
 use std::collections::BTreeMap;
@@ -228,6 +230,24 @@ fn a_read_write_root_allows_its_files_and_refuses_every_way_out() {
         }
     }
     assert!(refused > 150, "{refused}");
+    // Patterns: a folder outside is not listed; matches outside (through a
+    // symlink or `..`) are left out, so nothing is learnt about them.
+    let glob = |pattern: String| {
+        runtime(sandbox.clone())
+            .eval(&format!("load_demos({pattern:?}).len()"))
+            .map(|v| v.as_int().unwrap())
+            .map_err(|e| e.message)
+    };
+    assert_eq!(glob(format!("{}/*.csv", r.display())), Ok(1));
+    let e = glob(format!("{}/link/*.csv", r.display())).unwrap_err();
+    assert!(e.contains("load_demos: refused to read"), "{e}");
+    for pattern in [
+        format!("{}/*/victim.csv", r.display()),
+        format!("{}/*/../../out/*.csv", r.display()),
+    ] {
+        let e = glob(pattern).unwrap_err();
+        assert!(e.contains("no demonstration files match"), "{e}");
+    }
     assert_eq!(snapshot(&out), before, "a file outside R changed");
 
     // The same calls without a sandbox do reach the files outside (so the
@@ -398,6 +418,7 @@ fn a_refused_read_shows_nothing_of_the_file_and_allowed_errors_are_bounded() {
 /// Run the `modpol` binary and return (exit code, stderr, peak RSS in bytes),
 /// the peak from `wait4` on this child alone (other tests' children running
 /// at the same time do not count).
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
 // The child is reaped by `wait4` (which std cannot do: it would not report
 // the child's resource usage), so clippy's zombie warning does not apply.
 #[allow(clippy::zombie_processes)]
@@ -433,6 +454,7 @@ fn run_measured(args: &[&str]) -> (i32, String, u64) {
     (code, err, usage.ru_maxrss as u64 * 1024)
 }
 
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
 #[test]
 fn zeros_beyond_the_budget_is_refused_before_it_allocates() {
     let d = TempDir::new("budget");
@@ -616,4 +638,107 @@ fn the_sandbox_and_max_memory_flags_as_a_user_gives_them() {
         err.contains("zeros(rows, cols) would need 3.2 GB") && err.contains("budget of 1.1 GB"),
         "{err}"
     );
+}
+
+#[path = "../examples/sandbox.rs"]
+#[allow(dead_code)] // its main is the example's, not the test's
+mod example;
+
+#[test]
+fn the_example_host_reports_each_refusal_to_the_author() {
+    for (name, src) in example::SAMPLES {
+        let res = example::run_untrusted(src, name);
+        match *name {
+            "fits-a-promp.rhai" => assert!(res.is_ok(), "{res:?}"),
+            "reads-a-file.rhai" => {
+                let e = res.unwrap_err();
+                assert!(e.starts_with("reads-a-file.rhai:1:9: load_demos: refused to read \"/etc/passwd\": this script has no file access"), "{e}");
+                assert!(!e.contains("root:"), "{e}");
+            }
+            "takes-800-mb.rhai" => {
+                let e = res.unwrap_err();
+                assert!(
+                    e.contains("takes-800-mb.rhai:1:9: zeros(n) would need 800.0 MB")
+                        && e.contains("budget of 268.4 MB"),
+                    "{e}"
+                );
+            }
+            "never-ends.rhai" => {
+                let e = res.unwrap_err();
+                assert!(
+                    e.contains("never-ends.rhai:2:") && e.contains("past its wall-clock deadline"),
+                    "{e}"
+                );
+            }
+            other => panic!("a sample without a check: {other}"),
+        }
+    }
+}
+
+/// A task whose rollouts ask for 8 MB and count the grants, and note the
+/// threads they ran on.
+struct Probe {
+    granted: AtomicUsize,
+    threads: std::sync::Mutex<std::collections::HashSet<std::thread::ThreadId>>,
+}
+
+impl modpol::task::Task for Probe {
+    fn name(&self) -> String {
+        "probe".into()
+    }
+    fn context_dim(&self) -> usize {
+        0
+    }
+    fn param_dim(&self) -> usize {
+        1
+    }
+    fn sample_context(&self, _: &mut modpol::rng::Rng) -> modpol::math::Vector {
+        modpol::math::Vector::zeros(0)
+    }
+    fn rollout(
+        &self,
+        _: &modpol::math::Vector,
+        _: &modpol::math::Vector,
+        _: &mut modpol::rng::Rng,
+    ) -> modpol::Result<modpol::task::Outcome> {
+        if modpol::memory::check("probe", &[1 << 20], 8).is_ok() {
+            self.granted.fetch_add(1, Ordering::SeqCst);
+        }
+        self.threads
+            .lock()
+            .unwrap()
+            .insert(std::thread::current().id());
+        // Long enough that rayon's workers take episodes from the caller.
+        std::thread::sleep(std::time::Duration::from_millis(1));
+        Ok(modpol::task::Outcome::default())
+    }
+}
+
+#[test]
+fn the_budget_is_handed_to_the_rayon_workers_of_the_learning_loop() {
+    use modpol::math::features::Features;
+    use modpol::math::{Matrix, Vector};
+    let policy = modpol::policy::linear_gaussian::LinearGaussian::from_mean(
+        Vector::zeros(1),
+        Matrix::identity(1, 1),
+        0,
+        Features::Constant,
+    )
+    .unwrap();
+    let probe = Probe {
+        granted: AtomicUsize::new(0),
+        threads: Default::default(),
+    };
+    let episodes = 256;
+    modpol::memory::with_budget(Some(1 << 20), || {
+        modpol::experiment::runner::evaluate(&probe, &policy, episodes, 0).unwrap()
+    });
+    let threads = probe.threads.lock().unwrap().len();
+    if rayon::current_num_threads() > 1 {
+        assert!(threads > 1, "every episode ran on one thread");
+    }
+    assert_eq!(probe.granted.load(Ordering::SeqCst), 0, "{threads} threads");
+    // Without the budget every episode's request is granted.
+    modpol::experiment::runner::evaluate(&probe, &policy, episodes, 0).unwrap();
+    assert_eq!(probe.granted.load(Ordering::SeqCst), episodes);
 }

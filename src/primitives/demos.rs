@@ -26,20 +26,24 @@ pub fn load_demos(path_or_glob: &str) -> Result<Vec<Trajectory>> {
     load_demos_within(path_or_glob, &FileAccess::Unrestricted)
 }
 
-/// [`load_demos`] through the file gate: a pattern's folder is checked before
-/// it is listed, and every file before it is read (a match may be a symlink
-/// that leads out of the readable folders).
+/// [`load_demos`] through the file gate. A file is checked before it is
+/// read; a pattern's folder (its part before the first wildcard) before it
+/// is listed, and its matches are only those the gate lets through: a match
+/// outside the readable folders (through `..` or a symlink) is left out
+/// without a word, so the result tells nothing about files the script may
+/// not read.
 pub fn load_demos_within(path_or_glob: &str, access: &FileAccess) -> Result<Vec<Trajectory>> {
     let is_glob = path_or_glob.contains(['*', '?', '[']);
-    if is_glob {
+    // (the name as matched, for messages; the path to open)
+    let files: Vec<(String, std::path::PathBuf)> = if is_glob {
         access.gate_glob("load_demos", path_or_glob)?;
-    }
-    let files: Vec<String> = if is_glob {
-        let mut v: Vec<String> = glob::glob(path_or_glob)
+        let mut v: Vec<(String, std::path::PathBuf)> = glob::glob(path_or_glob)
             .map_err(|e| Error::invalid(format!("bad file pattern \"{path_or_glob}\": {e}")))?
             .filter_map(|p| p.ok())
-            .filter(|p| p.is_file())
-            .map(|p| p.display().to_string())
+            .filter_map(|p| {
+                let open = access.gate("load_demos", &p, Access::Read).ok()?;
+                open.is_file().then(|| (p.display().to_string(), open))
+            })
             .collect();
         v.sort();
         if v.is_empty() {
@@ -49,13 +53,13 @@ pub fn load_demos_within(path_or_glob: &str, access: &FileAccess) -> Result<Vec<
         }
         v
     } else {
-        vec![path_or_glob.to_string()]
+        let open = access.gate("load_demos", Path::new(path_or_glob), Access::Read)?;
+        vec![(path_or_glob.to_string(), open)]
     };
     let mut out = Vec::new();
-    for f in files {
-        let open = access.gate("load_demos", Path::new(&f), Access::Read)?;
-        let text = std::fs::read_to_string(&open).map_err(|e| Error::io(&f, e))?;
-        out.extend(parse_demos(&text, &f)?);
+    for (name, open) in files {
+        let text = std::fs::read_to_string(&open).map_err(|e| Error::io(&name, e))?;
+        out.extend(parse_demos(&text, &name)?);
     }
     Ok(out)
 }
