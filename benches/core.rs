@@ -67,20 +67,24 @@ fn bench_sandbox(c: &mut Criterion) {
     g.finish();
     let _ = std::fs::remove_dir_all(&dir);
 
+    // zeros(3) passes memory::check: without a budget, with the budget check
+    // alone, and with the budget and the Rhai size limits it also sets.
     let src = "let s = 0; for i in 0..1000 { s += zeros(3).len(); } s";
     let mut g = c.benchmark_group("rhai_loop_1000");
-    for (name, budget) in [
-        ("zeros3_no_budget", None),
-        ("zeros3_budget", Some(256 << 20)),
+    let budget = Some(256 << 20);
+    for (name, check, rhai_limits) in [
+        ("zeros3_no_budget", None, None),
+        ("zeros3_budget_check", budget, None),
+        ("zeros3_budget_and_rhai_limits", budget, budget),
     ] {
         let rt = Runtime::with_limits(Limits {
-            max_memory: budget,
+            max_memory: rhai_limits,
             ..Default::default()
         });
         let ast = rt.compile(src, name).unwrap();
         g.bench_function(name, |b| {
             b.iter(|| {
-                modpol::memory::with_budget(budget, || rt.engine().eval_ast::<i64>(&ast).unwrap())
+                modpol::memory::with_budget(check, || rt.engine().eval_ast::<i64>(&ast).unwrap())
             })
         });
     }

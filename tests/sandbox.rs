@@ -742,3 +742,29 @@ fn the_budget_is_handed_to_the_rayon_workers_of_the_learning_loop() {
     modpol::experiment::runner::evaluate(&probe, &policy, episodes, 0).unwrap();
     assert_eq!(probe.granted.load(Ordering::SeqCst), episodes);
 }
+
+#[test]
+fn the_readme_says_what_a_sandboxed_script_may_do_with_every_file_function() {
+    let readme =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+    let start = readme
+        .find("## Running untrusted scripts")
+        .expect("the README has the section");
+    let section = &readme[start..];
+    let section = &section[..section[3..].find("\n## ").map_or(section.len(), |i| i + 3)];
+    for (func, ..) in FILE_CALLS {
+        assert!(section.contains(func), "the section does not name {func}");
+    }
+    for flag in ["--sandbox DIR", "--max-memory SIZE"] {
+        assert!(readme.contains(flag), "the README does not list {flag}");
+    }
+    // The flags the README lists are the ones the binary takes.
+    let help = Command::new(env!("CARGO_BIN_EXE_modpol"))
+        .arg("--help")
+        .output()
+        .unwrap();
+    let help = String::from_utf8_lossy(&help.stdout);
+    for flag in ["--sandbox <DIR>", "--max-memory <SIZE>"] {
+        assert!(help.contains(flag), "{help}");
+    }
+}
