@@ -10,7 +10,7 @@
 //! ([`with_budget`]), because the layers below the script layer check sizes
 //! without knowing which runtime asked; the runtime sets it around every
 //! evaluation, and parallel code hands the caller's budget to its workers
-//! ([`budget`] read before, [`with_budget`] inside each job).
+//! ([`budget`] read before, [`budget_scope`] at the start of each job).
 
 use crate::error::{Error, Result};
 use std::cell::Cell;
@@ -27,17 +27,28 @@ pub fn budget() -> Option<u64> {
 
 /// Run `f` with `budget` bytes as the most one request may take on this
 /// thread (`None`: the machine's limit only). The previous budget is restored
-/// afterwards, also when `f` panics, so a rayon worker that runs jobs of two
-/// runtimes in turn applies each one's own budget.
+/// afterwards, also when `f` panics.
 pub fn with_budget<T>(budget: Option<u64>, f: impl FnOnce() -> T) -> T {
-    struct Restore(Option<u64>);
-    impl Drop for Restore {
-        fn drop(&mut self) {
-            BUDGET.with(|b| b.set(self.0));
-        }
-    }
-    let _restore = Restore(BUDGET.with(|b| b.replace(budget)));
+    let _scope = budget_scope(budget);
     f()
+}
+
+/// Set this thread's budget until the returned guard drops (then the
+/// previous one is back, also on a panic). Parallel code reads [`budget`]
+/// on the calling thread and opens a scope at the start of every job, so a
+/// rayon worker that runs jobs of two runtimes in turn applies each one's own.
+pub fn budget_scope(budget: Option<u64>) -> BudgetScope {
+    BudgetScope(BUDGET.with(|b| b.replace(budget)))
+}
+
+/// Restores the previous budget when dropped (see [`budget_scope`]).
+#[must_use = "the budget holds only while the scope is alive"]
+pub struct BudgetScope(Option<u64>);
+
+impl Drop for BudgetScope {
+    fn drop(&mut self) {
+        BUDGET.with(|b| b.set(self.0));
+    }
 }
 
 /// The machine's physical memory in bytes (16 GiB where it cannot be read).

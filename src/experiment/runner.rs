@@ -244,22 +244,21 @@ pub fn evaluate(task: &dyn Task, policy: &dyn Policy, episodes: usize, seed: u64
     if episodes == 0 {
         return Err(Error::invalid("evaluate needs at least one episode"));
     }
-    // Workers run under the caller's memory budget (see memory::with_budget).
+    // rayon runs the jobs on its workers: each one under the caller's budget.
     let budget = crate::memory::budget();
     let rewards: Vec<Result<f64>> = (0..episodes)
         .into_par_iter()
         .map(|e| {
-            crate::memory::with_budget(budget, || {
-                let mut rng = stream(seed, 0, e as u64);
-                let s = task
-                    .try_sample_context(&mut rng)
-                    .map_err(|err| Error::invalid(format!("evaluation episode {e}: {err}")))?;
-                let theta = policy.mean(&s)?;
-                let out = task
-                    .rollout(&s, &theta, &mut rng)
-                    .map_err(|err| Error::invalid(format!("evaluation episode {e}: {err}")))?;
-                finite_reward(out.reward, &format!("evaluation episode {e}"))
-            })
+            let _budget = crate::memory::budget_scope(budget);
+            let mut rng = stream(seed, 0, e as u64);
+            let s = task
+                .try_sample_context(&mut rng)
+                .map_err(|err| Error::invalid(format!("evaluation episode {e}: {err}")))?;
+            let theta = policy.mean(&s)?;
+            let out = task
+                .rollout(&s, &theta, &mut rng)
+                .map_err(|err| Error::invalid(format!("evaluation episode {e}: {err}")))?;
+            finite_reward(out.reward, &format!("evaluation episode {e}"))
         })
         .collect();
     let mut sum = 0.0;
@@ -297,20 +296,19 @@ fn collect_batch(
     let rows: Vec<Result<(Vector, Vector, Outcome)>> = (0..episodes)
         .into_par_iter()
         .map(|e| {
-            crate::memory::with_budget(budget, || {
-                let what = format!("trial {trial}, iteration {iteration}, episode {e}");
-                let mut rng = stream(seed, trial as u64, ((iteration as u64) << 32) | e as u64);
-                let s = task
-                    .try_sample_context(&mut rng)
-                    .map_err(|err| Error::invalid(format!("{what}: {err}")))?;
-                let theta = policy.sample(&s, &mut rng)?;
-                let mut out = task
-                    .rollout(&s, &theta, &mut rng)
-                    .map_err(|err| Error::invalid(format!("{what}: {err}")))?;
-                finite_reward(out.reward, &what)?;
-                out.paths = Vec::new();
-                Ok((s, theta, out))
-            })
+            let _budget = crate::memory::budget_scope(budget);
+            let what = format!("trial {trial}, iteration {iteration}, episode {e}");
+            let mut rng = stream(seed, trial as u64, ((iteration as u64) << 32) | e as u64);
+            let s = task
+                .try_sample_context(&mut rng)
+                .map_err(|err| Error::invalid(format!("{what}: {err}")))?;
+            let theta = policy.sample(&s, &mut rng)?;
+            let mut out = task
+                .rollout(&s, &theta, &mut rng)
+                .map_err(|err| Error::invalid(format!("{what}: {err}")))?;
+            finite_reward(out.reward, &what)?;
+            out.paths = Vec::new();
+            Ok((s, theta, out))
         })
         .collect();
     let mut ctx = Vec::with_capacity(episodes);
@@ -393,26 +391,25 @@ pub fn learn(
             .par_iter_mut()
             .enumerate()
             .map(|(t, l)| {
-                crate::memory::with_budget(budget, || {
-                    let p = l.start(policy)?;
-                    let r0 = evaluate(task, p.as_ref(), o.eval_episodes, eval_seed(o.seed, t))?;
-                    let ts = canonical(
-                        TrialState {
-                            policy: TaggedPolicy::of(p.as_ref())?,
-                            learner: l.state()?,
-                            returns: vec![r0],
-                            stats: Vec::new(),
-                            history: Vec::new(),
-                        },
-                        Fresh {
-                            last_return: true,
-                            last_record: false,
-                        },
-                        &o.kinds,
-                    )?;
-                    l.restore(&ts.state.learner)?;
-                    Ok(ts)
-                })
+                let _budget = crate::memory::budget_scope(budget);
+                let p = l.start(policy)?;
+                let r0 = evaluate(task, p.as_ref(), o.eval_episodes, eval_seed(o.seed, t))?;
+                let ts = canonical(
+                    TrialState {
+                        policy: TaggedPolicy::of(p.as_ref())?,
+                        learner: l.state()?,
+                        returns: vec![r0],
+                        stats: Vec::new(),
+                        history: Vec::new(),
+                    },
+                    Fresh {
+                        last_return: true,
+                        last_record: false,
+                    },
+                    &o.kinds,
+                )?;
+                l.restore(&ts.state.learner)?;
+                Ok(ts)
             })
             .collect();
         for ts in init {
@@ -443,51 +440,50 @@ pub fn learn(
             .zip(states.par_iter())
             .enumerate()
             .map(|(t, (l, ts))| {
-                crate::memory::with_budget(budget, || {
-                    let batch = collect_batch(task, ts.policy.as_ref(), o.seed, t, it, episodes)?;
-                    let mut rng = update_rng(o.seed, t, it);
-                    let mut cx = UpdateContext {
-                        rng: &mut rng,
-                        task: Some(task),
-                        trial: t,
-                        iteration: it,
-                    };
-                    let p = l
-                        .update(ts.policy.as_ref(), &batch, &mut cx)
-                        .map_err(|e| Error::invalid(format!("trial {t}, iteration {it}: {e}")))?;
-                    let r = evaluate(task, p.as_ref(), o.eval_episodes, eval_seed(o.seed, t))?;
-                    let mut returns = ts.state.returns.clone();
-                    returns.push(r);
-                    let mut stats = ts.state.stats.clone();
-                    stats.push(
-                        l.stats()
-                            .into_iter()
-                            .filter(|(_, v)| v.is_finite())
-                            .collect(),
-                    );
-                    let mut history = ts.state.history.clone();
-                    history.push(IterationRecord::from_outcomes(
-                        it,
-                        (it + 1) * episodes,
-                        &batch.outcomes,
-                    ));
-                    let new = canonical(
-                        TrialState {
-                            policy: TaggedPolicy::of(p.as_ref())?,
-                            learner: l.state()?,
-                            returns,
-                            stats,
-                            history,
-                        },
-                        Fresh {
-                            last_return: true,
-                            last_record: true,
-                        },
-                        &o.kinds,
-                    )?;
-                    l.restore(&new.state.learner)?;
-                    Ok(new)
-                })
+                let _budget = crate::memory::budget_scope(budget);
+                let batch = collect_batch(task, ts.policy.as_ref(), o.seed, t, it, episodes)?;
+                let mut rng = update_rng(o.seed, t, it);
+                let mut cx = UpdateContext {
+                    rng: &mut rng,
+                    task: Some(task),
+                    trial: t,
+                    iteration: it,
+                };
+                let p = l
+                    .update(ts.policy.as_ref(), &batch, &mut cx)
+                    .map_err(|e| Error::invalid(format!("trial {t}, iteration {it}: {e}")))?;
+                let r = evaluate(task, p.as_ref(), o.eval_episodes, eval_seed(o.seed, t))?;
+                let mut returns = ts.state.returns.clone();
+                returns.push(r);
+                let mut stats = ts.state.stats.clone();
+                stats.push(
+                    l.stats()
+                        .into_iter()
+                        .filter(|(_, v)| v.is_finite())
+                        .collect(),
+                );
+                let mut history = ts.state.history.clone();
+                history.push(IterationRecord::from_outcomes(
+                    it,
+                    (it + 1) * episodes,
+                    &batch.outcomes,
+                ));
+                let new = canonical(
+                    TrialState {
+                        policy: TaggedPolicy::of(p.as_ref())?,
+                        learner: l.state()?,
+                        returns,
+                        stats,
+                        history,
+                    },
+                    Fresh {
+                        last_return: true,
+                        last_record: true,
+                    },
+                    &o.kinds,
+                )?;
+                l.restore(&new.state.learner)?;
+                Ok(new)
             })
             .collect();
         let mut fresh = Vec::with_capacity(o.trials);
