@@ -511,12 +511,18 @@ fn the_budget_names_request_and_budget_and_holds_on_worker_threads() {
         .eval("let s = \"xxxxxxxx\"; loop { s += s; }")
         .unwrap_err()
         .message;
-    assert!(e.contains("string"), "{e}");
+    assert!(
+        e.contains("Length of string too large (the memory budget of 67.1 MB allows strings of 67108864 bytes"),
+        "{e}"
+    );
     let e = rt
         .eval("let a = [1]; loop { a += a; }")
         .unwrap_err()
         .message;
-    assert!(e.contains("array"), "{e}");
+    assert!(
+        e.contains("Size of array/BLOB too large") && e.contains("arrays of 4194304 values"),
+        "{e}"
+    );
     // A reward closure runs on rayon's threads: the budget holds there too.
     let e = rt
         .eval(

@@ -225,7 +225,7 @@ impl Runtime {
                 .module_resolver()
                 .resolve(&self.engine, None, path, Position::NONE)
         })
-        .map_err(|e| runtime_error(&e, "<import>"))?;
+        .map_err(|e| self.with_size_note(&e, runtime_error(&e, "<import>")))?;
         self.engine.register_static_module(alias, module);
         Ok(())
     }
@@ -376,7 +376,29 @@ impl Runtime {
         });
         // Keep only the function definitions for later entries.
         self.defined = merged.clone_functions_only();
-        out.map_err(|e| runtime_error(&e, name))
+        out.map_err(|e| self.with_size_note(&e, runtime_error(&e, name)))
+    }
+
+    /// Rhai's size errors ("Length of string too large") say nothing of the
+    /// limit: add the budget they come from.
+    fn with_size_note(&self, e: &EvalAltResult, mut err: ScriptError) -> ScriptError {
+        let mut cur = e;
+        while let EvalAltResult::ErrorInFunctionCall(.., inner, _)
+        | EvalAltResult::ErrorInModule(_, inner, _) = cur
+        {
+            cur = inner;
+        }
+        if let (EvalAltResult::ErrorDataTooLarge(..), Some(b)) = (cur, self.limits.max_memory) {
+            let (string, array, map) = rhai_sizes(b);
+            let note = format!(
+                " (the memory budget of {} allows strings of {string} bytes, arrays of {array} values, maps of {map} entries)",
+                crate::memory::human(b as f64)
+            );
+            // The note goes after the first line, before the call chain.
+            let at = err.message.find('\n').unwrap_or(err.message.len());
+            err.message.insert_str(at, &note);
+        }
+        err
     }
 
     /// Evaluate an expression or statements, as `run_source` with the name `<eval>`.
