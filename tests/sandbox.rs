@@ -523,6 +523,21 @@ fn the_budget_names_request_and_budget_and_holds_on_worker_threads() {
         e.contains("Size of array/BLOB too large") && e.contains("arrays of 4194304 values"),
         "{e}"
     );
+    // A picture's pixel buffer is a request too, refused before any file.
+    let d = TempDir::new("picture");
+    let png = d.join("big.png");
+    let e = rt
+        .eval(&format!(
+            "plot_curves([curve(#{{ x: [0, 1], mean: [0.0, 1.0] }})], {:?}, #{{ width: 16384, height: 16384 }})",
+            png.display().to_string()
+        ))
+        .unwrap_err()
+        .message;
+    assert!(
+        e.contains("a 16384 × 16384 picture would need 805.3 MB") && e.contains("memory budget"),
+        "{e}"
+    );
+    assert!(std::fs::read_dir(d.path()).unwrap().next().is_none());
     // A reward closure runs on rayon's threads: the budget holds there too.
     let e = rt
         .eval(

@@ -61,6 +61,14 @@ pub fn format_of(path: &Path) -> Result<Format> {
 pub fn save_figure(fig: &impl Figure, path: impl AsRef<Path>, size: (u32, u32)) -> Result<()> {
     let path = path.as_ref();
     let format = format_of(path)?;
+    if format == Format::Png {
+        // plotters draws a PNG into an RGB buffer of the whole picture.
+        crate::memory::check(
+            &format!("a {} × {} picture", size.0, size.1),
+            &[size.0 as usize, size.1 as usize, 3],
+            1,
+        )?;
+    }
     font::ensure_registered();
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),

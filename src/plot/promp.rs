@@ -161,6 +161,11 @@ pub fn plot_promp(dists: &[Dist], path: &str, o: &PlotOptions) -> Result<()> {
         draw(&root, &series, &dofs, o).map_err(fail)?;
         root.present().map_err(|e| fail(e.to_string()))
     } else if lower.ends_with(".png") {
+        crate::memory::check(
+            &format!("a {} × {} picture", size.0, size.1),
+            &[size.0 as usize, size.1 as usize, 3],
+            1,
+        )?;
         let root = BitMapBackend::new(path, size).into_drawing_area();
         draw(&root, &series, &dofs, o).map_err(fail)?;
         root.present().map_err(|e| fail(e.to_string()))
