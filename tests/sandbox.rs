@@ -249,6 +249,11 @@ fn a_read_write_root_allows_its_files_and_refuses_every_way_out() {
         assert!(e.contains("no demonstration files match"), "{e}");
     }
     assert_eq!(snapshot(&out), before, "a file outside R changed");
+    let beside: Vec<_> = std::fs::read_dir(base.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(beside.len(), 2, "files were made beside R: {beside:?}");
 
     // The same calls without a sandbox do reach the files outside (so the
     // refusals above were the gate's, not a failing call's).
