@@ -244,9 +244,12 @@ pub fn evaluate(task: &dyn Task, policy: &dyn Policy, episodes: usize, seed: u64
     if episodes == 0 {
         return Err(Error::invalid("evaluate needs at least one episode"));
     }
+    // rayon runs the jobs on its workers: each one under the caller's budget.
+    let budget = crate::memory::budget();
     let rewards: Vec<Result<f64>> = (0..episodes)
         .into_par_iter()
         .map(|e| {
+            let _budget = crate::memory::budget_scope(budget);
             let mut rng = stream(seed, 0, e as u64);
             let s = task
                 .try_sample_context(&mut rng)
@@ -289,9 +292,11 @@ fn collect_batch(
     iteration: usize,
     episodes: usize,
 ) -> Result<Batch> {
+    let budget = crate::memory::budget();
     let rows: Vec<Result<(Vector, Vector, Outcome)>> = (0..episodes)
         .into_par_iter()
         .map(|e| {
+            let _budget = crate::memory::budget_scope(budget);
             let what = format!("trial {trial}, iteration {iteration}, episode {e}");
             let mut rng = stream(seed, trial as u64, ((iteration as u64) << 32) | e as u64);
             let s = task
@@ -381,10 +386,12 @@ pub fn learn(
         done = cp.iterations_done;
         resumed_from = Some(done);
     } else {
+        let budget = crate::memory::budget();
         let init: Vec<Result<Live>> = learners
             .par_iter_mut()
             .enumerate()
             .map(|(t, l)| {
+                let _budget = crate::memory::budget_scope(budget);
                 let p = l.start(policy)?;
                 let r0 = evaluate(task, p.as_ref(), o.eval_episodes, eval_seed(o.seed, t))?;
                 let ts = canonical(
@@ -427,11 +434,13 @@ pub fn learn(
                 }
             )));
         }
+        let budget = crate::memory::budget();
         let next: Vec<Result<Live>> = learners
             .par_iter_mut()
             .zip(states.par_iter())
             .enumerate()
             .map(|(t, (l, ts))| {
+                let _budget = crate::memory::budget_scope(budget);
                 let batch = collect_batch(task, ts.policy.as_ref(), o.seed, t, it, episodes)?;
                 let mut rng = update_rng(o.seed, t, it);
                 let mut cx = UpdateContext {

@@ -62,6 +62,14 @@ pub fn format_of(path: &Path) -> Result<Format> {
 pub fn save_figure(fig: &impl Figure, path: impl AsRef<Path>, size: (u32, u32)) -> Result<()> {
     let path = path.as_ref();
     let format = format_of(path)?;
+    if format == Format::Png {
+        // plotters draws a PNG into an RGB buffer of the whole picture.
+        crate::memory::check(
+            &format!("a {} × {} picture", size.0, size.1),
+            &[size.0 as usize, size.1 as usize, 3],
+            1,
+        )?;
+    }
     font::ensure_registered();
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
@@ -74,6 +82,8 @@ pub fn save_figure(fig: &impl Figure, path: impl AsRef<Path>, size: (u32, u32)) 
         .unwrap_or_default();
     let ext = if format == Format::Png { "png" } else { "svg" };
     let tmp = dir.join(format!(".{stem}.tmp{}.{ext}", std::process::id()));
+    // A name left there (a crashed write, a symlink) is not written through.
+    let _ = std::fs::remove_file(&tmp);
     let drawn = match format {
         Format::Png => {
             let root = BitMapBackend::new(&tmp, size).into_drawing_area();

@@ -2,11 +2,14 @@
 //! optional `demo` column that splits one file into several demonstrations,
 //! and one column per degree of freedom. `load_demos` reads one file or every
 //! file a glob pattern matches (sorted by path); `save_demos` writes the same
-//! format, which `load_demos` reads back exactly.
+//! format, which `load_demos` reads back exactly. Errors name the file and
+//! line and quote at most [`crate::error::EXCERPT_CHARS`] characters of it.
 
 use super::trajectory::Trajectory;
+use crate::error::excerpt;
 use crate::error::{Error, Result};
 use crate::math::Matrix;
+use crate::sandbox::{Access, FileAccess};
 use std::path::Path;
 
 fn perr(file: &str, line: usize, msg: impl Into<String>) -> Error {
@@ -20,13 +23,27 @@ fn perr(file: &str, line: usize, msg: impl Into<String>) -> Error {
 /// Read every demonstration from a CSV file or from all files a glob pattern
 /// (`*`, `?`, `[..]`) matches, in sorted path order.
 pub fn load_demos(path_or_glob: &str) -> Result<Vec<Trajectory>> {
+    load_demos_within(path_or_glob, &FileAccess::Unrestricted)
+}
+
+/// [`load_demos`] through the file gate. A file is checked before it is
+/// read; a pattern's folder (its part before the first wildcard) before it
+/// is listed, and its matches are only those the gate lets through: a match
+/// outside the readable folders (through `..` or a symlink) is left out
+/// without a word, so the result tells nothing about files the script may
+/// not read.
+pub fn load_demos_within(path_or_glob: &str, access: &FileAccess) -> Result<Vec<Trajectory>> {
     let is_glob = path_or_glob.contains(['*', '?', '[']);
-    let files: Vec<String> = if is_glob {
-        let mut v: Vec<String> = glob::glob(path_or_glob)
+    // (the name as matched, for messages; the path to open)
+    let files: Vec<(String, std::path::PathBuf)> = if is_glob {
+        access.gate_glob("load_demos", path_or_glob)?;
+        let mut v: Vec<(String, std::path::PathBuf)> = glob::glob(path_or_glob)
             .map_err(|e| Error::invalid(format!("bad file pattern \"{path_or_glob}\": {e}")))?
             .filter_map(|p| p.ok())
-            .filter(|p| p.is_file())
-            .map(|p| p.display().to_string())
+            .filter_map(|p| {
+                let open = access.gate("load_demos", &p, Access::Read).ok()?;
+                open.is_file().then(|| (p.display().to_string(), open))
+            })
             .collect();
         v.sort();
         if v.is_empty() {
@@ -36,12 +53,13 @@ pub fn load_demos(path_or_glob: &str) -> Result<Vec<Trajectory>> {
         }
         v
     } else {
-        vec![path_or_glob.to_string()]
+        let open = access.gate("load_demos", Path::new(path_or_glob), Access::Read)?;
+        vec![(path_or_glob.to_string(), open)]
     };
     let mut out = Vec::new();
-    for f in files {
-        let text = std::fs::read_to_string(&f).map_err(|e| Error::io(&f, e))?;
-        out.extend(parse_demos(&text, &f)?);
+    for (name, open) in files {
+        let text = std::fs::read_to_string(&open).map_err(|e| Error::io(&name, e))?;
+        out.extend(parse_demos(&text, &name)?);
     }
     Ok(out)
 }
@@ -71,7 +89,8 @@ pub fn parse_demos(text: &str, file: &str) -> Result<Vec<Trajectory>> {
             file,
             hline,
             format!(
-                "the header names column `{n}` twice (column {} repeats an earlier one)",
+                "the header names column `{}` twice (column {} repeats an earlier one)",
+                excerpt(n),
                 i + 1
             ),
         ));
@@ -80,7 +99,10 @@ pub fn parse_demos(text: &str, file: &str) -> Result<Vec<Trajectory>> {
         perr(
             file,
             hline,
-            format!("the header has no `t` column (found: {})", names.join(", ")),
+            format!(
+                "the header has no `t` column (found: {})",
+                excerpt(&names.join(", "))
+            ),
         )
     })?;
     let demo_col = names.iter().position(|n| *n == "demo");
@@ -121,7 +143,8 @@ pub fn parse_demos(text: &str, file: &str) -> Result<Vec<Trajectory>> {
                         ln,
                         format!(
                             "column `{}` must be a finite number, found \"{}\"",
-                            names[c], fields[c]
+                            excerpt(names[c]),
+                            excerpt(fields[c])
                         ),
                     )
                 })
@@ -138,7 +161,7 @@ pub fn parse_demos(text: &str, file: &str) -> Result<Vec<Trajectory>> {
         if let Some(&prev) = groups[g].2.last() {
             if t <= prev {
                 let which = if demo_col.is_some() {
-                    format!(" in demo {label}")
+                    format!(" in demo {}", excerpt(&label))
                 } else {
                     String::new()
                 };

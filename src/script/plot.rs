@@ -1,10 +1,11 @@
 //! Learning curves as script values (`curve`, its properties, `to_csv`),
 //! `plot_curves`, and `plot_points` (point clouds side by side).
 
-use super::core::{array_of, err, guard, vector, Opts, RResult, Registrar};
+use super::core::{array_of, err, guard, vector, Opts, RResult, Registrar, ScriptEnv};
 use crate::experiment::curve::Curve;
 use crate::plot::curves::{plot_curves, CurvePlot};
 use crate::plot::points::{plot_points, PointsPlot};
+use crate::sandbox::Access;
 use rhai::{Array, Dynamic, ImmutableString, Map};
 
 fn floats(v: &[f64]) -> Array {
@@ -88,8 +89,9 @@ fn cloud(d: &Dynamic, i: usize) -> RResult<Vec<(f64, f64)>> {
     .collect()
 }
 
-fn points_plot(sets: Dynamic, path: ImmutableString, map: Map) -> RResult<()> {
+fn points_plot(env: &ScriptEnv, sets: Dynamic, path: ImmutableString, map: Map) -> RResult<()> {
     guard(|| {
+        let file = env.gate("plot_points", &path, Access::Write)?;
         let o = Opts::new(
             &map,
             "plot_points",
@@ -133,7 +135,7 @@ fn points_plot(sets: Dynamic, path: ImmutableString, map: Map) -> RResult<()> {
             )));
         }
         opts.panel = size as u32;
-        Ok(plot_points(&sets, path.as_str(), &opts)?)
+        Ok(plot_points(&sets, &file, &opts)?)
     })
 }
 
@@ -174,16 +176,15 @@ pub fn register(r: &mut Registrar) {
         "number of points of a curve",
         |c: &mut Curve| c.len() as i64,
     );
+    let env = r.env();
     r.func(
         "to_csv",
         "c.to_csv(path)",
         "write a curve as a CSV table: x, mean, std, one column per trial (atomic)",
-        |c: &mut Curve, path: ImmutableString| -> RResult<()> {
+        move |c: &mut Curve, path: ImmutableString| -> RResult<()> {
             guard(|| {
-                Ok(crate::io::write_atomic(
-                    path.as_str(),
-                    c.to_csv().as_bytes(),
-                )?)
+                let file = env.gate("to_csv", &path, Access::Write)?;
+                Ok(crate::io::write_atomic(file, c.to_csv().as_bytes())?)
             })
         },
     );
@@ -201,8 +202,10 @@ pub fn register(r: &mut Registrar) {
         },
         |c| format!("Curve \"{}\" ({} points)", c.label, c.len()),
     );
-    let plot = |curves: Dynamic, path: ImmutableString, m: Map| -> RResult<()> {
+    let env = r.env();
+    let plot = move |curves: Dynamic, path: ImmutableString, m: Map| -> RResult<()> {
         guard(|| {
+            let file = env.gate("plot_curves", &path, Access::Write)?;
             let o = Opts::new(
                 &m,
                 "plot_curves",
@@ -221,27 +224,30 @@ pub fn register(r: &mut Registrar) {
                 log_x: o.bool("log_x", false)?,
                 size: (pixels(&o, "width", 900)?, pixels(&o, "height", 600)?),
             };
-            Ok(plot_curves(&curves, path.as_str(), &opts)?)
+            Ok(plot_curves(&curves, &file, &opts)?)
         })
     };
     r.func(
         "plot_curves",
         "plot_curves(curves, path, #{ title, xlabel, ylabel, log_x, width, height })",
         "draw mean ± std bands of curves with a legend; PNG or SVG by the file extension",
-        plot,
+        plot.clone(),
     );
+    let (env1, env2) = (r.env(), r.env());
     r.func(
         "plot_points",
         "plot_points(sets, path, #{ labels, marks, xlabel, ylabel, size })",
         "point clouds (each an array of [x, y] or an n x 2 Matrix), one square panel each on common, equally scaled axes; marks: #{ name: [x, y] } drawn in every panel",
-        points_plot,
+        move |sets: Dynamic, path: ImmutableString, m: Map| -> RResult<()> {
+            points_plot(&env1, sets, path, m)
+        },
     );
     r.func(
         "plot_points",
         "plot_points(sets, path)",
         "plot_points with default options",
-        |sets: Dynamic, path: ImmutableString| -> RResult<()> {
-            points_plot(sets, path, Map::new())
+        move |sets: Dynamic, path: ImmutableString| -> RResult<()> {
+            points_plot(&env2, sets, path, Map::new())
         },
     );
     r.func(
