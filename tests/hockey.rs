@@ -737,6 +737,12 @@ fn scripts_demonstrate_and_run_trajectories() {
         .unwrap_err()
         .message;
     assert!(e.contains("rollout_trajectory"), "{e}");
+    // A trajectory whose times do not increase cannot be made, so never run.
+    let e = rt
+        .eval("hockey_target().rollout_trajectory([2.0, 0.75, 0.5], trajectory([0.0, 0.5, 0.4], zeros(3, 7)))")
+        .unwrap_err()
+        .message;
+    assert!(e.contains("times must increase"), "{e}");
 }
 
 // ------------------------------------------------------------- scripts ----
