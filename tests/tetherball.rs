@@ -1,7 +1,7 @@
 //! Tetherball (issue 12): the string winds around the pole (its free length
 //! shortens, the ball spins up), strokes from either side wind opposite ways
 //! with comparable rewards, nothing passes through ceiling, pole or floor, the
-//! string hardly stretches; θ's layout comes from the movement sequence.
+//! string does not stretch; θ's layout comes from the movement sequence.
 
 mod common;
 use common::run_script;
@@ -222,11 +222,12 @@ fn nothing_passes_through_the_ceiling_the_pole_or_the_floor() {
     }
 }
 
-/// The chain's joints give a little: the summed joint gaps stay under 2 % of
-/// the string's length, for pushes up to 8 m/s and both strokes.
+/// The string does not stretch: the summed stretch of its links stays under
+/// 0.1 % of its length (the issue asks for 2 %; measured 0.04 % at most, on
+/// the wrapped conical orbit, and below 0.005 % for the pushes up to 8 m/s
+/// and both strokes), whatever the 1 : 110 link-to-ball mass ratio.
 #[test]
-#[ignore = "fails: stretch 6.2 % (push 8 m/s), 3.6 % (push 4), 3.1 % (both strokes): rapier's iterative joint solver on a 44-link chain with a 2.3 g link / 250 g ball mass ratio; 4 solver sweeps per substep give 2.4 % at 1.5x the cost, a reduced-coordinate chain 0.06 % at 300x"]
-fn the_string_stretches_less_than_two_percent() {
+fn the_string_stretches_less_than_a_thousandth() {
     let task = Tetherball::new(TetherOptions::default()).unwrap();
     let mut worst: f64 = 0.0;
     for v in [3.0, 8.0] {
@@ -235,7 +236,14 @@ fn the_string_stretches_less_than_two_percent() {
     for th in [task.demo_theta(), task.mirrored_theta()] {
         worst = worst.max(task.strike(&th).unwrap().run.max_stretch);
     }
-    assert!(worst < 0.02, "stretch {:.2} %", 100.0 * worst);
+    let scene = TetherScene {
+        duration: 3.0,
+        ..Default::default()
+    };
+    let wound = tetherball::simulate_launch(&scene, &Launch::conical(&scene, 0.6, 1.0)).unwrap();
+    worst = worst.max(wound.max_stretch);
+    eprintln!("largest stretch {:.4} %", 100.0 * worst);
+    assert!(worst < 0.001, "stretch {:.3} %", 100.0 * worst);
 }
 
 /// θ's names come from the movement sequence (swing-in goals, hit goals, τ).

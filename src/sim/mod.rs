@@ -6,4 +6,5 @@ pub mod hockey;
 pub mod physics;
 pub mod planner;
 pub mod robot;
+pub mod string;
 pub mod tetherball;

@@ -498,6 +498,19 @@ impl World {
         }
     }
 
+    /// Move a dynamic body by `dx` (m) and change its velocity by `dv` (m/s),
+    /// keeping its orientation and spin: a constraint's correction applied
+    /// from outside rapier (the tetherball's string pulling the ball).
+    pub fn shift(&mut self, id: BodyId, dx: &Vector3<f64>, dv: &Vector3<f64>) {
+        if let Some(b) = self.w.bodies.get_mut(id.0) {
+            let mut pose = *b.position();
+            pose.translation += to_rapier_vec(dx);
+            b.set_position(pose, true);
+            let v = b.linvel() + to_rapier_vec(dv);
+            b.set_linvel(v, true);
+        }
+    }
+
     /// Set a dynamic body's linear velocity (m/s).
     pub fn set_velocity(&mut self, id: BodyId, v: &Vector3<f64>) {
         if let Some(b) = self.w.bodies.get_mut(id.0) {

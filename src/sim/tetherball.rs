@@ -4,15 +4,21 @@
 //! just beside the pole, and a racket that is a kinematic body driven along
 //! given poses (the task computes them from the Barrett WAM's kinematics).
 //!
-//! The string is a chain of short capsules joined by ball-and-socket (impulse)
-//! joints, rooted at the ceiling; it collides with the pole, the ceiling, the
-//! floor and the racket, so it wraps around the pole by contact: each turn
-//! lays about 2π(r_pole + r_string) of string on the pole and the free length
-//! (from the last pole contact to the ball) shortens, which spins the ball up
-//! (its angular momentum about the pole is nearly kept). The chain must be
-//! fine against the pole's circumference (default 2.5 cm links on a 19 cm
-//! circumference), or it wraps as a polygon that catches. Impulse joints are
-//! about 20× cheaper here than rapier's reduced-coordinate multibodies.
+//! The ball, the racket, the pole, the floor and the ceiling are rapier
+//! bodies. The string is a chain of short links (point masses at their ends,
+//! [`super::string::StringChain`]) from the ceiling anchor to the top of the
+//! ball, solved directly after each rapier step with the ball as its last
+//! mass, its pull handed back to the ball; its particles collide with the
+//! pole (with friction), the floor and the ceiling, so it wraps around the
+//! pole by contact: each turn lays about 2π(r_pole + r_string) of string on
+//! the pole and the free length (from the last pole contact to the ball)
+//! shortens, which spins the ball up (its angular momentum about the pole is
+//! nearly kept). The chain must be fine against the pole's circumference
+//! (default 2.5 cm links on a 19 cm circumference), or it wraps as a polygon
+//! that catches. The string does not collide with the racket (the racket hits
+//! the ball, below the string, and leaves upwards). Earlier versions made the
+//! string of rapier capsules and ball joints: 3–6 % stretched and 40–100 ms
+//! per rollout; see `string.rs` for why the chain is solved by hand.
 //! Frame: z up, the floor at z = 0, the pole's axis is the z axis; the anchor
 //! is at (pole_radius + string_radius + anchor_gap, 0, ceiling) and the ball
 //! rests against the pole on the +x side. The winding angle φ(t) is the
@@ -30,8 +36,9 @@
 //! winding).
 
 use super::physics::{part_gap, poses_finite, BodyId, BodySpec, Motion, Part, Shape, Tool, World};
+use super::string::{Obstacles, StringChain};
 use crate::error::{Error, Result};
-use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Vector3};
 use std::sync::{Arc, Mutex};
 
 /// Scene options of the tetherball setup (SI units).
@@ -70,7 +77,7 @@ pub struct TetherScene {
     pub damping: f64,
     /// Gravity g (m/s²).
     pub gravity: f64,
-    /// Rapier solver iterations per step.
+    /// Rapier solver iterations per step (the ball's contacts).
     pub solver_iterations: usize,
 }
 
@@ -238,16 +245,21 @@ impl TetherRun {
     }
 }
 
-/// The bodies of a built scene.
+/// The bodies of a built scene: rapier's world (floor, pole, ceiling, the
+/// ball and, once added, the racket) and the string, solved directly.
 struct Rig {
     w: World,
     ball: BodyId,
-    links: Vec<BodyId>,
+    chain: StringChain,
 }
+
+/// Physics steps per recorded step (`dt`): the string moves at most a few
+/// centimetres per step even at 8 m/s, never a pole's width.
+const SUBSTEPS: usize = 2;
 
 fn build(scene: &TetherScene, rest: Vector3<f64>) -> Rig {
     let mut w = World::new(
-        scene.dt,
+        scene.dt / SUBSTEPS as f64,
         Vector3::new(0.0, 0.0, -scene.gravity),
         scene.solver_iterations,
     );
@@ -273,103 +285,88 @@ fn build(scene: &TetherScene, rest: Vector3<f64>) -> Rig {
             .friction(0.2),
         ),
     );
-    let anchor = scene.anchor();
-    // Every link's local +z points up the string, towards the anchor.
-    let down = (rest - anchor).normalize();
-    let tilt = UnitQuaternion::rotation_between(&Vector3::z(), &(-down))
-        .unwrap_or_else(UnitQuaternion::identity);
-    let at = |c: Vector3<f64>| Isometry3::from_parts(nalgebra::Translation3::from(c), tilt);
-    // The root is the ceiling slab (bottom at z = ceiling): the first link is
-    // jointed to it, so only that pair does not collide.
-    let root = w.add(
-        &BodySpec::new(Motion::Fixed, at(anchor)).part(
+    // The ceiling: a slab whose bottom is z = ceiling.
+    w.add(
+        &BodySpec::new(
+            Motion::Fixed,
+            Isometry3::translation(0.0, 0.0, scene.ceiling + 0.05),
+        )
+        .part(
             Part::new(Shape::Cuboid {
                 half: Vector3::new(4.0, 4.0, 0.05),
             })
-            .at(tilt.inverse() * Isometry3::translation(0.0, 0.0, 0.05))
             .friction(0.4),
         ),
     );
-    let l = scene.link();
-    let half = (l / 2.0 - scene.string_radius).max(l / 8.0);
-    let seg_mass = scene.string_mass / scene.segments as f64;
-    let mut parent: BodyId = root;
-    let mut parent_anchor = Vector3::zeros();
-    let mut links = Vec::with_capacity(scene.segments);
-    for i in 0..scene.segments {
-        let c = anchor + down * (l * (i as f64 + 0.5));
-        let seg = w.add(
-            &BodySpec::new(Motion::Dynamic, at(c))
-                .part(
-                    Part::new(Shape::Capsule {
-                        a: Vector3::new(0.0, 0.0, -half),
-                        b: Vector3::new(0.0, 0.0, half),
-                        radius: scene.string_radius,
-                    })
-                    .friction(0.3)
-                    .mass(seg_mass),
-                )
-                .damping(scene.damping, scene.damping),
-        );
-        w.spherical_joint(parent, parent_anchor, seg, Vector3::new(0.0, 0.0, l / 2.0));
-        parent = seg;
-        parent_anchor = Vector3::new(0.0, 0.0, -l / 2.0);
-        links.push(seg);
-    }
+    let anchor = scene.anchor();
     let ball = w.add(
-        &BodySpec::new(Motion::Dynamic, at(rest))
-            .part(
-                Part::new(Shape::Ball {
-                    radius: scene.ball_radius,
-                })
-                .friction(0.3)
-                .restitution(scene.restitution)
-                .mass(scene.ball_mass),
-            )
-            .damping(scene.damping, scene.damping),
+        &BodySpec::new(
+            Motion::Dynamic,
+            Isometry3::translation(rest.x, rest.y, rest.z),
+        )
+        .part(
+            Part::new(Shape::Ball {
+                radius: scene.ball_radius,
+            })
+            .friction(0.3)
+            .restitution(scene.restitution)
+            .mass(scene.ball_mass),
+        )
+        .damping(scene.damping, scene.damping),
     );
-    w.spherical_joint(
-        parent,
-        parent_anchor,
-        ball,
-        Vector3::new(0.0, 0.0, scene.ball_radius),
+    // The string straight from the anchor to the top of the ball; its last
+    // link, the ball's radius long, ends at the ball's centre, so the string
+    // pulls through the centre and the ball's spin is its own.
+    let top = rest + (anchor - rest).normalize() * scene.ball_radius;
+    let points: Vec<Vector3<f64>> = (0..=scene.segments)
+        .map(|i| anchor + (top - anchor) * (i as f64 / scene.segments as f64))
+        .collect();
+    let chain = StringChain::new(
+        &points,
+        (rest, scene.ball_radius),
+        scene.string_mass,
+        scene.string_radius,
+        scene.damping,
     );
-    Rig { w, ball, links }
+    Rig { w, ball, chain }
 }
 
 impl Rig {
-    /// The string's links, then the ball.
-    fn bodies(&self) -> impl Iterator<Item = BodyId> + '_ {
-        self.links.iter().copied().chain([self.ball])
+    /// What the string's particles collide with.
+    fn obstacles(scene: &TetherScene) -> Obstacles {
+        Obstacles {
+            pole_radius: scene.pole_radius,
+            pole_height: scene.pole_height,
+            floor: 0.0,
+            ceiling: scene.ceiling,
+            friction: STRING_FRICTION,
+        }
     }
 
-    /// The string's joint points: anchor, the end of every link on each side
-    /// of a joint (taken as the midpoint), and the ball's attachment; and the
-    /// sum of the joint gaps (the string's stretch).
-    fn string(&self, scene: &TetherScene) -> (Vec<Vector3<f64>>, f64) {
-        let l = scene.link();
-        let up = Point3::new(0.0, 0.0, l / 2.0);
-        let dn = Point3::new(0.0, 0.0, -l / 2.0);
-        let mut pts = vec![scene.anchor()];
-        let mut gap = 0.0;
-        let mut prev = scene.anchor();
-        for &id in &self.links {
-            let p = self.w.pose(id);
-            let top = (p * up).coords;
-            gap += (top - prev).norm();
-            let i = pts.len() - 1;
-            pts[i] = 0.5 * (pts[i] + top);
-            pts.push((p * dn).coords);
-            prev = (p * dn).coords;
-        }
-        let b = self.w.pose(self.ball);
-        let att = (b * Point3::new(0.0, 0.0, scene.ball_radius)).coords;
-        gap += (att - prev).norm();
-        let i = pts.len() - 1;
-        pts[i] = 0.5 * (pts[i] + att);
-        (pts, gap)
+    /// One physics step: rapier moves the ball (gravity, racket, pole, floor,
+    /// ceiling), then the string is solved with the ball as its last mass,
+    /// and its pull (the correction to the ball) is given back to the ball.
+    fn step(&mut self, scene: &TetherScene) {
+        self.w.step();
+        let h = self.w.dt();
+        let c = self.w.position(self.ball);
+        let g = Vector3::new(0.0, 0.0, -scene.gravity);
+        let dx = self
+            .chain
+            .step(h, &g, &c, 1.0 / scene.ball_mass, &Self::obstacles(scene));
+        self.w.shift(self.ball, &dx, &(dx / h));
+    }
+
+    /// The string's points (the anchor, then its particles) and its stretch:
+    /// Σ of the segments' lengths beyond their rest lengths (m).
+    fn string(&self) -> (Vec<Vector3<f64>>, f64) {
+        let c = self.w.position(self.ball);
+        (self.chain.x.clone(), self.chain.stretch(&c))
     }
 }
+
+/// Coulomb friction between string and pole.
+const STRING_FRICTION: f64 = 0.3;
 
 /// Free length: the string from its last contact with the pole to the ball
 /// (m). A link touches the pole when its axis comes within 2 mm of the
@@ -469,8 +466,8 @@ pub fn simulate_launch(scene: &TetherScene, launch: &Launch) -> Result<TetherRun
     run(scene, None, launch)
 }
 
-/// The settled poses of the string's links and the ball, shared.
-type Rest = Arc<Vec<Isometry3<f64>>>;
+/// The settled scene, shared: the ball's pose and the string's particles.
+type Rest = Arc<(Isometry3<f64>, Vec<Vector3<f64>>)>;
 
 /// How long the built scene settles (s), with strong damping, into the rest
 /// state every run from rest starts from.
@@ -480,11 +477,10 @@ const SETTLE: f64 = 1.5;
 /// swing (about 0.5 Hz) decays by e^-{SETTLE·SETTLE_DAMPING} = e^-12.
 const SETTLE_DAMPING: f64 = 8.0;
 
-/// The scene at rest: the poses of the string's links and the ball (in the
-/// order of [`Rig::bodies`]). `build` lays the string straight from the anchor
-/// to the ball beside the pole, which is not an equilibrium: the string's own
-/// weight sags it, the ball settles onto the pole and the joints take up the
-/// load. A run that starts from the built state therefore depends on when its
+/// The scene at rest: the ball's pose and the string's particles. `build`
+/// lays the string straight from the anchor to the ball beside the pole,
+/// which is not an equilibrium: the string's own weight sags it and the ball
+/// settles onto the pole. A run that starts from the built state therefore depends on when its
 /// physics starts (a hit after the racket's whole approach, or only just
 /// before the hit, differed by 9 % in reward); every run from rest starts from
 /// this settled state instead. Memoised per scene: it costs as much as a
@@ -504,10 +500,10 @@ fn settled(scene: &TetherScene) -> Rest {
         ..scene.clone()
     };
     let mut rig = build(&calm, scene.ball_rest());
-    for _ in 0..(SETTLE / scene.dt).round() as usize {
-        rig.w.step();
+    for _ in 0..(SETTLE / scene.dt).round() as usize * SUBSTEPS {
+        rig.step(&calm);
     }
-    let poses: Rest = Arc::new(rig.bodies().map(|id| rig.w.pose(id)).collect());
+    let poses: Rest = Arc::new((rig.w.pose(rig.ball), rig.chain.x.clone()));
     if let Ok(mut c) = CACHE.lock() {
         if c.len() >= 16 {
             c.remove(0);
@@ -546,22 +542,20 @@ fn run(
     }
     let mut rig = build(scene, launch.ball(scene));
     if launch.at_rest(scene) {
-        let ids: Vec<BodyId> = rig.bodies().collect();
-        for (id, pose) in ids.into_iter().zip(settled(scene).iter()) {
-            rig.w.reset_body(id, pose);
-        }
+        let rest = settled(scene);
+        rig.w.reset_body(rig.ball, &rest.0);
+        rig.chain.x.clone_from(&rest.1);
     }
-    if launch.spin != 0.0 {
-        let a = scene.anchor();
-        let turn = |id: BodyId, w: &World| {
-            let r = w.position(id) - a;
-            Vector3::new(-r.y, r.x, 0.0) * launch.spin
-        };
-        for id in rig.links.iter().copied().chain([rig.ball]) {
-            let v = turn(id, &rig.w);
-            rig.w.set_velocity(id, &v);
-        }
+    let a = scene.anchor();
+    let turn = |p: &Vector3<f64>| {
+        let r = p - a;
+        Vector3::new(-r.y, r.x, 0.0) * launch.spin
+    };
+    for (x, v) in rig.chain.x.iter().zip(rig.chain.v.iter_mut()) {
+        *v = turn(x);
     }
+    let v0 = turn(&rig.w.position(rig.ball)) + ball_vel;
+    rig.w.set_velocity(rig.ball, &v0);
     let steps = (scene.duration / scene.dt).round() as usize;
     // Until the racket first touches the string or the ball the scene rests,
     // so stepping it earlier changes nothing but the cost: physics starts two
@@ -593,7 +587,6 @@ fn run(
         }
         None => 0,
     };
-    let kick = ball_vel * (scene.ball_mass / scene.dt);
     let racket_body = racket.map(|(tool, poses)| {
         let first = if start == 0 { 0 } else { start - 1 };
         let pose = poses
@@ -610,7 +603,7 @@ fn run(
     let tip_at = |t: &Tool, p: &Isometry3<f64>| (p * Point3::from(t.tip)).coords;
     let azimuth = |p: &Vector3<f64>| p.y.atan2(p.x);
     let p0 = rig.w.position(rig.ball);
-    let (pts0, _) = rig.string(scene);
+    let (pts0, _) = rig.string();
     let mut run = TetherRun {
         times: vec![0.0],
         ball: vec![p0],
@@ -640,18 +633,26 @@ fn run(
             run.racket.push(tip_at(t, &poses[k.min(poses.len() - 1)]));
         }
     }
+    let mut racket_at = racket_body.as_ref().map(|(id, _, _)| rig.w.pose(*id));
     for k in start..steps {
-        if let Some((id, _, poses)) = &racket_body {
-            if let Some(p) = poses.get(k) {
-                rig.w.set_kinematic_target(*id, p);
+        let target = racket_body
+            .as_ref()
+            .and_then(|(_, _, poses)| poses.get(k).copied());
+        for sub in 1..=SUBSTEPS {
+            if let (Some((id, _, _)), Some(to), Some(from)) = (&racket_body, target, racket_at) {
+                // The racket moves to the step's pose in equal substeps.
+                let u = sub as f64 / SUBSTEPS as f64;
+                rig.w.set_kinematic_target(*id, &from.lerp_slerp(&to, u));
+            }
+            rig.step(scene);
+            if let Some((id, _, _)) = &racket_body {
+                if run.hit.is_none() && rig.w.touching(*id, rig.ball) {
+                    run.hit = Some((k + 1) as f64 * scene.dt);
+                }
             }
         }
-        if k == 0 && kick.norm() > 0.0 {
-            rig.w.add_force(rig.ball, &kick);
-        }
-        rig.w.step();
-        if k == 0 {
-            rig.w.clear_force(rig.ball);
+        if let Some(to) = target {
+            racket_at = Some(to);
         }
         let t = (k + 1) as f64 * scene.dt;
         let p = rig.w.position(rig.ball);
@@ -660,15 +661,12 @@ fn run(
         run.winding.push(last + wrap_pi(azimuth(&p) - last));
         run.times.push(t);
         run.ball.push(p);
-        let (pts, gap) = rig.string(scene);
+        let (pts, gap) = rig.string();
         run.max_stretch = run.max_stretch.max(gap / scene.string_length);
         run.free_length.push(free_length(scene, &pts));
         run.string.push(pts);
         if let Some((id, tool, _)) = &racket_body {
             run.racket.push(tip_at(tool, &rig.w.pose(*id)));
-            if run.hit.is_none() && rig.w.touching(*id, rig.ball) {
-                run.hit = Some(t);
-            }
         }
         if racket_body.is_some() && run.hit.is_some_and(|h| t >= h + scene.window - 1e-9) {
             break;

@@ -181,7 +181,7 @@ scene_options! {
         string_length => scene.string_length: positive, "length of the string (m)";
         segments => scene.segments: count, "number of links of the string";
         string_mass => scene.string_mass: positive, "total mass of the string (kg)";
-        string_radius => scene.string_radius: positive, "radius of the string's links (m)";
+        string_radius => scene.string_radius: positive, "radius of the string (its contact skin with pole, floor and ceiling, m)";
         ball_radius => scene.ball_radius: positive, "ball radius (m)";
         ball_mass => scene.ball_mass: positive, "ball mass (kg)";
         restitution => scene.restitution: float, "restitution of ball–racket contacts";
