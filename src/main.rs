@@ -1,8 +1,9 @@
 //! The `modpol` command line: run a script, start the REPL, check a script
-//! without running it, or list the registered functions.
+//! without running it, list the registered functions, inspect or merge a
+//! sweep's result store, or submit a sweep as a SLURM job array.
 //!
-//! Exit status: 0 on success, 1 for a script error (compile or run time),
-//! 2 for a usage error.
+//! Exit status: 0 on success, 1 for a script error (compile or run time,
+//! or a sweep run that failed), 2 for a usage error.
 
 use clap::{Parser, Subcommand};
 use modpol::script::Limits;
@@ -10,6 +11,8 @@ use modpol::Runtime;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
+
+mod sweep_cli;
 
 #[derive(Parser)]
 #[command(
@@ -44,8 +47,49 @@ enum Command {
     Run {
         /// The script file.
         file: PathBuf,
+        /// Run only the sweep runs whose index ≡ I (mod N): `I/N`, or `auto`
+        /// inside a SLURM job array (SLURM_ARRAY_TASK_ID, _COUNT, _MIN).
+        #[arg(long, value_name = "I/N|auto")]
+        shard: Option<String>,
         /// Arguments for the script (strings in ARGS).
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+    /// A sweep's result store: `status DIR` (done / missing / failed per
+    /// configuration) or `collect DIR` (DIR/results.csv and DIR/results.json).
+    Sweep {
+        #[command(subcommand)]
+        action: SweepAction,
+    },
+    /// Submit a sweep script as a SLURM job array: each task runs
+    /// `modpol run FILE --shard auto -- ARGS`.
+    Submit {
+        /// The script file.
+        file: PathBuf,
+        /// The number of array tasks.
+        #[arg(long, value_name = "N")]
+        array: usize,
+        /// CPUs per task.
+        #[arg(long, value_name = "C")]
+        cpus: Option<usize>,
+        /// Memory per task (SLURM's syntax, e.g. 4G).
+        #[arg(long, value_name = "M")]
+        mem: Option<String>,
+        /// Time limit per task (SLURM's syntax, e.g. 2:00:00).
+        #[arg(long, value_name = "T")]
+        time: Option<String>,
+        /// The partition.
+        #[arg(long, value_name = "P")]
+        partition: Option<String>,
+        /// The folder of the per-task logs (default: DIR/logs for a script
+        /// argument --out=DIR, else slurm-logs).
+        #[arg(long, value_name = "DIR")]
+        logs: Option<PathBuf>,
+        /// Print the sbatch script instead of submitting it.
+        #[arg(long)]
+        dry_run: bool,
+        /// Arguments for the script, after `--`.
+        #[arg(last = true)]
         args: Vec<String>,
     },
     /// Start the interactive prompt.
@@ -60,6 +104,20 @@ enum Command {
     Doc {
         /// Only entries whose name, domain or help contains this text.
         filter: Option<String>,
+    },
+}
+
+#[derive(Subcommand)]
+enum SweepAction {
+    /// Print done / missing / failed per configuration (exit 1 unless all are done).
+    Status {
+        /// The store's folder (the sweep's `out`).
+        dir: PathBuf,
+    },
+    /// Merge the store into DIR/results.csv and DIR/results.json.
+    Collect {
+        /// The store's folder (the sweep's `out`).
+        dir: PathBuf,
     },
 }
 
@@ -117,11 +175,27 @@ fn run(cli: Cli) -> ExitCode {
         }
     };
     match cli.command {
-        Command::Run { file, args } => {
+        Command::Run { file, shard, args } => {
+            let (shard, args) = match sweep_cli::shard_and_args(shard, args) {
+                Ok(x) => x,
+                Err(e) => {
+                    eprintln!("modpol: {e}");
+                    return ExitCode::from(2);
+                }
+            };
             let mut rt = Runtime::with_limits(limits);
             rt.set_seed(cli.seed);
             rt.set_args(&args);
+            rt.set_shard(shard);
             match rt.run_file(&file) {
+                Ok(_) if rt.sweep_failures() > 0 => {
+                    let n = rt.sweep_failures();
+                    eprintln!(
+                        "modpol: {n} sweep run{} failed (recorded in the store; `modpol sweep status DIR` lists them)",
+                        if n == 1 { "" } else { "s" }
+                    );
+                    ExitCode::from(1)
+                }
                 Ok(_) => ExitCode::SUCCESS,
                 Err(e) => {
                     eprintln!("{e}");
@@ -129,6 +203,21 @@ fn run(cli: Cli) -> ExitCode {
                 }
             }
         }
+        Command::Sweep { action } => match action {
+            SweepAction::Status { dir } => sweep_cli::status(&dir),
+            SweepAction::Collect { dir } => sweep_cli::collect(&dir),
+        },
+        Command::Submit {
+            file,
+            array,
+            cpus,
+            mem,
+            time,
+            partition,
+            logs,
+            dry_run,
+            args,
+        } => sweep_cli::submit(file, args, array, cpus, mem, time, partition, logs, dry_run),
         Command::Repl => {
             let mut rt = Runtime::with_limits(limits);
             rt.set_seed(cli.seed);

@@ -513,6 +513,10 @@ pub fn valid_args(func: &str, param: &str) -> &'static [&'static str] {
         ("trajectory", "positions" | "velocities") => {
             return &["[[0.0, 1.0], [0.5, 1.5], [1.0, 2.0]]"]
         }
+        ("sweep", "f") => return &["|cfg, seed| cfg.a * 1.0", "|cfg, seed| #{ final_return: seed }"],
+        ("results", "dir") => {
+            return &["{ sweep(#{ grid: #{ a: [1, 2] }, out: \"store\" }, |c, s| c.a * 1.0); \"store\" }"]
+        }
         ("plot_arm", "trajs") => {
             return &["[trajectory([0.0, 1.0], [[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.1, 0.2, 0.3, 0.1, 0.2, 0.3, 0.1]])]"]
         }
@@ -591,6 +595,7 @@ pub fn valid_options(func: &str) -> Option<&'static str> {
         "linear_gaussian" => Some("#{ mean: [0.0, 0.0] }"),
         "task" => Some("#{ name: \"q\", context_dim: 1, param_dim: 2, context: || [rand()], reward: |s, theta| -theta.norm() }"),
         "condition" => Some("#{ pos: [0.0, 1.0] }"),
+        "sweep" => Some("#{ grid: #{ a: [1, 2] }, repetitions: 2, out: \"store\" }"),
         // The default 60 frames take about 6 s of valid work in the dev build.
         "animate" => Some("#{ frames: 3 }"),
         _ => None,

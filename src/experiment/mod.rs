@@ -1,6 +1,9 @@
 //! Experiments: learning curves over trials, the per-iteration history of what
-//! the rollouts produced, and the learning loop that produces both.
+//! the rollouts produced, the learning loop that produces both, parameter
+//! sweeps with their result store, and SLURM job arrays of sweeps.
 
 pub mod curve;
 pub mod history;
 pub mod runner;
+pub mod submit;
+pub mod sweep;

@@ -5,7 +5,7 @@
 //!
 //! One file per API area: `linalg.rs` (Vector, Matrix), `io.rs` (save, load,
 //! seeds), `plot.rs` (curves), `dmp.rs`, `promp.rs`, `robot.rs`, `learn.rs`,
-//! `tasks.rs`; `core.rs` holds the conventions they share, and
+//! `tasks.rs`, `sweep.rs`; `core.rs` holds the conventions they share, and
 //! `registrar_ext.rs` the registration helpers beyond plain functions.
 
 mod check;
@@ -22,6 +22,7 @@ mod printing;
 pub mod promp;
 pub mod registrar_ext;
 pub mod robot;
+pub mod sweep;
 pub mod tasks;
 pub mod trajectory;
 
@@ -242,6 +243,17 @@ impl Runtime {
         self.env.reseed(seed);
     }
 
+    /// Run only one shard of every sweep's job list (`--shard I/N`); None runs all.
+    pub fn set_shard(&mut self, shard: Option<crate::experiment::sweep::Shard>) {
+        self.env.with_sweep(|s| s.shard = shard);
+    }
+
+    /// How many sweep runs failed so far (each was recorded in its store and
+    /// did not stop the others); `modpol run` exits non-zero when any did.
+    pub fn sweep_failures(&self) -> usize {
+        self.env.with_sweep(|s| s.failed)
+    }
+
     /// Set the `ARGS` array the script sees.
     pub fn set_args(&mut self, args: &[String]) {
         let arr: rhai::Array = args.iter().map(|a| Dynamic::from(a.clone())).collect();
@@ -324,6 +336,8 @@ impl Runtime {
     /// into later calls (this is what the REPL uses).
     pub fn run_source(&mut self, source: &str, name: &str) -> Result<Dynamic, ScriptError> {
         let ast = self.compile(source, name)?;
+        let hash = crate::experiment::sweep::fnv1a64(source.as_bytes());
+        self.env.with_sweep(|s| s.script_hash = hash);
         let merged = self.defined.merge(&ast);
         self.env.set_current_ast(Arc::new(merged.clone()));
         if let Some(d) = self.limits.deadline {
@@ -390,6 +404,7 @@ fn register_all(r: &mut Registrar) {
     robot::register(r);
     learn::register(r);
     tasks::register(r);
+    sweep::register(r);
 }
 
 fn pos_text(file: &str, pos: Position) -> String {
@@ -432,7 +447,7 @@ fn bare_message(e: &EvalAltResult) -> String {
 }
 
 /// Render a run-time error: the innermost place first, then the call chain.
-fn runtime_error(e: &EvalAltResult, name: &str) -> ScriptError {
+pub(crate) fn runtime_error(e: &EvalAltResult, name: &str) -> ScriptError {
     let mut frames: Vec<String> = Vec::new();
     let mut file = name.to_string();
     let mut cur = e;

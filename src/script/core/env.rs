@@ -40,6 +40,20 @@ pub struct ScriptEnv {
     rng: Arc<Mutex<Rng>>,
     ast: Arc<RwLock<Arc<AST>>>,
     kinds: Arc<RwLock<ScriptKinds>>,
+    sweep: Arc<Mutex<SweepState>>,
+}
+
+/// What `sweep(...)` needs from the process and reports back to it: the
+/// shard to run (`--shard`), the hash of the script being run (recorded in
+/// each result) and the number of runs that failed (the exit status).
+#[derive(Clone, Debug, Default)]
+pub struct SweepState {
+    /// The part of every sweep's job list this process runs (None: all).
+    pub shard: Option<crate::experiment::sweep::Shard>,
+    /// FNV-1a 64 of the source of the script being run.
+    pub script_hash: u64,
+    /// Runs that failed in this process, over all sweeps.
+    pub failed: usize,
 }
 
 impl ScriptEnv {
@@ -49,6 +63,7 @@ impl ScriptEnv {
             rng: Arc::new(Mutex::new(crate::rng::from_seed(seed))),
             ast: Arc::new(RwLock::new(Arc::new(AST::empty()))),
             kinds: Arc::new(RwLock::new(ScriptKinds::default())),
+            sweep: Arc::new(Mutex::new(SweepState::default())),
         }
     }
 
@@ -100,6 +115,12 @@ impl ScriptEnv {
             Some(s) => s,
             None => self.next_seed(),
         })
+    }
+
+    /// Read or change the sweep state.
+    pub fn with_sweep<T>(&self, f: impl FnOnce(&mut SweepState) -> T) -> T {
+        let mut g = self.sweep.lock().unwrap_or_else(|p| p.into_inner());
+        f(&mut g)
     }
 
     /// The AST the runtime is currently evaluating (its functions and closures).

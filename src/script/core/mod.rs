@@ -20,7 +20,7 @@ mod registrar;
 
 pub use convert::*;
 pub use docs::{DocEntry, Docs, OptionDoc};
-pub use env::{with_thread_rng, ScriptEnv};
+pub use env::{with_thread_rng, ScriptEnv, SweepState};
 pub use guard::{guard, install_panic_hook};
 pub use opts::Opts;
 pub use registrar::{Registrar, Saveables};
