@@ -25,7 +25,19 @@ pub struct Envelope {
 /// Write `bytes` to `path` atomically: write a temporary file beside it, flush
 /// it to disk, then rename it over the target.
 pub fn write_atomic(path: impl AsRef<Path>, bytes: &[u8]) -> Result<()> {
-    let path = path.as_ref();
+    write_atomic_opt(path.as_ref(), bytes, true)
+}
+
+/// [`write_atomic`] without the flush to disk: still all or nothing for
+/// other processes and after the writer is killed (the rename is atomic),
+/// but after a power loss the file may be empty or cut short. For files
+/// whose readers check them and treat a damaged one as absent (the sweep
+/// store: the flush was 5 of its 6 ms per run).
+pub fn write_atomic_unflushed(path: impl AsRef<Path>, bytes: &[u8]) -> Result<()> {
+    write_atomic_opt(path.as_ref(), bytes, false)
+}
+
+fn write_atomic_opt(path: &Path, bytes: &[u8], flush: bool) -> Result<()> {
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => std::path::PathBuf::from("."),
@@ -57,7 +69,9 @@ pub fn write_atomic(path: impl AsRef<Path>, bytes: &[u8]) -> Result<()> {
     {
         let mut f = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
         f.write_all(bytes).map_err(|e| Error::io(&tmp, e))?;
-        f.sync_all().map_err(|e| Error::io(&tmp, e))?;
+        if flush {
+            f.sync_all().map_err(|e| Error::io(&tmp, e))?;
+        }
     }
     std::fs::rename(&tmp, path).map_err(|e| {
         let _ = std::fs::remove_file(&tmp);

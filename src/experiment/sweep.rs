@@ -5,7 +5,8 @@
 //! A sweep is a definition ([`SweepDef`]: a grid, zipped lists, repetitions,
 //! a seed) expanded into a job list ([`Job`]: one configuration and one
 //! repetition). Each job's result goes to its own file of a store folder,
-//! `DIR/<config-hash>/<rep>.json`, written atomically; `DIR/sweep.json` holds
+//! `DIR/<config-hash>/<rep>.json`, written atomically (renamed into place, so
+//! never seen in part) and checked when read back; `DIR/sweep.json` holds
 //! the definition, so a store is never mixed with another sweep's runs.
 //!
 //! Everything that identifies a run is a function of the definition only:
@@ -519,18 +520,36 @@ impl Store {
     /// `<rep>.failed.json`; the sidecar is written first, so a result file
     /// always has one.
     pub fn record(&self, job: &Job, rec: &RunRecord, meta: &RunMeta) -> Result<()> {
-        crate::io::save_json(self.meta_path(job), "SweepRunMeta", meta)?;
+        save_unflushed(&self.meta_path(job), "SweepRunMeta", meta)?;
         if rec.status == "done" {
-            crate::io::save_json(self.run_path(job), RUN_TAG, rec)?;
+            save_unflushed(&self.run_path(job), RUN_TAG, rec)?;
             let f = self.failed_path(job);
             if f.exists() {
                 std::fs::remove_file(&f).map_err(|e| Error::io(&f, e))?;
             }
         } else {
-            crate::io::save_json(self.failed_path(job), RUN_TAG, rec)?;
+            save_unflushed(&self.failed_path(job), RUN_TAG, rec)?;
         }
         Ok(())
     }
+}
+
+/// A run's file in the envelope of `save`, written atomically but not
+/// flushed to disk: a kill leaves the old state or the new file, never a
+/// part, and a file damaged by a power loss fails [`Store::is_done`]'s
+/// read-back and is computed again, so the flush (5 ms per run on this
+/// machine's disk, the store's whole budget) buys nothing here.
+fn save_unflushed<T: Serialize>(path: &Path, tag: &str, value: &T) -> Result<()> {
+    let data = serde_json::to_value(value)
+        .map_err(|e| Error::invalid(format!("cannot serialise {tag}: {e}")))?;
+    let env = crate::io::Envelope {
+        tag: tag.to_string(),
+        version: crate::io::FORMAT_VERSION,
+        data,
+    };
+    let text = serde_json::to_string_pretty(&env)
+        .map_err(|e| Error::invalid(format!("cannot serialise {tag}: {e}")))?;
+    crate::io::write_atomic_unflushed(path, text.as_bytes())
 }
 
 /// Read a store's definition.
