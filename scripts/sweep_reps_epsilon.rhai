@@ -2,7 +2,7 @@
 // repetitions each, on the contextual quadratic benchmark (3-D context, 10-D θ),
 // plotted as mean ± std over the repetitions per ε.
 //
-//   modpol run scripts/sweep_reps_epsilon.rhai                    the full sweep (about a minute)
+//   modpol run scripts/sweep_reps_epsilon.rhai                    the full sweep (under a second: the benchmark is cheap)
 //   modpol run scripts/sweep_reps_epsilon.rhai -- --quick         reduced mode (seconds; used by the tests)
 //   ... -- --out=DIR                                              where the store and figure go (default results/)
 //   modpol run scripts/sweep_reps_epsilon.rhai --shard 1/4        a quarter of the runs (the others by 0/4, 2/4, 3/4)

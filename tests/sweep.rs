@@ -296,6 +296,59 @@ fn kill_9_mid_sweep_then_rerun_computes_only_what_was_missing() {
 }
 
 #[test]
+fn ctrl_c_stops_the_sweep_without_failing_the_remaining_runs() {
+    let d = tempfile::tempdir().unwrap();
+    // The time goes into `learn`, which reports Ctrl-C as an ordinary error
+    // between two iterations.
+    let s = write(
+        d.path(),
+        "learn.rhai",
+        r#"
+let task = contextual_quadratic(#{ context_dim: 2, param_dim: 4, seed: 1 });
+let policy = linear_gaussian(#{ mean: zeros(4), std: 1.0, context_dim: 2, features: "linear" });
+sweep(#{ name: "long", grid: #{ epsilon: [0.5, 1.0, 2.0] }, repetitions: 4, seed: 9, out: ARGS[0] },
+      |cfg, seed| learn(task, policy, reps(#{ epsilon: cfg.epsilon }),
+                        #{ iterations: 200, episodes: 200, seed: seed, eval_episodes: 20 }));
+"#,
+    );
+    let out = d.path().join("store");
+    let child = modpol()
+        .arg("run")
+        .arg(&s)
+        .arg(&out)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while !out.exists() || run_files(&out).is_empty() {
+        assert!(
+            t0.elapsed().as_secs() < 120,
+            "the sweep wrote nothing in 2 minutes"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let ok = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
+    let st = modpol()
+        .args(["sweep", "status"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let st = text(&st.stdout);
+    let total = st.lines().find(|l| l.starts_with("12 runs: ")).unwrap();
+    assert!(
+        total.ends_with(" missing, 0 failed"),
+        "an interrupted run is missing, not failed:\n{st}"
+    );
+    assert!(!st.contains("12 runs: 12 done"), "{st}");
+}
+
+#[test]
 fn a_failing_configuration_is_recorded_and_the_others_still_run() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("store");
@@ -340,6 +393,18 @@ print(res.runs.len());
     );
     assert!(st.contains("a = 2 is not allowed"), "{st}");
     assert!(st.contains("6 runs: 4 done, 0 missing, 2 failed"), "{st}");
+    // The failure file holds the whole call chain, the closure named as such.
+    let failed: Vec<PathBuf> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().path().join("0.failed.json"))
+        .filter(|p| p.exists())
+        .collect();
+    assert_eq!(failed.len(), 1);
+    let f = std::fs::read_to_string(&failed[0]).unwrap();
+    assert!(
+        f.contains("in the closure, called at") && !f.contains("anon$"),
+        "{f}"
+    );
     // A rerun tries the failed runs again (and only those).
     let o = modpol().arg("run").arg(&s).arg(&out).output().unwrap();
     assert_eq!(o.status.code(), Some(1));

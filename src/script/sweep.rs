@@ -199,6 +199,26 @@ fn stops_the_script(e: &EvalAltResult) -> bool {
     }
 }
 
+/// Rhai names closures `anon$<hash>`: the call chain says "the closure".
+fn closure_names(msg: &str) -> String {
+    let mut out = String::with_capacity(msg.len());
+    let mut rest = msg;
+    while let Some(i) = rest.find("anon$") {
+        out.push_str(&rest[..i]);
+        let tail = &rest[i + 5..];
+        let n = tail.chars().take_while(char::is_ascii_hexdigit).count();
+        if tail[n..].starts_with("()") {
+            out.push_str("the closure");
+            rest = &tail[n + 2..];
+        } else {
+            out.push_str("anon$");
+            rest = tail;
+        }
+    }
+    out.push_str(rest);
+    out
+}
+
 fn parse_def(o: &Opts, env: &ScriptEnv) -> RResult<SweepDef> {
     let name = o.string_opt("name")?.unwrap_or_else(|| "sweep".into());
     let grid = value_lists(o, "grid")?;
@@ -277,10 +297,12 @@ fn do_sweep(ctx: &NativeCallContext, env: &ScriptEnv, m: Map, f: FnPtr) -> RResu
                 rec.result = json;
                 ran += 1;
             }
-            Err(e) if stops_the_script(&e) => return Err(e),
+            // Ctrl-C inside `learn` comes back as an ordinary error: it
+            // must stop the sweep, not fail this run and then every other.
+            Err(e) if stops_the_script(&e) || crate::host::interrupted() => return Err(e),
             Err(e) => {
                 rec.status = "failed".into();
-                rec.error = Some(super::runtime_error(&e, &source).message);
+                rec.error = Some(closure_names(&super::runtime_error(&e, &source).message));
                 failed += 1;
             }
         }
@@ -299,7 +321,7 @@ fn do_sweep(ctx: &NativeCallContext, env: &ScriptEnv, m: Map, f: FnPtr) -> RResu
     env.with_sweep(|s| s.failed += failed);
     if !crate::progress::is_quiet() {
         eprintln!(
-            "sweep {}: {} runs in shard {shard_text}: {skipped} already done, {ran} run, {failed} failed",
+            "sweep \"{}\": {} runs in shard {shard_text}: {skipped} already done, {ran} run, {failed} failed",
             def.name,
             jobs.len()
         );
