@@ -59,39 +59,11 @@ enum Command {
     /// configuration) or `collect DIR` (DIR/results.csv and DIR/results.json).
     Sweep {
         #[command(subcommand)]
-        action: SweepAction,
+        action: sweep_cli::SweepAction,
     },
     /// Submit a sweep script as a SLURM job array: each task runs
     /// `modpol run FILE --shard auto -- ARGS`.
-    Submit {
-        /// The script file.
-        file: PathBuf,
-        /// The number of array tasks.
-        #[arg(long, value_name = "N")]
-        array: usize,
-        /// CPUs per task.
-        #[arg(long, value_name = "C")]
-        cpus: Option<usize>,
-        /// Memory per task (SLURM's syntax, e.g. 4G).
-        #[arg(long, value_name = "M")]
-        mem: Option<String>,
-        /// Time limit per task (SLURM's syntax, e.g. 2:00:00).
-        #[arg(long, value_name = "T")]
-        time: Option<String>,
-        /// The partition.
-        #[arg(long, value_name = "P")]
-        partition: Option<String>,
-        /// The folder of the per-task logs (default: DIR/logs for a script
-        /// argument --out=DIR, else slurm-logs).
-        #[arg(long, value_name = "DIR")]
-        logs: Option<PathBuf>,
-        /// Print the sbatch script instead of submitting it.
-        #[arg(long)]
-        dry_run: bool,
-        /// Arguments for the script, after `--`.
-        #[arg(last = true)]
-        args: Vec<String>,
-    },
+    Submit(sweep_cli::SubmitArgs),
     /// Start the interactive prompt.
     Repl,
     /// Compile a script without running it and report every syntax error found,
@@ -104,20 +76,6 @@ enum Command {
     Doc {
         /// Only entries whose name, domain or help contains this text.
         filter: Option<String>,
-    },
-}
-
-#[derive(Subcommand)]
-enum SweepAction {
-    /// Print done / missing / failed per configuration (exit 1 unless all are done).
-    Status {
-        /// The store's folder (the sweep's `out`).
-        dir: PathBuf,
-    },
-    /// Merge the store into DIR/results.csv and DIR/results.json.
-    Collect {
-        /// The store's folder (the sweep's `out`).
-        dir: PathBuf,
     },
 }
 
@@ -203,21 +161,12 @@ fn run(cli: Cli) -> ExitCode {
                 }
             }
         }
-        Command::Sweep { action } => match action {
-            SweepAction::Status { dir } => sweep_cli::status(&dir),
-            SweepAction::Collect { dir } => sweep_cli::collect(&dir),
-        },
-        Command::Submit {
-            file,
-            array,
-            cpus,
-            mem,
-            time,
-            partition,
-            logs,
-            dry_run,
-            args,
-        } => sweep_cli::submit(file, args, array, cpus, mem, time, partition, logs, dry_run),
+        Command::Sweep { action } => sweep_cli::sweep(action),
+        Command::Submit(args) => {
+            // The tasks run with the options this command was given.
+            let flags = sweep_cli::task_flags(cli.seed, cli.max_ops, cli.timeout, cli.max_depth);
+            sweep_cli::submit(args, flags)
+        }
         Command::Repl => {
             let mut rt = Runtime::with_limits(limits);
             rt.set_seed(cli.seed);

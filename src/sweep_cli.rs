@@ -1,10 +1,66 @@
 //! The command line's sweep commands (`run --shard`, `sweep status|collect`,
 //! `submit`), kept out of `main.rs` so that it only parses and dispatches.
 
+use clap::{Args, Subcommand};
 use modpol::experiment::submit::{default_logs, sbatch_script, submit as sbatch, SubmitOptions};
 use modpol::experiment::sweep::{self, Shard};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+
+/// `modpol sweep ...`.
+#[derive(Subcommand)]
+pub enum SweepAction {
+    /// Print done / missing / failed per configuration (exit 1 unless all are done).
+    Status {
+        /// The store's folder (the sweep's `out`).
+        dir: PathBuf,
+    },
+    /// Merge the store into DIR/results.csv and DIR/results.json.
+    Collect {
+        /// The store's folder (the sweep's `out`).
+        dir: PathBuf,
+    },
+}
+
+/// `modpol submit`'s options.
+#[derive(Args)]
+pub struct SubmitArgs {
+    /// The script file.
+    file: PathBuf,
+    /// The number of array tasks.
+    #[arg(long, value_name = "N")]
+    array: usize,
+    /// CPUs per task.
+    #[arg(long, value_name = "C")]
+    cpus: Option<usize>,
+    /// Memory per task (SLURM's syntax, e.g. 4G).
+    #[arg(long, value_name = "M")]
+    mem: Option<String>,
+    /// Time limit per task (SLURM's syntax, e.g. 2:00:00).
+    #[arg(long, value_name = "T")]
+    time: Option<String>,
+    /// The partition.
+    #[arg(long, value_name = "P")]
+    partition: Option<String>,
+    /// The folder of the per-task logs (default: DIR/logs for a script
+    /// argument --out=DIR, else slurm-logs).
+    #[arg(long, value_name = "DIR")]
+    logs: Option<PathBuf>,
+    /// Print the sbatch script instead of submitting it.
+    #[arg(long)]
+    dry_run: bool,
+    /// Arguments for the script, after `--`.
+    #[arg(last = true)]
+    args: Vec<String>,
+}
+
+/// `modpol sweep status|collect DIR`.
+pub fn sweep(action: SweepAction) -> ExitCode {
+    match action {
+        SweepAction::Status { dir } => status(&dir),
+        SweepAction::Collect { dir } => collect(&dir),
+    }
+}
 
 /// The shard of `modpol run` and the script's arguments. Clap hands every
 /// word after FILE to the script, so `--shard I/N` (or `--shard=I/N`) given
@@ -42,7 +98,7 @@ pub fn shard_and_args(
 }
 
 /// `modpol sweep status DIR`.
-pub fn status(dir: &Path) -> ExitCode {
+fn status(dir: &Path) -> ExitCode {
     match sweep::status_text(dir) {
         Ok((text, complete)) => {
             print!("{text}");
@@ -60,7 +116,7 @@ pub fn status(dir: &Path) -> ExitCode {
 }
 
 /// `modpol sweep collect DIR`.
-pub fn collect(dir: &Path) -> ExitCode {
+fn collect(dir: &Path) -> ExitCode {
     match sweep::collect(dir) {
         Ok(n) => {
             println!(
@@ -81,19 +137,43 @@ fn absolute(p: &Path) -> std::io::Result<PathBuf> {
     std::path::absolute(p)
 }
 
+/// The global options every task must run with, as flags: those that
+/// differ from their defaults.
+pub fn task_flags(
+    seed: u64,
+    max_ops: Option<u64>,
+    timeout: Option<f64>,
+    max_depth: usize,
+) -> Vec<String> {
+    let mut f = Vec::new();
+    if seed != 0 {
+        f.push(format!("--seed={seed}"));
+    }
+    if let Some(n) = max_ops {
+        f.push(format!("--max-ops={n}"));
+    }
+    if let Some(t) = timeout {
+        f.push(format!("--timeout={t}"));
+    }
+    if max_depth != 256 {
+        f.push(format!("--max-depth={max_depth}"));
+    }
+    f
+}
+
 /// `modpol submit`.
-#[allow(clippy::too_many_arguments)] // the command's options, one by one
-pub fn submit(
-    file: PathBuf,
-    args: Vec<String>,
-    array: usize,
-    cpus: Option<usize>,
-    mem: Option<String>,
-    time: Option<String>,
-    partition: Option<String>,
-    logs: Option<PathBuf>,
-    dry_run: bool,
-) -> ExitCode {
+pub fn submit(a: SubmitArgs, flags: Vec<String>) -> ExitCode {
+    let SubmitArgs {
+        file,
+        array,
+        cpus,
+        mem,
+        time,
+        partition,
+        logs,
+        dry_run,
+        args,
+    } = a;
     let run = || -> Result<String, String> {
         if !file.is_file() {
             return Err(format!("{}: no such script", file.display()));
@@ -124,6 +204,7 @@ pub fn submit(
             job_name,
             binary,
             workdir,
+            flags,
         };
         if dry_run {
             return sbatch_script(&o).map_err(|e| e.to_string());

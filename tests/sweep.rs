@@ -531,6 +531,10 @@ fn submit_dry_run_prints_a_job_array_of_the_script() {
     let o = modpol()
         .current_dir(d.path())
         .args([
+            "--seed",
+            "7",
+            "--timeout",
+            "60",
             "submit",
             "s.rhai",
             "--array",
@@ -567,7 +571,7 @@ fn submit_dry_run_prints_a_job_array_of_the_script() {
          #SBATCH --error={d}/res/logs/%A_%a.err\n\
          set -eu\n\
          cd {d}\n\
-         exec {bin} --quiet run {d}/s.rhai --shard auto -- 'store dir' --out=res\n",
+         exec {bin} --quiet --seed=7 --timeout=60 run {d}/s.rhai --shard auto -- 'store dir' --out=res\n",
         d = dir.display(),
         bin = bin.display()
     );

@@ -32,6 +32,8 @@ pub struct SubmitOptions {
     pub binary: PathBuf,
     /// The folder the tasks start in (relative paths of the script resolve there).
     pub workdir: PathBuf,
+    /// Options of `modpol` itself for every task (`--seed=3`, `--timeout=60`).
+    pub flags: Vec<String>,
 }
 
 /// Quote a word for bash: left alone when it is made of safe characters,
@@ -124,11 +126,14 @@ pub fn sbatch_script(o: &SubmitOptions) -> Result<String> {
         "exec".to_string(),
         shell_quote(&o.binary.display().to_string()),
         "--quiet".into(),
+    ];
+    cmd.extend(o.flags.iter().map(|f| shell_quote(f)));
+    cmd.extend([
         "run".into(),
         shell_quote(&o.file.display().to_string()),
         "--shard".into(),
         "auto".into(),
-    ];
+    ]);
     if !o.args.is_empty() {
         cmd.push("--".into());
         cmd.extend(o.args.iter().map(|a| shell_quote(a)));
