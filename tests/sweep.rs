@@ -363,6 +363,7 @@ fn a_failing_configuration_is_recorded_and_the_others_still_run() {
         #{ final_return: cfg.a * 10 + cfg.rep }
     });
 print(res.runs.len());
+for f in res.failed { print(`${f.label} ${f.rep}: ${f.error}`); }
 "#,
     );
     let o = run(&s, &[out.to_str().unwrap()]);
@@ -371,7 +372,19 @@ print(res.runs.len());
         Some(1),
         "a failed run makes the exit status non-zero"
     );
-    assert_eq!(text(&o.stdout).trim(), "4", "the other configurations ran");
+    let printed = text(&o.stdout);
+    let mut lines = printed.lines();
+    assert_eq!(lines.next(), Some("4"), "the other configurations ran");
+    // The script sees the failures too, with their errors (and call chains).
+    let failed: Vec<&str> = lines.filter(|l| l.starts_with("a = ")).collect();
+    assert_eq!(failed.len(), 2, "{printed}");
+    for (rep, l) in failed.iter().enumerate() {
+        assert!(l.starts_with(&format!("a = 2 {rep}: ")), "{printed}");
+        assert!(
+            l.contains("fail.rhai:4:") && l.contains("a = 2 is not allowed"),
+            "{printed}"
+        );
+    }
     assert!(
         text(&o.stderr).contains("2 sweep runs failed"),
         "{}",

@@ -701,6 +701,21 @@ pub fn load_runs(dir: &Path) -> Result<Vec<RunRecord>> {
     Ok(runs)
 }
 
+/// The failed runs of a store without a completed result (a run that
+/// failed and then succeeded is not one), in the definition's order.
+pub fn load_failed(dir: &Path) -> Result<Vec<RunRecord>> {
+    let def = read_def(dir)?;
+    let store = Store {
+        dir: dir.to_path_buf(),
+    };
+    Ok(def
+        .jobs()
+        .iter()
+        .filter(|job| store.failed_path(job).exists() && !store.run_path(job).exists())
+        .filter_map(|job| crate::io::load_json::<RunRecord>(store.failed_path(job), RUN_TAG).ok())
+        .collect())
+}
+
 /// The merged table as JSON: `{"sweep", "keys", "rows": [{config, rep, seed,
 /// final_return, curve: {x, mean, std}}]}`.
 pub fn table_json(def: &SweepDef, runs: &[RunRecord]) -> Value {

@@ -9,7 +9,7 @@ use super::core::{err, guard, type_name, Opts, RResult, Registrar, ScriptEnv};
 use super::learn::RunValue;
 use crate::experiment::curve::Curve;
 use crate::experiment::sweep::{
-    config_label, host_name, load_runs, read_def, RunMeta, RunRecord, Store, SweepDef,
+    config_label, host_name, load_failed, load_runs, read_def, RunMeta, RunRecord, Store, SweepDef,
 };
 use crate::math::{Matrix, Vector};
 use rhai::{Array, Dynamic, EvalAltResult, FnPtr, Map, NativeCallContext};
@@ -343,9 +343,9 @@ fn float_or_unit(x: Option<f64>) -> Dynamic {
     x.map(Dynamic::from_float).unwrap_or(Dynamic::UNIT)
 }
 
-/// A store as `#{ runs, configs }`: every completed run (sorted by
-/// configuration and repetition) and, per configuration, the mean ± std
-/// over its repetitions.
+/// A store as `#{ name, runs, configs, failed }`: every completed run
+/// (sorted by configuration and repetition), per configuration the mean ±
+/// std over its repetitions, and the runs that failed with their errors.
 fn load_results(dir: &Path) -> RResult<Map> {
     let def = read_def(dir)?;
     let runs = load_runs(dir)?;
@@ -414,6 +414,24 @@ fn load_results(dir: &Path) -> RResult<Map> {
     out.insert("name".into(), def.name.into());
     out.insert("runs".into(), Dynamic::from_array(rows));
     out.insert("configs".into(), Dynamic::from_array(configs));
+    let failed: Array = load_failed(dir)?
+        .iter()
+        .map(|r| {
+            let mut c: Map = r
+                .config
+                .iter()
+                .map(|(k, v)| (k.as_str().into(), json_to_dynamic(v)))
+                .collect();
+            c.insert("rep".into(), Dynamic::from_int(r.rep as i64));
+            let mut m = Map::new();
+            m.insert("config".into(), Dynamic::from_map(c));
+            m.insert("label".into(), config_label(&r.config).into());
+            m.insert("rep".into(), Dynamic::from_int(r.rep as i64));
+            m.insert("error".into(), r.error.clone().unwrap_or_default().into());
+            Dynamic::from_map(m)
+        })
+        .collect();
+    out.insert("failed".into(), Dynamic::from_array(failed));
     Ok(out)
 }
 
@@ -431,8 +449,8 @@ pub fn register(r: &mut Registrar) {
     );
     r.func(
         "results",
-        "results(dir) -> #{ name, runs, configs }",
-        "a sweep store's completed runs (#{ config, label, rep, seed, final_return, curve, result }, sorted) and per configuration #{ config, label, reps, curve (mean ± std over reps), final_return, final_std }",
+        "results(dir) -> #{ name, runs, configs, failed }",
+        "a sweep store's completed runs (#{ config, label, rep, seed, final_return, curve, result }, sorted), per configuration #{ config, label, reps, curve (mean ± std over reps), final_return, final_std }, and the failed runs #{ config, label, rep, error }",
         |dir: rhai::ImmutableString| -> RResult<Map> { guard(|| load_results(Path::new(dir.as_str()))) },
     );
 }
