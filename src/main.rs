@@ -1,8 +1,9 @@
 //! The `modpol` command line: run a script, start the REPL, check a script
-//! without running it, or list the registered functions.
+//! without running it, list the registered functions, inspect or merge a
+//! sweep's result store, or submit a sweep as a SLURM job array.
 //!
-//! Exit status: 0 on success, 1 for a script error (compile or run time),
-//! 2 for a usage error.
+//! Exit status: 0 on success, 1 for a script error (compile or run time,
+//! or a sweep run that failed), 2 for a usage error.
 
 use clap::{Parser, Subcommand};
 use modpol::script::Limits;
@@ -10,6 +11,8 @@ use modpol::{FileAccess, Runtime};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
+
+mod sweep_cli;
 
 #[derive(Parser)]
 #[command(
@@ -54,10 +57,23 @@ enum Command {
     Run {
         /// The script file.
         file: PathBuf,
+        /// Run only the sweep runs whose index ≡ I (mod N): `I/N`, or `auto`
+        /// inside a SLURM job array (SLURM_ARRAY_TASK_ID, _COUNT, _MIN).
+        #[arg(long, value_name = "I/N|auto")]
+        shard: Option<String>,
         /// Arguments for the script (strings in ARGS).
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// A sweep's result store: `status DIR` (done / missing / failed per
+    /// configuration) or `collect DIR` (DIR/results.csv and DIR/results.json).
+    Sweep {
+        #[command(subcommand)]
+        action: sweep_cli::SweepAction,
+    },
+    /// Submit a sweep script as a SLURM job array: each task runs
+    /// `modpol run FILE --shard auto -- ARGS`.
+    Submit(sweep_cli::SubmitArgs),
     /// Start the interactive prompt.
     Repl,
     /// Compile a script without running it and report every syntax error found,
@@ -145,17 +161,39 @@ fn run(cli: Cli) -> ExitCode {
         }
     };
     match cli.command {
-        Command::Run { file, args } => {
+        Command::Run { file, shard, args } => {
+            let (shard, args) = match sweep_cli::shard_and_args(shard, args) {
+                Ok(x) => x,
+                Err(e) => {
+                    eprintln!("modpol: {e}");
+                    return ExitCode::from(2);
+                }
+            };
             let mut rt = Runtime::with_limits(limits);
             rt.set_seed(cli.seed);
             rt.set_args(&args);
+            rt.set_shard(shard);
             match rt.run_file(&file) {
+                Ok(_) if rt.sweep_failures() > 0 => {
+                    let n = rt.sweep_failures();
+                    eprintln!(
+                        "modpol: {n} sweep run{} failed (recorded in the store; `modpol sweep status DIR` lists them)",
+                        if n == 1 { "" } else { "s" }
+                    );
+                    ExitCode::from(1)
+                }
                 Ok(_) => ExitCode::SUCCESS,
                 Err(e) => {
                     eprintln!("{e}");
                     ExitCode::from(1)
                 }
             }
+        }
+        Command::Sweep { action } => sweep_cli::sweep(action),
+        Command::Submit(args) => {
+            // The tasks run with the options this command was given.
+            let flags = sweep_cli::task_flags(cli.seed, cli.max_ops, cli.timeout, cli.max_depth);
+            sweep_cli::submit(args, flags)
         }
         Command::Repl => {
             let mut rt = Runtime::with_limits(limits);
