@@ -132,6 +132,12 @@ const FILE_CALLS: &[(&str, &str, &str)] = &[
         "json",
     ),
     ("import", "import PATH as m; m::f()", "rhai"),
+    (
+        "sweep",
+        "sweep(#{ grid: #{ a: [1] }, out: PATH }, |cfg, seed| 1.0)",
+        "store",
+    ),
+    ("results", "results(PATH)", "store"),
 ];
 
 /// `call` with `path` for the file (an import names its file without `.rhai`).
@@ -162,6 +168,12 @@ fn fill(dir: &Path, stem: &str) {
     )
     .unwrap();
     std::fs::write(dir.join(format!("{stem}.rhai")), "fn f() { 42 }").unwrap();
+    let _ = rt
+        .eval(&format!(
+            "sweep(#{{ grid: #{{ a: [1] }}, out: {:?} }}, |cfg, seed| 1.0)",
+            dir.join(format!("{stem}.store")).display().to_string()
+        ))
+        .unwrap();
 }
 
 #[test]
@@ -180,7 +192,7 @@ fn a_read_write_root_allows_its_files_and_refuses_every_way_out() {
     // get past the gate to the outcome check).
     for (func, c, ext) in FILE_CALLS {
         let target = match *func {
-            "load" | "load_demos" | "robot" | "import" => r.join(format!("own.{ext}")),
+            "load" | "load_demos" | "robot" | "import" | "results" => r.join(format!("own.{ext}")),
             _ => r.join(format!("sub/new-{func}.{ext}")),
         };
         let res = runtime(sandbox.clone()).eval(&call(c, ext, &target));
@@ -265,7 +277,9 @@ fn a_read_write_root_allows_its_files_and_refuses_every_way_out() {
     // refusals above were the gate's, not a failing call's).
     for (func, c, ext) in FILE_CALLS {
         let target = match *func {
-            "load" | "load_demos" | "robot" | "import" => out.join(format!("victim.{ext}")),
+            "load" | "load_demos" | "robot" | "import" | "results" => {
+                out.join(format!("victim.{ext}"))
+            }
             _ => out.join(format!("made-{func}.{ext}")),
         };
         let res = Runtime::new().eval(&call(c, ext, &target));

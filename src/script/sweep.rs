@@ -12,6 +12,7 @@ use crate::experiment::sweep::{
     config_label, host_name, load_failed, load_runs, read_def, RunMeta, RunRecord, Store, SweepDef,
 };
 use crate::math::{Matrix, Vector};
+use crate::sandbox::Access;
 use rhai::{Array, Dynamic, EvalAltResult, FnPtr, Map, NativeCallContext};
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -238,7 +239,9 @@ fn do_sweep(ctx: &NativeCallContext, env: &ScriptEnv, m: Map, f: FnPtr) -> RResu
         err("sweep: option `out` (the result store's folder, e.g. \"results/NAME\") is required")
     })?;
     let def = parse_def(&o, env)?;
-    let store = Store::open(&out, &def)?;
+    // The store is read and written: it must lie in a read-write folder.
+    let dir = env.gate("sweep", &out, Access::Write)?;
+    let store = Store::open(&dir, &def)?;
     let (shard, script_hash) = env.with_sweep(|s| (s.shard, s.script_hash));
     let shard_text = shard
         .map(|s| format!("{}/{}", s.index, s.count))
@@ -329,7 +332,7 @@ fn do_sweep(ctx: &NativeCallContext, env: &ScriptEnv, m: Map, f: FnPtr) -> RResu
             eprintln!("  see `modpol sweep status {out}`");
         }
     }
-    load_results(Path::new(&out))
+    load_results(&dir)
 }
 
 fn curve_value(c: &Option<Curve>) -> Dynamic {
@@ -439,9 +442,10 @@ fn load_results(dir: &Path) -> RResult<Map> {
 pub fn register(r: &mut Registrar) {
     r.domain("sweeps");
     let env = r.env();
+    let files = r.env();
     r.func(
         "sweep",
-        "sweep(#{ name, grid, list, repetitions, seed, out }, f) -> map",
+        "sweep(#{ name, grid, list, repetitions, seed, out: path }, f) -> map",
         "run f = |cfg, seed| ... per configuration (grid: product of key: [values]; list: zipped equal-length lists) and repetition, each result stored atomically in out/<config-hash>/<rep>.json; done runs are skipped, failures recorded; --shard I/N runs every Nth; returns results(out)",
         move |ctx: NativeCallContext, m: Map, f: FnPtr| -> RResult<Map> {
             guard(|| do_sweep(&ctx, &env, m, f))
@@ -449,8 +453,10 @@ pub fn register(r: &mut Registrar) {
     );
     r.func(
         "results",
-        "results(dir) -> #{ name, runs, configs, failed }",
+        "results(path) -> #{ name, runs, configs, failed }",
         "a sweep store's completed runs (#{ config, label, rep, seed, final_return, curve, result }, sorted), per configuration #{ config, label, reps, curve (mean ± std over reps), final_return, final_std }, and the failed runs #{ config, label, rep, error }",
-        |dir: rhai::ImmutableString| -> RResult<Map> { guard(|| load_results(Path::new(dir.as_str()))) },
+        move |dir: rhai::ImmutableString| -> RResult<Map> {
+            guard(|| load_results(&files.gate("results", &dir, Access::Read)?))
+        },
     );
 }
