@@ -65,7 +65,7 @@ pub struct TetherScene {
     pub segments: usize,
     /// Total mass of the string (kg).
     pub string_mass: f64,
-    /// Radius of the string's capsules (m).
+    /// Radius of the string (its contact skin with pole, floor and ceiling, m).
     pub string_radius: f64,
     /// Ball radius (m).
     pub ball_radius: f64,
@@ -211,9 +211,10 @@ pub struct TetherRun {
     /// Free length of the string per time: along the chain from the last
     /// link end touching the pole (or the anchor) to the ball (m).
     pub free_length: Vec<f64>,
-    /// The string's joint points (anchor, link ends, ball attachment) per time.
+    /// The string's points (the anchor, then every link's end) per time.
     pub string: Vec<Vec<Vector3<f64>>>,
-    /// Largest stretch of the string over the rollout: Σ joint gaps / length.
+    /// Largest stretch of the string over the rollout: Σ of the links' lengths
+    /// beyond their rest lengths / the string's length.
     pub max_stretch: f64,
     /// Racket tip per time (empty without a racket).
     pub racket: Vec<Vector3<f64>>,
