@@ -201,16 +201,7 @@ impl ProMp {
         }
         let n: usize = parts.iter().map(|p| p.dof()).sum();
         let groups: Vec<Vec<usize>> = match dofs {
-            None => {
-                let mut next = 0;
-                parts
-                    .iter()
-                    .map(|p| {
-                        next += p.dof();
-                        (next - p.dof()..next).collect()
-                    })
-                    .collect()
-            }
+            None => consecutive_groups(parts),
             Some(d) => {
                 if d.len() != parts.len() {
                     return Err(Error::invalid(format!(
@@ -317,16 +308,7 @@ impl ProMp {
         // The weight indices of each group, in the order of its own DOFs.
         let groups: Vec<Vec<usize>> = match dofs {
             Some(d) => d.to_vec(),
-            None => {
-                let mut next = 0;
-                parts
-                    .iter()
-                    .map(|p| {
-                        next += p.dof();
-                        (next - p.dof()..next).collect()
-                    })
-                    .collect()
-            }
+            None => consecutive_groups(parts),
         };
         let idx: Vec<Vec<usize>> = groups
             .iter()
@@ -382,6 +364,18 @@ impl ProMp {
             stacked.noise().clone(),
         )
     }
+}
+
+/// The default groups of a stack: each ProMP's DOFs after the previous one's.
+fn consecutive_groups(parts: &[ProMp]) -> Vec<Vec<usize>> {
+    let mut next = 0;
+    parts
+        .iter()
+        .map(|p| {
+            next += p.dof();
+            (next - p.dof()..next).collect()
+        })
+        .collect()
 }
 
 fn check_compatible(ps: &[ProMp], n_acts: usize, same_basis: bool) -> Result<()> {

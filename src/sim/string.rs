@@ -58,6 +58,19 @@ pub struct StringChain {
     end_radius: f64,
     /// Linear damping (1/s).
     damping: f64,
+    /// The solve's working vectors, kept between steps (a rollout takes
+    /// hundreds of steps of several Newton iterations each).
+    scratch: Scratch,
+}
+
+/// Working vectors of the tridiagonal solve: the segments' directions, the
+/// off-diagonal, and the Thomas algorithm's modified coefficients.
+#[derive(Clone, Debug, Default, PartialEq)]
+struct Scratch {
+    dir: Vec<Vector3<f64>>,
+    upper: Vec<f64>,
+    cp: Vec<f64>,
+    dp: Vec<f64>,
 }
 
 /// The chain solve (alternating with the collisions) stops once no segment's
@@ -101,6 +114,7 @@ impl StringChain {
             radius,
             end_radius,
             damping,
+            scratch: Scratch::default(),
         }
     }
 
@@ -151,8 +165,9 @@ impl StringChain {
         let link = self.rest.iter().fold(f64::INFINITY, |a, &b| a.min(b));
         let (tol, stalled) = (TOLERANCE * link, STALLED * link);
         let mut last = self.residual(&p);
+        let mut k = std::mem::take(&mut self.scratch);
         for _ in 0..MAX_ITERATIONS {
-            self.solve_chain(&mut p, &w);
+            self.solve_chain(&mut p, &w, &mut k);
             self.collide(&mut p, obstacles);
             let mut r = self.residual(&p);
             if r > 0.5 * last {
@@ -170,6 +185,7 @@ impl StringChain {
             }
             last = r;
         }
+        self.scratch = k;
         for ((x, v), q) in self.x.iter_mut().zip(self.v.iter_mut()).zip(&p).skip(1) {
             *v = (q - *x) / h;
             *x = *q;
@@ -207,64 +223,53 @@ impl StringChain {
     /// = 0, solved together: with unit directions n_j, the Schur complement
     /// J W Jᵀ is tridiagonal, diagonal w_j + w_{j+1}, off-diagonal
     /// −w_{j+1} n_j·n_{j+1}; Δp = W Jᵀ λ.
-    fn solve_chain(&self, p: &mut [Vector3<f64>], w: &[f64]) {
+    fn solve_chain(&self, p: &mut [Vector3<f64>], w: &[f64], k: &mut Scratch) {
         let m = p.len() - 1; // segments
-        let mut dir = Vec::with_capacity(m);
-        let mut c = Vec::with_capacity(m);
-        let mut active = Vec::with_capacity(m);
+        k.dir.clear();
+        k.upper.clear();
+        k.cp.clear();
+        k.dp.clear();
         for j in 0..m {
             let d = p[j + 1] - p[j];
             let len = d.norm();
-            dir.push(if len > 0.0 { d / len } else { Vector3::z() });
-            c.push(len - self.rest[j]);
-            active.push(true);
+            k.dir.push(if len > 0.0 { d / len } else { Vector3::z() });
         }
-        // Thomas algorithm over the active segments (inactive rows: λ = 0).
-        let mut diag = vec![1.0; m];
-        let mut upper = vec![0.0; m];
-        let mut rhs = vec![0.0; m];
+        // Thomas algorithm; the matrix is symmetric: lower[j] = upper[j − 1].
         for j in 0..m {
-            if !active[j] {
-                continue;
-            }
-            diag[j] = w[j] + w[j + 1];
-            rhs[j] = -c[j];
-            if j + 1 < m && active[j + 1] {
-                upper[j] = -w[j + 1] * dir[j].dot(&dir[j + 1]);
-            }
-        }
-        // Forward sweep (the matrix is symmetric: lower[j] = upper[j - 1]).
-        let mut cp = vec![0.0; m];
-        let mut dp = vec![0.0; m];
-        for j in 0..m {
-            let lower = if j > 0 { upper[j - 1] } else { 0.0 };
-            let denom = diag[j] - if j > 0 { lower * cp[j - 1] } else { 0.0 };
+            let upper = if j + 1 < m {
+                -w[j + 1] * k.dir[j].dot(&k.dir[j + 1])
+            } else {
+                0.0
+            };
+            k.upper.push(upper);
+            let rhs = self.rest[j] - (p[j + 1] - p[j]).norm();
+            let (cp, dp, lower) = match j {
+                0 => (0.0, 0.0, 0.0),
+                _ => (k.cp[j - 1], k.dp[j - 1], k.upper[j - 1]),
+            };
+            let denom = w[j] + w[j + 1] - lower * cp;
             if denom.abs() < 1e-300 {
                 return;
             }
-            cp[j] = upper[j] / denom;
-            dp[j] = (rhs[j] - if j > 0 { lower * dp[j - 1] } else { 0.0 }) / denom;
+            k.cp.push(upper / denom);
+            k.dp.push((rhs - lower * dp) / denom);
         }
-        let mut lambda = vec![0.0; m];
-        for j in (0..m).rev() {
-            lambda[j] = dp[j]
-                - if j + 1 < m {
-                    cp[j] * lambda[j + 1]
-                } else {
-                    0.0
-                };
+        // Back substitution, λ stored over dp.
+        for j in (0..m.saturating_sub(1)).rev() {
+            k.dp[j] -= k.cp[j] * k.dp[j + 1];
         }
+        let lambda = &k.dp;
         // Δp_i = w_i (λ_{i−1} n_{i−1} − λ_i n_i): ∂C_j/∂p_{j+1} = n_j, ∂C_j/∂p_j = −n_j.
         for i in 0..=m {
             if w[i] == 0.0 {
                 continue;
             }
             let mut dpi = Vector3::zeros();
-            if i > 0 && active[i - 1] {
-                dpi += dir[i - 1] * lambda[i - 1];
+            if i > 0 {
+                dpi += k.dir[i - 1] * lambda[i - 1];
             }
-            if i < m && active[i] {
-                dpi -= dir[i] * lambda[i];
+            if i < m {
+                dpi -= k.dir[i] * lambda[i];
             }
             p[i] += dpi * w[i];
         }
