@@ -132,6 +132,30 @@ impl FileAccess {
         }
     }
 
+    /// A folder and what it holds, for functions that read a whole tree of
+    /// files by name (a sweep's store): the folder and every entry in it, to
+    /// `MAX_TREE_DEPTH` levels, must pass the gate, so a symlink planted
+    /// inside a root cannot lead a read or a write out of it. Returns the
+    /// folder to open. Unrestricted access checks nothing.
+    pub fn gate_tree(&self, func: &str, dir: &Path, access: Access) -> Result<PathBuf> {
+        let root = self.gate(func, dir, access)?;
+        if self.is_unrestricted() || !root.is_dir() {
+            return Ok(root);
+        }
+        let mut stack = vec![(root.clone(), 0usize)];
+        while let Some((d, depth)) = stack.pop() {
+            let entries = std::fs::read_dir(&d).map_err(|e| Error::io(&d, e))?;
+            for e in entries {
+                let p = e.map_err(|e| Error::io(&d, e))?.path();
+                let resolved = self.gate(func, &p, access)?;
+                if resolved.is_dir() && depth < MAX_TREE_DEPTH {
+                    stack.push((p, depth + 1));
+                }
+            }
+        }
+        Ok(root)
+    }
+
     /// The folder a glob pattern lists (its components before the first
     /// wildcard), checked for reading before the pattern is expanded: listing
     /// a folder outside the roots would tell the script which files it holds.
@@ -152,6 +176,10 @@ impl FileAccess {
         self.gate(func, &base, Access::Read).map(|_| ())
     }
 }
+
+/// How deep [`FileAccess::gate_tree`] looks into a folder (a sweep's store
+/// is two levels: configuration folders, then run files).
+const MAX_TREE_DEPTH: usize = 4;
 
 /// `path` made absolute and canonical, also when it does not exist yet: the
 /// nearest existing ancestor is canonicalised (symlinks and `..` resolved by

@@ -814,3 +814,37 @@ fn the_readme_says_what_a_sandboxed_script_may_do_with_every_file_function() {
         assert!(help.contains(flag), "{help}");
     }
 }
+
+/// A sweep's store is read and written file by file: a symlink planted
+/// inside a store in R, pointing out of it, makes `results` and `sweep`
+/// refuse the store instead of following it.
+#[test]
+fn a_symlink_inside_a_store_is_refused() {
+    let base = TempDir::new("store");
+    let r = base.join("r");
+    let out = base.join("out");
+    std::fs::create_dir_all(&r).unwrap();
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("secret.json"), "{\"marker\": \"S3CR3T\"}").unwrap();
+    let store = r.join("s");
+    let sweep = format!(
+        "sweep(#{{ grid: #{{ a: [1] }}, out: {:?} }}, |cfg, seed| 1.0)",
+        store.display().to_string()
+    );
+    let sandbox = FileAccess::roots(&[] as &[&Path], &[&r]).unwrap();
+    runtime(sandbox.clone()).eval(&sweep).unwrap();
+    let config = std::fs::read_dir(&store)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.is_dir())
+        .unwrap();
+    std::os::unix::fs::symlink(out.join("secret.json"), config.join("7.json")).unwrap();
+    let read = format!("results({:?})", store.display().to_string());
+    for (func, src) in [("results", read.as_str()), ("sweep", sweep.as_str())] {
+        let e = runtime(sandbox.clone()).eval(src).unwrap_err().message;
+        assert!(e.contains(&format!("{func}: refused to")), "{func}: {e}");
+        assert!(e.contains("7.json") && !e.contains("S3CR3T"), "{func}: {e}");
+    }
+    // Without a sandbox the store is read as it is (the link is no run file).
+    assert!(Runtime::new().eval(&read).is_ok());
+}

@@ -240,7 +240,9 @@ fn do_sweep(ctx: &NativeCallContext, env: &ScriptEnv, m: Map, f: FnPtr) -> RResu
     })?;
     let def = parse_def(&o, env)?;
     // The store is read and written: it must lie in a read-write folder.
-    let dir = env.gate("sweep", &out, Access::Write)?;
+    let dir = env
+        .files()
+        .gate_tree("sweep", Path::new(&out), Access::Write)?;
     let store = Store::open(&dir, &def)?;
     let (shard, script_hash) = env.with_sweep(|s| (s.shard, s.script_hash));
     let shard_text = shard
@@ -456,7 +458,12 @@ pub fn register(r: &mut Registrar) {
         "results(path) -> #{ name, runs, configs, failed }",
         "a sweep store's completed runs (#{ config, label, rep, seed, final_return, curve, result }, sorted), per configuration #{ config, label, reps, curve (mean ± std over reps), final_return, final_std }, and the failed runs #{ config, label, rep, error }",
         move |dir: rhai::ImmutableString| -> RResult<Map> {
-            guard(|| load_results(&files.gate("results", &dir, Access::Read)?))
+            guard(|| {
+                let dir = files
+                    .files()
+                    .gate_tree("results", Path::new(dir.as_str()), Access::Read)?;
+                load_results(&dir)
+            })
         },
     );
 }
