@@ -832,7 +832,7 @@ fn a_symlink_inside_a_store_is_refused() {
         store.display().to_string()
     );
     let sandbox = FileAccess::roots(&[] as &[&Path], &[&r]).unwrap();
-    runtime(sandbox.clone()).eval(&sweep).unwrap();
+    let _ = runtime(sandbox.clone()).eval(&sweep).unwrap();
     let config = std::fs::read_dir(&store)
         .unwrap()
         .map(|e| e.unwrap().path())
