@@ -40,6 +40,36 @@ pub fn interrupted() -> bool {
     INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed)
 }
 
+thread_local! {
+    /// The wall-clock deadline of the script this thread runs (set around an
+    /// evaluation by the `Runtime` with a deadline).
+    static DEADLINE: std::cell::Cell<Option<std::time::Instant>> = const { std::cell::Cell::new(None) };
+}
+
+/// Run `f` with `deadline` as this thread's script deadline (restored after):
+/// long native loops (`learn` between iterations, `simulate` between
+/// rollouts, `animate` between frames) stop at it as they do at Ctrl-C.
+pub fn with_deadline<T>(deadline: Option<std::time::Instant>, f: impl FnOnce() -> T) -> T {
+    struct Restore(Option<std::time::Instant>);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            DEADLINE.with(|d| d.set(self.0));
+        }
+    }
+    let _restore = Restore(DEADLINE.with(|d| d.replace(deadline)));
+    f()
+}
+
+/// Why a long native loop should stop now, if it should: a stop request
+/// (Ctrl-C), or the deadline of the script this thread runs has passed.
+pub fn stop_reason() -> Option<&'static str> {
+    if interrupted() {
+        return Some("interrupted (Ctrl-C)");
+    }
+    let past = DEADLINE.with(|d| d.get().is_some_and(|t| std::time::Instant::now() > t));
+    past.then_some("stopped at the script's wall-clock deadline")
+}
+
 static INTERRUPTIBLE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 /// Whether stop requests are delivered (after [`stop_on_ctrl_c`], or

@@ -89,3 +89,44 @@ fn a_panic_in_a_native_function_becomes_a_script_error() {
         e.message
     );
 }
+
+/// The deadline also stops the long native loops, which run no script
+/// operation for seconds: `learn` between iterations, a controller's
+/// `simulate` between rollouts; each says how far it got.
+#[test]
+fn deadline_stops_long_native_loops() {
+    let mut rt = Runtime::with_limits(Limits {
+        deadline: Some(Duration::from_millis(300)),
+        ..Default::default()
+    });
+    let e = rt
+        .eval(
+            "let t = sphere(#{ dim: 5, seed: 1 });\n\
+             let p = linear_gaussian(#{ mean: zeros(5), std: 0.5 });\n\
+             learn(t, p, reps(), #{ iterations: 1000000, episodes: 50, seed: 3 })",
+        )
+        .unwrap_err();
+    assert!(
+        e.message.contains("deadline after") && e.message.contains("of 1000000 iterations"),
+        "{}",
+        e.message
+    );
+    assert!(e.message.starts_with("<eval>:3:"), "{}", e.message);
+    let e = rt
+        .eval(
+            "let d = [];\n\
+             for i in 0..20 { d.push(trajectory([0.0, 0.5, 1.0], [[0.0], [0.1 * i], [1.0]])); }\n\
+             promp_fit(d, #{ basis: 3 }).controller(#{ dt: 0.01 }).simulate(1000000)",
+        )
+        .unwrap_err();
+    assert!(
+        e.message.contains("deadline after") && e.message.contains("of 1000000 rollouts"),
+        "{}",
+        e.message
+    );
+    // A runtime without a deadline is not stopped by an earlier one's.
+    let mut free = Runtime::new();
+    assert!(free
+        .eval("let t = sphere(#{ dim: 2, seed: 1 }); learn(t, linear_gaussian(#{ mean: zeros(2), std: 0.5 }), reps(), #{ iterations: 2, episodes: 10 }); 1")
+        .is_ok());
+}

@@ -422,11 +422,17 @@ pub fn learn(
     let label = o.label.clone().unwrap_or_else(|| learner.name());
     let bar = crate::progress::bar(todo as u64, &format!("{label} on {}", task.name()));
     for it in done..o.iterations {
-        // A stop request (Ctrl-C) ends the run here, between iterations: the
-        // checkpoint, if any, holds every iteration reported so far.
-        if crate::host::interrupted() {
+        // A stop request (Ctrl-C) or the script's deadline ends the run here,
+        // between iterations: the checkpoint, if any, holds every iteration
+        // reported so far.
+        if let Some(why) = crate::host::stop_reason() {
+            let why = if crate::host::interrupted() {
+                "interrupted"
+            } else {
+                why
+            };
             return Err(Error::invalid(format!(
-                "interrupted after {it} of {} iterations{}",
+                "{why} after {it} of {} iterations{}",
                 o.iterations,
                 match &o.checkpoint {
                     Some(p) => format!("; {} holds them, and running again resumes", p.display()),

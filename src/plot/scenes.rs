@@ -610,9 +610,10 @@ fn draw_frames(
         .map_err(draw_err)?
         .into_drawing_area();
     for f in 0..frames {
-        // Each frame takes ~0.1 s in a dev build: a Ctrl-C stops between them.
-        if crate::host::interrupted() {
-            return Err(format!("interrupted (Ctrl-C) after {f} of {frames} frames"));
+        // Each frame takes ~0.1 s in a dev build: a Ctrl-C or the script's
+        // deadline stops between them.
+        if let Some(why) = crate::host::stop_reason() {
+            return Err(format!("{why} after {f} of {frames} frames"));
         }
         let until = total * (f + 1) as f64 / frames as f64;
         root.fill(&WHITE).map_err(draw_err)?;

@@ -250,11 +250,10 @@ impl FeedbackController {
         let start_l = cholesky_jitter(&self.start_cov, "the start covariance")?.l();
         (0..n)
             .map(|i| {
-                // A Ctrl-C stops between rollouts (100 000 of them take ~5 s).
-                if crate::host::interrupted() {
-                    return Err(Error::invalid(format!(
-                        "interrupted (Ctrl-C) after {i} of {n} rollouts"
-                    )));
+                // A Ctrl-C or the script's deadline stops between rollouts
+                // (100 000 of them take ~5 s).
+                if let Some(why) = crate::host::stop_reason() {
+                    return Err(Error::invalid(format!("{why} after {i} of {n} rollouts")));
                 }
                 let mut rng = crate::rng::stream(seed, 0, i as u64);
                 let mut y = match y0 {

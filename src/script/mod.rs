@@ -374,18 +374,22 @@ impl Runtime {
         self.env.with_sweep(|s| s.script_hash = hash);
         let merged = self.defined.merge(&ast);
         self.env.set_current_ast(Arc::new(merged.clone()));
-        if let Some(d) = self.limits.deadline {
-            *self.deadline.lock().unwrap_or_else(|p| p.into_inner()) = Some(Instant::now() + d);
+        let due = self.limits.deadline.map(|d| Instant::now() + d);
+        if due.is_some() {
+            *self.deadline.lock().unwrap_or_else(|p| p.into_inner()) = due;
         }
         // A panic that escaped a binding's own guard is still caught here
         // (silently, with its Rust location) and reported as a modpol bug.
         // The memory budget holds on this thread for the whole evaluation;
         // parallel code hands it on to its workers (see memory::with_budget).
         let budget = self.limits.max_memory;
-        let out = crate::memory::with_budget(budget, || {
-            self::core::guard(|| {
-                self.engine
-                    .eval_ast_with_scope::<Dynamic>(&mut self.scope, &merged)
+        // So is the deadline, for the native loops that poll it.
+        let out = crate::host::with_deadline(due, || {
+            crate::memory::with_budget(budget, || {
+                self::core::guard(|| {
+                    self.engine
+                        .eval_ast_with_scope::<Dynamic>(&mut self.scope, &merged)
+                })
             })
         });
         // Keep only the function definitions for later entries.

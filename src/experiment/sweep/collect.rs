@@ -91,7 +91,11 @@ fn cmp_value(a: &Value, b: &Value) -> Ordering {
 }
 
 /// Compare configurations key by key in `keys`' order (the table's columns).
-pub(super) fn cmp_config(a: &Map<String, Value>, b: &Map<String, Value>, keys: &[String]) -> Ordering {
+pub(super) fn cmp_config(
+    a: &Map<String, Value>,
+    b: &Map<String, Value>,
+    keys: &[String],
+) -> Ordering {
     for k in keys {
         let o = match (a.get(k), b.get(k)) {
             (Some(x), Some(y)) => cmp_value(x, y),
