@@ -466,22 +466,6 @@ impl World {
         id
     }
 
-    /// Join `a` and `b` with a ball-and-socket joint at the given anchors (each in
-    /// its body's frame); the joint's bodies do not collide with each other.
-    pub fn spherical_joint(
-        &mut self,
-        a: BodyId,
-        anchor_a: Vector3<f64>,
-        b: BodyId,
-        anchor_b: Vector3<f64>,
-    ) {
-        let j = rp::SphericalJointBuilder::new()
-            .local_anchor1(to_rapier_vec(&anchor_a))
-            .local_anchor2(to_rapier_vec(&anchor_b))
-            .contacts_enabled(false);
-        self.w.insert_impulse_joint(a.0, b.0, j);
-    }
-
     /// Where a kinematic body must be at the end of the next step.
     pub fn set_kinematic_target(&mut self, id: BodyId, pose: &Isometry3<f64>) {
         if let Some(b) = self.w.bodies.get_mut(id.0) {

@@ -49,7 +49,10 @@ pub struct StringChain {
     /// Rest length of segment i (particle i to i + 1; the last one ends at
     /// the end body).
     rest: Vec<f64>,
-    /// Inverse mass of each particle (0 for the anchor).
+    /// The shortest rest length (the solve's tolerances are fractions of it).
+    shortest: f64,
+    /// Inverse mass of each particle (0 for the anchor), then of the end body
+    /// (set by each step).
     w: Vec<f64>,
     /// The string's radius (its contact skin).
     radius: f64,
@@ -63,10 +66,13 @@ pub struct StringChain {
     scratch: Scratch,
 }
 
-/// Working vectors of the tridiagonal solve: the segments' directions, the
-/// off-diagonal, and the Thomas algorithm's modified coefficients.
+/// Working vectors of a step: the predicted positions, and for the
+/// tridiagonal solve the segments' directions, the off-diagonal and the
+/// Thomas algorithm's modified coefficients.
 #[derive(Clone, Debug, Default, PartialEq)]
 struct Scratch {
+    /// The predicted positions (the particles, then the end body).
+    p: Vec<Vector3<f64>>,
     dir: Vec<Vector3<f64>>,
     upper: Vec<f64>,
     cp: Vec<f64>,
@@ -104,12 +110,15 @@ impl StringChain {
         let mut rest: Vec<f64> = points.windows(2).map(|p| (p[1] - p[0]).norm()).collect();
         rest.push((end - points[n - 1]).norm());
         let m = mass / (n - 1).max(1) as f64;
-        let mut w = vec![1.0 / m; n];
+        // One more slot for the end body, whose inverse mass comes with each step.
+        let mut w = vec![1.0 / m; n + 1];
         w[0] = 0.0;
+        let shortest = rest.iter().fold(f64::INFINITY, |a, &b| a.min(b));
         StringChain {
             x: points.to_vec(),
             v: vec![Vector3::zeros(); n],
             rest,
+            shortest,
             w,
             radius,
             end_radius,
@@ -150,7 +159,9 @@ impl StringChain {
         let n = self.x.len();
         let keep = (1.0 - self.damping * h).max(0.0);
         // Predicted positions: particles 0..n, then the end body at n.
-        let mut p: Vec<Vector3<f64>> = Vec::with_capacity(n + 1);
+        let mut k = std::mem::take(&mut self.scratch);
+        let mut p = std::mem::take(&mut k.p);
+        p.clear();
         for i in 0..n {
             if self.w[i] == 0.0 {
                 p.push(self.x[i]);
@@ -160,21 +171,19 @@ impl StringChain {
             }
         }
         p.push(*end);
-        let mut w = self.w.clone();
-        w.push(end_w);
-        let link = self.rest.iter().fold(f64::INFINITY, |a, &b| a.min(b));
-        let (tol, stalled) = (TOLERANCE * link, STALLED * link);
+        self.w[n] = end_w;
+        let w = &self.w;
+        let (tol, stalled) = (TOLERANCE * self.shortest, STALLED * self.shortest);
         let mut last = self.residual(&p);
-        let mut k = std::mem::take(&mut self.scratch);
         for _ in 0..MAX_ITERATIONS {
-            self.solve_chain(&mut p, &w, &mut k);
+            self.solve_chain(&mut p, w, &mut k);
             self.collide(&mut p, obstacles);
             let mut r = self.residual(&p);
             if r > 0.5 * last {
                 // Newton stalls where the chain folds back on itself (its
                 // linearisation is nearly singular there): project the
                 // segments one by one, which always shortens the error.
-                self.sweep(&mut p, &w);
+                self.sweep(&mut p, w);
                 r = self.residual(&p);
             }
             // Done, or within STALLED of the links and no longer getting
@@ -185,12 +194,14 @@ impl StringChain {
             }
             last = r;
         }
-        self.scratch = k;
         for ((x, v), q) in self.x.iter_mut().zip(self.v.iter_mut()).zip(&p).skip(1) {
             *v = (q - *x) / h;
             *x = *q;
         }
-        p[n] - end
+        let correction = p[n] - end;
+        k.p = p;
+        self.scratch = k;
+        correction
     }
 
     /// One Gauss–Seidel sweep over the segments, from the anchor to the end
