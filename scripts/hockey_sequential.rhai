@@ -18,6 +18,10 @@ for a in ARGS {
 let task = hockey_sequential();
 let step_policy = task.initial_step_policy(#{ std: 0.03 });
 print(`hockey_sequential: ${task.horizon()} strikes, ${task.param_dim()} stacked parameters`);
+// Zone 3 lies beyond one strike's reach (a full strike carries the 0.34 kg
+// target puck at most about 6.6 m from the base); three strikes can get there.
+let z = task.zones();
+print(`  zones from ${fmt(z.radii, 4)} m, ${fmt(z.depth, 4)} m deep, sector ${fmt(z.sector, 4)} rad; target puck ${fmt(z.target_mass, 4)} kg`);
 
 let games = if quick { 1 } else { 10 };
 let total = 0.0;

@@ -456,7 +456,7 @@ fn same_theta_and_seed_give_bit_identical_hockey_outcomes() {
         h.rollout(&s, &th, &mut rng()).unwrap(),
         h.rollout(&s, &th, &mut rng()).unwrap()
     );
-    let q = HockeySequential::new(HockeyOptions::default()).unwrap();
+    let q = HockeySequential::new(HockeyOptions::sequential()).unwrap();
     let pol = q.initial_step_policy(&[0.05]).unwrap();
     let g1 = q.play(&pol, &mut modpol::rng::from_seed(3)).unwrap();
     let g2 = q.play(&pol, &mut modpol::rng::from_seed(3)).unwrap();
@@ -468,7 +468,7 @@ fn same_theta_and_seed_give_bit_identical_hockey_outcomes() {
 
 #[test]
 fn hockey_sequential_game_and_its_episodic_face() {
-    let task = HockeySequential::new(HockeyOptions::default()).unwrap();
+    let task = HockeySequential::new(HockeyOptions::sequential()).unwrap();
     assert_eq!(task.horizon(), 3);
     assert_eq!(task.step_param_dim(), 7);
     assert_eq!(Task::param_dim(&task), 21);
@@ -502,6 +502,111 @@ fn hockey_sequential_game_and_its_episodic_face() {
         assert_eq!(opts.zone_of(&p), k + 1);
     }
     assert_eq!(opts.zone_of(&Vector2::new(mid(2), -0.3)), 0);
+}
+
+/// The zones are placed from the reachable single-strike distance
+/// (`GAME_ZONES`): zone 3 lies beyond what one strike from the start box can
+/// do, and three strikes can walk the puck there. No single strike: a
+/// cross-entropy search over the strike's 7 joint goals (two fixed seeds, 15
+/// generations of 40 strikes each from the start box's centre, refitted to the
+/// best 8) must find strikes into zone 2, so it is a real search, yet none
+/// into zone 3. Three strikes: a sequence found by greedy per-strike searches
+/// (each maximising the puck's distance after its strike) moves the target
+/// puck from the start box's corner through zone 1 and zone 2 into zone 3.
+#[test]
+fn no_single_strike_reaches_zone_3_while_three_strikes_can() {
+    use modpol::math::linalg::randn_vector;
+    let task = HockeySequential::new(HockeyOptions::sequential()).unwrap();
+    let opts = task.rig().options().clone();
+    let mut r = rng();
+    let after = |s: &Vector, th: &Vector, k: usize, r: &mut modpol::rng::Rng| {
+        task.step(k, s, th, r).unwrap().next_context
+    };
+    // Three strikes.
+    let witness: [[f64; 7]; 3] = [
+        [
+            -0.16225685710273574,
+            -1.125089756265679,
+            0.6500853986557399,
+            1.1702408462979728,
+            0.37878574695191736,
+            -0.9671660465406308,
+            -0.15190664824191755,
+        ],
+        [
+            -0.018272595538417043,
+            -1.0182501017899717,
+            1.2815570117454493,
+            1.0910769642432623,
+            0.4826797351745864,
+            -1.2384972493866522,
+            -0.04691884912115137,
+        ],
+        [
+            0.2471010614801021,
+            -1.1443500143650813,
+            0.7132051285199531,
+            1.0126571652748095,
+            0.4152836691793192,
+            -1.0238813097492387,
+            0.022482562189965884,
+        ],
+    ];
+    let mut s = Vector::from_vec(vec![2.0, 1.0]);
+    let mut zones = vec![];
+    for (k, th) in witness.iter().enumerate() {
+        s = after(&s, &Vector::from_row_slice(th), k, &mut r);
+        zones.push(opts.zone_of(&Vector2::new(s[0], s[1])));
+    }
+    assert_eq!(
+        zones,
+        vec![1, 2, 3],
+        "zones after each strike; ends at {s:?}"
+    );
+    // One strike.
+    let sector_mid = 0.5 * (opts.zone_sector.0 + opts.zone_sector.1);
+    let mut best = 0.0f64;
+    for seed in [2u64, 6] {
+        let start = [1.75, 0.75];
+        let s0 = Vector::from_row_slice(&start);
+        let mut grng = modpol::rng::from_seed(seed);
+        let mut mean = task.demo_step_theta();
+        let mut std = [0.3; 7];
+        for _ in 0..15 {
+            let mut gen: Vec<(f64, Vector)> = (0..40)
+                .map(|_| {
+                    let z = randn_vector(7, &mut grng);
+                    let th = Vector::from_fn(7, |i, _| mean[i] + std[i] * z[i]);
+                    let y = after(&s0, &th, 0, &mut r);
+                    let a = y[1].atan2(y[0]);
+                    let in_sector = a >= opts.zone_sector.0 && a <= opts.zone_sector.1;
+                    best = if in_sector { best.max(y.norm()) } else { best };
+                    (
+                        y.norm()
+                            - if in_sector {
+                                0.0
+                            } else {
+                                5.0 * (a - sector_mid).abs()
+                            },
+                        th,
+                    )
+                })
+                .collect();
+            gen.sort_by(|a, b| b.0.total_cmp(&a.0));
+            for i in 0..7 {
+                let m = gen[..8].iter().map(|e| e.1[i]).sum::<f64>() / 8.0;
+                let v = gen[..8].iter().map(|e| (e.1[i] - m).powi(2)).sum::<f64>() / 8.0;
+                mean[i] = m;
+                std[i] = v.sqrt().max(0.01);
+            }
+        }
+    }
+    assert!(
+        best >= opts.zones[1] && best < opts.zones[2],
+        "the farthest single strike ends {best} m from the base (zone 2 starts at {}, zone 3 at {})",
+        opts.zones[1],
+        opts.zones[2]
+    );
 }
 
 // ------------------------------------------------------------ bad input ----
@@ -546,7 +651,7 @@ fn bad_hockey_input_is_a_clear_error_and_limits_are_clamped_and_reported() {
     .iter()
     .any(|(n, t)| o.term(t).unwrap() > 0.0 && note(&o, n).is_some_and(|v| v.contains("a2")));
     assert!(reported, "{:?} {:?}", o.terms, o.notes);
-    let q = HockeySequential::new(HockeyOptions::default()).unwrap();
+    let q = HockeySequential::new(HockeyOptions::sequential()).unwrap();
     let e = q
         .step(
             0,

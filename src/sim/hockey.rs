@@ -42,8 +42,14 @@ pub struct HockeyScene {
     pub rest_speed: f64,
     /// Both pucks must rest this many consecutive steps to stop the simulation.
     pub rest_steps: usize,
-    /// Hard time limit of one strike (s).
+    /// Hard time limit of one strike (s). The default outlasts the slowest
+    /// stop: the fastest puck the arm can launch within its joint velocity
+    /// limits (4.24 m/s, measured) slides 4.24 / (μ g) = 8.6 s on the ice.
     pub max_time: f64,
+    /// Half the side of the square field (m), centred on the robot base. The
+    /// default, 20 m, holds every puck the arm can launch: the fastest slides
+    /// 4.24² / (2 μ g) = 18.3 m, and a struck target puck travels less.
+    pub field_half: f64,
     /// Rapier solver iterations per step.
     pub solver_iterations: usize,
     /// Physics steps per time step while the stick moves (the stick's poses
@@ -65,7 +71,8 @@ impl Default for HockeyScene {
             gravity: 9.81,
             rest_speed: 0.01,
             rest_steps: 5,
-            max_time: 8.0,
+            max_time: 12.0,
+            field_half: 20.0,
             solver_iterations: 4,
             stick_substeps: 1,
         }
@@ -85,6 +92,7 @@ impl HockeyScene {
             ("gravity", self.gravity),
             ("rest_speed", self.rest_speed),
             ("max_time", self.max_time),
+            ("field_half", self.field_half),
         ];
         for (name, v) in pos {
             if !(v.is_finite() && v > 0.0) {
@@ -185,11 +193,11 @@ fn build(
     // ±0.012-rad sweep of each θ entry in 0.001 steps, jumps beyond 1 cm fell
     // from 12 to 7 of 360 (largest 4.0 → 3.5 cm).
     w.set_fresh_contacts();
-    // The field: a 20 m × 20 m slab whose top face is z = 0.
+    // The field: a square slab of side 2 field_half whose top face is z = 0.
     w.add(
         &BodySpec::new(Motion::Fixed, Isometry3::translation(0.0, 0.0, -0.05)).part(
             Part::new(Shape::Cuboid {
-                half: Vector3::new(10.0, 10.0, 0.05),
+                half: Vector3::new(scene.field_half, scene.field_half, 0.05),
             })
             .friction(scene.friction)
             .groups(ICE, CYLINDER),

@@ -75,15 +75,49 @@ impl Default for HockeyOptions {
             strike_duration: 1.0,
             stick_restitution: 0.6,
             basis: 10,
-            zones: [2.3, 2.7, 3.1],
-            zone_depth: 0.4,
+            zones: GAME_ZONES,
+            zone_depth: GAME_ZONE_DEPTH,
             zone_sector: (0.0, 0.9),
             brake_time: 0.3,
         }
     }
 }
 
+/// Mass of the sequential game's target puck (kg): twice the control puck's.
+///
+/// Why heavier: a central hit of the control puck (speed u, mass m_c) sends the
+/// target puck (mass m_t = q m_c) off at (1+e)/(1+q) u, handing it the share
+/// ((1+e)/(1+q))² of the control puck's remaining sliding range. With equal
+/// pucks (q = 1, e = 0.6) that share is 64 %: the first strike already closes
+/// most of the gap to the control puck's own range, and later strikes add
+/// little (measured by a cross-entropy search over the strike's joint goals:
+/// 12.5 m with one strike, 13.9 m with three, 12 m from the robot). With
+/// q = 2 the share is 28 %, so each strike carries the puck a similar step
+/// further (measured: 6.57 m at most with one strike, 9.2–9.8 m with three).
+pub const GAME_TARGET_MASS: f64 = 0.34;
+
+/// Inner radii of the game's zones 1, 2, 3 (m from the robot base), placed from
+/// the reachable single-strike distance: with [`GAME_TARGET_MASS`] one strike
+/// carries the target puck at most 6.57 m from the base (the largest of 4
+/// cross-entropy searches of 600 strikes each from the start box; the arm's
+/// joint velocity limits cap the control puck's launch at 4.25 m/s), so zone 2
+/// ([5.5, 7.5) m) needs a near-full single strike and zone 3 ([8, 10) m) needs
+/// more than one. Three greedy strikes reached 9.24, 9.79 and 9.82 m.
+pub const GAME_ZONES: [f64; 3] = [3.0, 5.5, 8.0];
+
+/// Radial depth of each game zone (m).
+pub const GAME_ZONE_DEPTH: f64 = 2.0;
+
 impl HockeyOptions {
+    /// The sequential game's defaults: the scene of target shooting with the
+    /// heavier target puck of [`GAME_TARGET_MASS`] (the zones are the same in
+    /// both; only the game uses them).
+    pub fn sequential() -> Self {
+        let mut o = HockeyOptions::default();
+        o.scene.target_mass = GAME_TARGET_MASS;
+        o
+    }
+
     /// Check the options.
     pub fn validate(&self) -> Result<()> {
         self.scene.validate()?;

@@ -150,6 +150,7 @@ scene_options! {
         rest_speed => scene.rest_speed: positive, "a puck slower than this rests (m/s)";
         rest_steps => scene.rest_steps: count, "both pucks rest this many steps: the strike ends";
         max_time => scene.max_time: positive, "hard time limit of one strike (s)";
+        field_half => scene.field_half: positive, "half the side of the square field, centred on the robot base (m)";
         solver_iterations => scene.solver_iterations: count, "rapier solver iterations per step";
         stick_substeps => scene.stick_substeps: count, "physics steps per time step while the stick moves";
         strike_duration => strike_duration: positive, "duration T of the demonstrated strike (s)";
@@ -195,30 +196,35 @@ scene_options! {
     }
 }
 
-/// Read the options map `m` of `func` into `T::default()` through the rows of
-/// `tables`; a key no row has is an error that names the accepted ones.
-pub fn read_options<T: Default>(m: &Map, func: &str, tables: &[&[SceneOption<T>]]) -> RResult<T> {
+/// Read the options map `m` of `func` over `defaults` (the task's own
+/// defaults) through the rows of `tables`; a key no row has is an error that names the accepted ones.
+pub fn read_options<T>(
+    m: &Map,
+    func: &str,
+    tables: &[&[SceneOption<T>]],
+    defaults: T,
+) -> RResult<T> {
     let keys: Vec<&str> = tables
         .iter()
         .flat_map(|t| t.iter().map(|o| o.key))
         .collect();
     let o = Opts::new(m, func, &keys)?;
-    let mut out = T::default();
+    let mut out = defaults;
     for row in tables.iter().flat_map(|t| t.iter()) {
         (row.read)(&o, &mut out)?;
     }
     Ok(out)
 }
 
-/// The rows of `tables` as `modpol doc` lists them, with `T::default()`'s values.
-pub fn option_docs<T: Default>(tables: &[&[SceneOption<T>]]) -> Vec<OptionDoc> {
-    let d = T::default();
+/// The rows of `tables` as `modpol doc` lists them, with the values of `d`
+/// (the task's defaults).
+pub fn option_docs<T>(tables: &[&[SceneOption<T>]], d: &T) -> Vec<OptionDoc> {
     tables
         .iter()
         .flat_map(|t| t.iter())
         .map(|row| OptionDoc {
             key: row.key.to_string(),
-            default: (row.show)(&d),
+            default: (row.show)(d),
             doc: row.doc.to_string(),
         })
         .collect()
@@ -247,11 +253,16 @@ mod tests {
             let same: Map = [(row.key.into(), value(&(row.show)(&d)))]
                 .into_iter()
                 .collect();
-            assert_eq!(read_options(&same, func, tables).unwrap(), d, "{}", row.key);
+            assert_eq!(
+                read_options(&same, func, tables, T::default()).unwrap(),
+                d,
+                "{}",
+                row.key
+            );
             let moved: Map = [(row.key.into(), value(&(row.nudged)(&d)))]
                 .into_iter()
                 .collect();
-            let got = read_options(&moved, func, tables).unwrap();
+            let got = read_options(&moved, func, tables, T::default()).unwrap();
             assert_ne!(got, d, "{func}: `{}` set no field", row.key);
             assert_eq!((row.show)(&got), (row.nudged)(&d), "{}", row.key);
         }
@@ -269,7 +280,7 @@ mod tests {
         let m: Map = [("frcition".into(), Dynamic::from_float(0.1))]
             .into_iter()
             .collect();
-        let e = read_options(&m, "hockey_target", &[HOCKEY])
+        let e = read_options(&m, "hockey_target", &[HOCKEY], HockeyOptions::default())
             .err()
             .unwrap()
             .to_string();
@@ -280,16 +291,21 @@ mod tests {
         let m: Map = [("zones".into(), value("[2.0, 3.0]"))]
             .into_iter()
             .collect();
-        let e = read_options(&m, "hockey_sequential", &[HOCKEY, ZONES])
-            .err()
-            .unwrap()
-            .to_string();
+        let e = read_options(
+            &m,
+            "hockey_sequential",
+            &[HOCKEY, ZONES],
+            HockeyOptions::sequential(),
+        )
+        .err()
+        .unwrap()
+        .to_string();
         assert!(
             e.contains("`zones` must be a list of 3 numbers, got 2"),
             "{e}"
         );
         let m: Map = [("dt".into(), value("-0.01"))].into_iter().collect();
-        let e = read_options(&m, "tetherball", &[TETHERBALL])
+        let e = read_options(&m, "tetherball", &[TETHERBALL], TetherOptions::default())
             .err()
             .unwrap()
             .to_string();
@@ -298,7 +314,7 @@ mod tests {
 
     #[test]
     fn the_docs_list_every_row_and_floats_stay_floats() {
-        let docs = option_docs(&[HOCKEY, ZONES]);
+        let docs = option_docs(&[HOCKEY, ZONES], &HockeyOptions::sequential());
         let keys: Vec<&str> = docs.iter().map(|o| o.key.as_str()).collect();
         let rows: Vec<&str> = HOCKEY.iter().chain(ZONES.iter()).map(|r| r.key).collect();
         assert_eq!(keys, rows);

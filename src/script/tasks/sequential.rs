@@ -1,5 +1,5 @@
 //! The sequential hockey game's own methods: `horizon`, `step`,
-//! `final_reward`, `initial_step_policy` and `play` (one game of three strikes
+//! `final_reward`, `zones`, `initial_step_policy` and `play` (one game of three strikes
 //! with a per-step policy).
 
 use super::super::core::{count, err, guard, type_name, vector, Opts, RResult, Registrar};
@@ -62,6 +62,27 @@ pub(super) fn register(r: &mut Registrar) {
         "final_reward",
         "t.final_reward(s) -> float",
         "the zone (1, 2, 3; 0 outside) of target puck position s",
+    );
+    r.overload("zones", |t: &mut HockeySequential| -> Map {
+        let o = t.rig().options();
+        let floats = |xs: &[f64]| -> Array { xs.iter().map(|x| Dynamic::from_float(*x)).collect() };
+        let mut m = Map::new();
+        m.insert("radii".into(), floats(&o.zones).into());
+        m.insert("depth".into(), Dynamic::from_float(o.zone_depth));
+        m.insert(
+            "sector".into(),
+            floats(&[o.zone_sector.0, o.zone_sector.1]).into(),
+        );
+        m.insert(
+            "target_mass".into(),
+            Dynamic::from_float(o.scene.target_mass),
+        );
+        m
+    });
+    r.doc(
+        "zones",
+        "t.zones() -> #{ radii, depth, sector, target_mass }",
+        "the game's zones: inner radii of zones 1, 2, 3 from the robot base (m), their radial depth (m), the angular sector [from, to] (rad), and the target puck's mass (kg); zone 3 lies beyond one strike's reach",
     );
     let step_policy = |t: &mut HockeySequential, m: Map| -> RResult<LinearGaussian> {
         guard(|| {

@@ -192,20 +192,23 @@ fn constructor<O, T>(
     type_name: &str,
     help: &str,
     tables: &'static [&'static [options::SceneOption<O>]],
+    defaults: fn() -> O,
     build: fn(O) -> crate::Result<T>,
 ) where
-    O: Default + 'static,
+    O: 'static,
     T: Clone + Send + Sync + 'static,
 {
     r.func(
         name,
         &format!("{name}(#{{ options }}) -> {type_name}"),
         help,
-        move |m: Map| -> RResult<T> { guard(|| Ok(build(read_options(&m, name, tables)?)?)) },
+        move |m: Map| -> RResult<T> {
+            guard(|| Ok(build(read_options(&m, name, tables, defaults())?)?))
+        },
     )
-    .with_options(option_docs(tables));
+    .with_options(option_docs(tables, &defaults()));
     r.overload(name, move || -> RResult<T> {
-        guard(|| Ok(build(O::default())?))
+        guard(|| Ok(build(defaults())?))
     });
 }
 
@@ -233,6 +236,7 @@ pub(super) fn register(r: &mut Registrar) {
         "HockeyTarget",
         "robot hockey target shooting: s = [b_x, b_y, d*], theta = the strike DMP's joint goals, final velocities, tau; R = -min|x_t - b| - |d_T - d*|",
         HOCKEY_TARGET,
+        HockeyOptions::default,
         HockeyTarget::new,
     );
     constructor(
@@ -241,6 +245,7 @@ pub(super) fn register(r: &mut Registrar) {
         "HockeySequential",
         "three strikes per game: step context = target puck [x, y], step theta = DMP joint goals, step reward -min|control - target|, final reward = zone 1/2/3 (0 outside); as a Task: the 3 theta stacked",
         HOCKEY_SEQUENTIAL,
+        HockeyOptions::sequential,
         HockeySequential::new,
     );
     constructor(
@@ -249,6 +254,7 @@ pub(super) fn register(r: &mut Registrar) {
         "Tetherball",
         "Barrett WAM tetherball: theta = swing-in goals, hitting goals, hitting tau; R = mean winding speed of the ball about the pole over `window` s after the hit (rad/s), o.direction says which way",
         TETHERBALL,
+        TetherOptions::default,
         Tetherball::new,
     );
 

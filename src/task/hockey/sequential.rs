@@ -38,8 +38,9 @@ pub struct HockeySequential {
 pub const STRIKES: usize = 3;
 
 impl HockeySequential {
-    /// The game with the given options; the demonstration aims at the centre
-    /// of the target puck's start box.
+    /// The game with the given options ([`HockeyOptions::sequential`] are the
+    /// game's defaults); the demonstration aims at the centre of the target
+    /// puck's start box.
     pub fn new(opts: HockeyOptions) -> Result<Self> {
         let aim = Vector2::new(
             0.5 * (SEQUENTIAL_START[0].0 + SEQUENTIAL_START[0].1),
@@ -120,10 +121,11 @@ impl HockeySequential {
         )
     }
 
-    fn check_state(s: &Vector) -> Result<()> {
-        if s.len() != 2 || !s.iter().all(|x| x.is_finite() && x.abs() < 10.0) {
+    fn check_state(&self, s: &Vector) -> Result<()> {
+        let half = self.rig.opts.scene.field_half;
+        if s.len() != 2 || !s.iter().all(|x| x.is_finite() && x.abs() < half) {
             return Err(Error::invalid(format!(
-                "hockey_sequential: a step context is the target puck's position [x, y] on the 20 m field, got {:?}",
+                "hockey_sequential: a step context is the target puck's position [x, y] on the field (|x|, |y| < {half} m), got {:?}",
                 s.as_slice()
             )));
         }
@@ -151,7 +153,7 @@ impl SequentialTask for HockeySequential {
                 STRIKES - 1
             )));
         }
-        Self::check_state(s)?;
+        self.check_state(s)?;
         check_theta(theta, self.step_param_dim(), "hockey_sequential step")?;
         let dmp = self.rig.demo.with_params(theta, &[DmpParam::Goal])?;
         let y0 = Vector2::new(s[0], s[1]);
