@@ -62,7 +62,7 @@ fn bench_tasks(c: &mut Criterion) {
     modpol::host::keep_freed_memory();
     let h = HockeyTarget::new(HockeyOptions::default()).unwrap();
     bench_task(c, "hockey_target", &h, &h.demo_theta());
-    let q = HockeySequential::new(HockeyOptions::default()).unwrap();
+    let q = HockeySequential::new(HockeyOptions::sequential()).unwrap();
     bench_task(c, "hockey_sequential", &q, &q.demo_theta());
     let t = Tetherball::new(TetherOptions::default()).unwrap();
     bench_task(c, "tetherball", &t, &t.demo_theta());
