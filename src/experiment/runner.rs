@@ -26,9 +26,10 @@ use crate::experiment::history::IterationRecord;
 use crate::learn::samples::Samples;
 use crate::learn::{policy_kinds, Batch, Learner, Stats, UpdateContext};
 use crate::math::Vector;
+use crate::policy::per_step::PerStep;
 use crate::policy::{check_policy_dims, Policy, PolicyKinds, TaggedPolicy};
 use crate::rng::{splitmix64, stream, Rng};
-use crate::task::{Outcome, Task};
+use crate::task::{Outcome, SequentialTask, Task};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -237,12 +238,124 @@ fn eval_seed(seed: u64, trial: usize) -> u64 {
     splitmix64(seed ^ 0x00E7_A1E7_A1E7_A1E7) ^ splitmix64(trial as u64)
 }
 
+/// The sequential face of `task` when `policy` is a per-step policy (the
+/// loop then plays decision steps), after checking that they fit; None for an
+/// episodic policy.
+fn sequential_of<'a>(
+    task: &'a dyn Task,
+    policy: &dyn Policy,
+) -> Result<Option<&'a dyn SequentialTask>> {
+    let Some(per_step) = crate::policy::downcast::<PerStep>(policy) else {
+        return Ok(None);
+    };
+    let Some(seq) = task.as_sequential() else {
+        return Err(Error::invalid(format!(
+            "per-step policies play the decision steps of a sequential task, but {} is episodic: use one policy over its θ",
+            task.name()
+        )));
+    };
+    if per_step.horizon() != seq.horizon() {
+        return Err(Error::invalid(format!(
+            "{} has {} decision steps but the per-step policies have {}",
+            task.name(),
+            seq.horizon(),
+            per_step.horizon()
+        )));
+    }
+    check_policy_dims(
+        per_step.step(0)?,
+        seq.step_context_dim(),
+        seq.step_param_dim(),
+        &format!("each step of {}", task.name()),
+    )?;
+    Ok(Some(seq))
+}
+
+/// One decision step as the loop records it: ([s_k, k], θ_k, r_k,
+/// [s_{k+1}, k+1], the step's outcome).
+type StepRow = (Vector, Vector, f64, Vector, Outcome);
+
+/// One sequential episode with per-step policies: for k = 0..K, θ_k from the
+/// policy at [s_k, k] (its mean if `greedy`, a draw otherwise), then the step.
+/// Returns the rows ([s_k, k], θ_k, r_k, [s_{k+1}, k+1], outcome_k); the final
+/// reward R_{K+1} is added to the last row's reward and recorded as the last
+/// outcome's term `final_reward`.
+fn play(
+    seq: &dyn SequentialTask,
+    policy: &dyn Policy,
+    greedy: bool,
+    rng: &mut Rng,
+    what: &str,
+) -> Result<Vec<StepRow>> {
+    let mut s = seq.initial_context(rng);
+    let horizon = seq.horizon();
+    let mut rows = Vec::with_capacity(horizon);
+    for k in 0..horizon {
+        let c = PerStep::context(&s, k);
+        let theta = if greedy {
+            policy.mean(&c)?
+        } else {
+            policy.sample(&c, rng)?
+        };
+        let st = seq
+            .step(k, &s, &theta, rng)
+            .map_err(|err| Error::invalid(format!("{what}, step {k}: {err}")))?;
+        finite_reward(st.reward, &format!("{what}, step {k}"))?;
+        let mut out = st.outcome;
+        out.paths = Vec::new();
+        out.reward = st.reward;
+        rows.push((
+            c,
+            theta,
+            st.reward,
+            PerStep::context(&st.next_context, k + 1),
+            out,
+        ));
+        s = st.next_context;
+    }
+    let fin = finite_reward(seq.final_reward(&s), &format!("{what}, final reward"))?;
+    if let Some(last) = rows.last_mut() {
+        last.2 += fin;
+        last.4.reward += fin;
+        last.4.terms.push(("final_reward".into(), fin));
+    }
+    Ok(rows)
+}
+
 /// The mean return of the policy's mean action over `episodes` contexts drawn
-/// with `stream(seed, 0, e)`; no exploration. Episodes run in parallel.
+/// with `stream(seed, 0, e)`; no exploration. Episodes run in parallel. With
+/// per-step policies on a sequential task, an episode's return is Σ_k r_k +
+/// R_{K+1} of the greedy per-step policies.
 pub fn evaluate(task: &dyn Task, policy: &dyn Policy, episodes: usize, seed: u64) -> Result<f64> {
-    check_dims(task, policy)?;
+    let seq = sequential_of(task, policy)?;
+    if seq.is_none() {
+        check_dims(task, policy)?;
+    }
     if episodes == 0 {
         return Err(Error::invalid("evaluate needs at least one episode"));
+    }
+    if let Some(seq) = seq {
+        let budget = crate::memory::budget();
+        let rewards: Vec<Result<f64>> = (0..episodes)
+            .into_par_iter()
+            .map(|e| {
+                let _budget = crate::memory::budget_scope(budget);
+                let mut rng = stream(seed, 0, e as u64);
+                let rows = play(
+                    seq,
+                    policy,
+                    true,
+                    &mut rng,
+                    &format!("evaluation episode {e}"),
+                )?;
+                Ok(rows.iter().map(|r| r.2).sum())
+            })
+            .collect();
+        let mut sum = 0.0;
+        for r in rewards {
+            sum += r?;
+        }
+        return Ok(sum / episodes as f64);
     }
     // rayon runs the jobs on its workers: each one under the caller's budget.
     let budget = crate::memory::budget();
@@ -292,6 +405,9 @@ fn collect_batch(
     iteration: usize,
     episodes: usize,
 ) -> Result<Batch> {
+    if let Some(seq) = sequential_of(task, policy)? {
+        return collect_sequential(seq, policy, seed, trial, iteration, episodes);
+    }
     let budget = crate::memory::budget();
     let rows: Vec<Result<(Vector, Vector, Outcome)>> = (0..episodes)
         .into_par_iter()
@@ -325,6 +441,63 @@ fn collect_batch(
     Batch::new(Samples::from_rows(&ctx, &th, &r)?, outcomes)
 }
 
+/// One batch of `episodes` rollouts of `policy` on `task` (decision steps of
+/// a sequential task for per-step policies), drawn from the streams of
+/// `seed`'s first trial and iteration, as the learning loop draws them.
+pub fn sample_batch(
+    task: &dyn Task,
+    policy: &dyn Policy,
+    episodes: usize,
+    seed: u64,
+) -> Result<Batch> {
+    if sequential_of(task, policy)?.is_none() {
+        check_dims(task, policy)?;
+    }
+    collect_batch(task, policy, seed, 0, 0, episodes)
+}
+
+/// A sequential iteration's rollouts: `episodes` episodes of K decision steps,
+/// one sample row per step (episode-major), with next contexts and steps.
+fn collect_sequential(
+    seq: &dyn SequentialTask,
+    policy: &dyn Policy,
+    seed: u64,
+    trial: usize,
+    iteration: usize,
+    episodes: usize,
+) -> Result<Batch> {
+    let budget = crate::memory::budget();
+    let played: Vec<Result<Vec<StepRow>>> = (0..episodes)
+        .into_par_iter()
+        .map(|e| {
+            let _budget = crate::memory::budget_scope(budget);
+            let what = format!("trial {trial}, iteration {iteration}, episode {e}");
+            let mut rng = stream(seed, trial as u64, ((iteration as u64) << 32) | e as u64);
+            play(seq, policy, false, &mut rng, &what)
+        })
+        .collect();
+    let mut ctx = Vec::new();
+    let mut th = Vec::new();
+    let mut r = Vec::new();
+    let mut next = Vec::new();
+    let mut steps = Vec::new();
+    let mut outcomes = Vec::new();
+    for rows in played {
+        for (k, (c, t, rk, n, o)) in rows?.into_iter().enumerate() {
+            ctx.push(c);
+            th.push(t);
+            r.push(rk);
+            next.push(n);
+            steps.push(k);
+            outcomes.push(o);
+        }
+    }
+    let cols = ctx.first().map(|c| c.len()).unwrap_or(0);
+    let next = crate::math::Matrix::from_fn(next.len(), cols, |i, j| next[i][j]);
+    let samples = Samples::from_rows(&ctx, &th, &r)?.with_next(next, steps)?;
+    Batch::new(samples, outcomes)
+}
+
 /// Run `trials` independent learning trials of `iterations` updates each.
 ///
 /// Iteration 0 of the curve is the initial policy (0 interactions); point i is
@@ -337,7 +510,12 @@ pub fn learn(
     learner: &dyn Learner,
     o: &LearnOptions,
 ) -> Result<Run> {
-    check_dims(task, policy)?;
+    // Per-step policies on a sequential task play decision steps (an
+    // iteration's x counts episodes, each of K steps); otherwise one θ per
+    // episode.
+    if sequential_of(task, policy)?.is_none() {
+        check_dims(task, policy)?;
+    }
     if o.trials == 0 {
         return Err(Error::invalid("learn needs at least one trial"));
     }

@@ -16,6 +16,7 @@ pub mod crkr;
 pub mod reps;
 pub mod rwr;
 pub mod samples;
+pub mod sequential;
 
 use crate::error::{Error, Result};
 use crate::policy::linear_gaussian::LinearGaussian;
@@ -25,11 +26,13 @@ use crate::task::{Task, TaskModel};
 pub use batch::Batch;
 use serde::{Deserialize, Serialize};
 
-/// The policy kinds the built-in learners use: `linear_gaussian` and `crkr`.
+/// The policy kinds the built-in learners use: `linear_gaussian`, `crkr`
+/// and `per_step` (sequential REPS's one policy per decision step).
 pub fn policy_kinds() -> PolicyKinds {
     PolicyKinds::empty()
         .with::<LinearGaussian>("linear_gaussian")
         .with::<crkr::CrkrPolicy>("crkr")
+        .with::<crate::policy::per_step::PerStep>("per_step")
 }
 
 /// Named numbers describing a learner's last update (e.g. `eta`, `kl`,

@@ -8,6 +8,7 @@
 
 pub mod kinds;
 pub mod linear_gaussian;
+pub mod per_step;
 
 pub use kinds::{PolicyKinds, TaggedPolicy};
 

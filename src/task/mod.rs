@@ -6,6 +6,7 @@
 
 pub mod benchmarks;
 pub mod hockey;
+pub mod lq_chain;
 pub mod tetherball;
 
 use crate::error::{Error, Result};
@@ -176,6 +177,14 @@ pub trait Task: Send + Sync {
     /// The task's decomposition into learnable stages, if it offers one
     /// (model-based learners need it; see [`TaskModel`]).
     fn model(&self) -> Option<&dyn TaskModel> {
+        None
+    }
+
+    /// The task as a sequential one, if it is: the learning loop then plays
+    /// its decision steps with per-step policies
+    /// ([`crate::policy::per_step::PerStep`]) instead of rolling out one θ.
+    /// Default: None (an episodic task only).
+    fn as_sequential(&self) -> Option<&dyn SequentialTask> {
         None
     }
 }

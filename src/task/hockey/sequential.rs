@@ -190,6 +190,9 @@ impl Task for HockeySequential {
     fn name(&self) -> String {
         "hockey_sequential".into()
     }
+    fn as_sequential(&self) -> Option<&dyn SequentialTask> {
+        Some(self)
+    }
     fn context_dim(&self) -> usize {
         2
     }

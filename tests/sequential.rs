@@ -1,0 +1,198 @@
+//! Sequential REPS in the learning loop: on the linear-quadratic chain, whose
+//! optimal sequential policy the Riccati recursion gives, the learned per-step
+//! policies approach the optimal gains and return, the value functions
+//! approach the optimal ones, each step's KL stays at its bound, and the run
+//! is bit-identical at any thread count.
+
+use modpol::experiment::runner::{evaluate, learn, LearnOptions};
+use modpol::learn::sequential::SeqReps;
+use modpol::math::features::Features;
+use modpol::math::{Matrix, Vector};
+use modpol::policy::downcast;
+use modpol::policy::linear_gaussian::{LinearGaussian, WeightedMl};
+use modpol::policy::per_step::PerStep;
+use modpol::task::lq_chain::LqChain;
+
+fn start(chain: &LqChain) -> PerStep {
+    let p = LinearGaussian::from_mean(
+        Vector::zeros(1),
+        Matrix::identity(1, 1) * 0.25,
+        1,
+        Features::Linear,
+    )
+    .unwrap();
+    PerStep::repeated(&p, modpol::task::SequentialTask::horizon(chain)).unwrap()
+}
+
+fn opts(iterations: usize, episodes: usize) -> LearnOptions {
+    LearnOptions {
+        iterations,
+        episodes: Some(episodes),
+        eval_episodes: 200,
+        seed: 11,
+        ..Default::default()
+    }
+}
+
+/// The Riccati policy θ_k = −L_k s_k as per-step policies (no exploration).
+fn riccati_policy(chain: &LqChain) -> PerStep {
+    let steps = chain
+        .optimal_gains()
+        .iter()
+        .map(|l| {
+            LinearGaussian::new(
+                Vector::zeros(1),
+                Matrix::from_element(1, 1, -l),
+                Matrix::identity(1, 1) * 1e-12,
+                1,
+                Features::Linear,
+            )
+            .unwrap()
+        })
+        .collect();
+    PerStep::new(steps).unwrap()
+}
+
+fn learner(epsilon: f64) -> SeqReps {
+    // A variance floor of 1e-8 (std 1e-4) keeps exploration from collapsing
+    // below the precision at which the dual can still tell samples apart.
+    let ml = WeightedMl {
+        min_eig: 1e-8,
+        ..Default::default()
+    };
+    SeqReps::new(epsilon, Some(Features::Quadratic), ml).unwrap()
+}
+
+/// ρ = 0.5, q = 4, K = 3: P = (0.16, 0.2353, 0.4444, 4), gains L = (0.32,
+/// 0.4706, 0.8889), optimal return −P_1/3 = −0.0533. From N(0, 0.25) per
+/// step, 30 updates of 150 episodes (ε = 0.3) learn every gain to within
+/// 1e-3 of Riccati's (measured: 5e-6) and a greedy return within 1e-4 of the
+/// Riccati policy's on the same 2000 contexts; every update's dual converges
+/// with each step's KL at ε to 1e-6 (the dual is solved to 1e-9).
+#[test]
+fn sequential_reps_approaches_the_riccati_optimum_of_the_lq_chain() {
+    let chain = LqChain::new(1, 3, 0.5, 4.0).unwrap();
+    let p0 = start(&chain);
+    let r0 = evaluate(&chain, &p0, 2000, 5).unwrap();
+    let run = learn(&chain, &p0, &learner(0.3), &opts(30, 150)).unwrap();
+    let pol = downcast::<PerStep>(run.policy()).unwrap();
+    let best = evaluate(&chain, &riccati_policy(&chain), 2000, 5).unwrap();
+    let r = evaluate(&chain, pol, 2000, 5).unwrap();
+    assert!(
+        (best - chain.optimal_return()).abs() < 0.003,
+        "Monte Carlo of the optimum: {best}"
+    );
+    assert!(
+        r0 < best - 1.0,
+        "the start is far from the optimum: {r0} vs {best}"
+    );
+    assert!(
+        (r - best).abs() < 1e-4,
+        "greedy return {r} vs the Riccati policy's {best} (start {r0})"
+    );
+    for (k, l) in chain.optimal_gains().iter().enumerate() {
+        let learned = -pol.step(k).unwrap().gain()[(0, 0)];
+        assert!(
+            (learned - l).abs() < 1e-3,
+            "step {k}: gain {learned} vs Riccati {l}"
+        );
+    }
+    for (it, st) in run.stats[0].iter().enumerate() {
+        let get = |n: &str| st.iter().find(|(k, _)| k == n).unwrap().1;
+        assert_eq!(get("converged"), 1.0, "iteration {it}: {st:?}");
+        for k in 1..=3 {
+            let kl = get(&format!("kl{k}"));
+            assert!((kl - 0.3).abs() < 1e-6, "iteration {it}, step {k}: KL {kl}");
+        }
+    }
+}
+
+/// The value functions V_k(s) = v_kᵀ[s, s²] learned in the last update: their
+/// curvature approaches the optimal −P_k (the policy is near-optimal and its
+/// exploration small by then).
+#[test]
+fn the_value_functions_approach_the_optimal_ones() {
+    let chain = LqChain::new(1, 3, 0.5, 4.0).unwrap();
+    let p0 = start(&chain);
+    let mut learner = SeqReps::new(0.5, Some(Features::Quadratic), WeightedMl::default()).unwrap();
+    let run = learn(&chain, &p0, &learner, &opts(40, 150)).unwrap();
+    // One more update from the learned policy, to read its value functions
+    // (the loop's learners are copies).
+    let pol = downcast::<PerStep>(run.policy()).unwrap().clone();
+    let p = chain.riccati();
+    let samples = modpol::experiment::runner::sample_batch(&chain, &pol, 400, 3)
+        .unwrap()
+        .samples;
+    learner.update_per_step(&pol, &samples).unwrap();
+    for (k, v) in learner.value_weights().iter().enumerate() {
+        let curvature = v[1];
+        assert!(
+            (curvature + p[k]).abs() < 0.15 * p[k],
+            "V_{}: s² coefficient {curvature} vs −P = {}",
+            k + 1,
+            -p[k]
+        );
+    }
+}
+
+/// Same seed, 1 or 2 threads: bit-identical curves and policies.
+#[test]
+fn a_sequential_run_is_bit_identical_at_any_thread_count() {
+    let chain = LqChain::new(2, 3, 0.5, 4.0).unwrap();
+    let p = LinearGaussian::from_mean(
+        Vector::zeros(2),
+        Matrix::identity(2, 2) * 0.25,
+        2,
+        Features::Linear,
+    )
+    .unwrap();
+    let p0 = PerStep::repeated(&p, 3).unwrap();
+    let learner = SeqReps::new(0.5, None, WeightedMl::default()).unwrap();
+    let run_in = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| learn(&chain, &p0, &learner, &opts(5, 40)).unwrap())
+    };
+    let a = run_in(1);
+    let b = run_in(2);
+    assert_eq!(a.curve, b.curve);
+    assert!(a.policies[0].to_json().unwrap() == b.policies[0].to_json().unwrap());
+}
+
+/// Per-step policies on an episodic task, a wrong horizon, and an episodic
+/// policy handed to seq_reps are clear errors.
+#[test]
+fn mismatched_policies_and_tasks_are_clear_errors() {
+    let chain = LqChain::new(1, 3, 0.5, 4.0).unwrap();
+    let learner = SeqReps::new(0.5, None, WeightedMl::default()).unwrap();
+    let p = LinearGaussian::from_mean(
+        Vector::zeros(1),
+        Matrix::identity(1, 1),
+        1,
+        Features::Linear,
+    )
+    .unwrap();
+    let two = PerStep::repeated(&p, 2).unwrap();
+    let e = learn(&chain, &two, &learner, &opts(1, 10))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("3 decision steps") && e.contains("2"), "{e}");
+    let stacked = LinearGaussian::from_mean(
+        Vector::zeros(3),
+        Matrix::identity(3, 3),
+        1,
+        Features::Linear,
+    )
+    .unwrap();
+    let e = learn(&chain, &stacked, &learner, &opts(1, 10))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("per_step"), "{e}");
+    let bench = modpol::task::benchmarks::Benchmark::sphere(1, 0, 0.0).unwrap();
+    let one = PerStep::repeated(&p, 1).unwrap();
+    let e = evaluate(&bench, &one, 5, 0).unwrap_err().to_string();
+    assert!(e.contains("episodic"), "{e}");
+    assert!(SeqReps::new(0.0, None, WeightedMl::default()).is_err());
+}
