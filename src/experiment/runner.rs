@@ -29,6 +29,7 @@ use crate::math::Vector;
 use crate::policy::per_step::PerStep;
 use crate::policy::{check_policy_dims, Policy, PolicyKinds, TaggedPolicy};
 use crate::rng::{splitmix64, stream, Rng};
+use crate::task::play::{play, Episode};
 use crate::task::{Outcome, SequentialTask, Task};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -272,54 +273,34 @@ fn sequential_of<'a>(
 }
 
 /// One decision step as the loop records it: ([s_k, k], θ_k, r_k,
-/// [s_{k+1}, k+1], the step's outcome).
+/// [s_{k+1}, k+1], the step's outcome without paths); the final reward
+/// R_{K+1} is added to the last step's reward and recorded as the last
+/// outcome's term `final_reward`.
 type StepRow = (Vector, Vector, f64, Vector, Outcome);
 
-/// One sequential episode with per-step policies: for k = 0..K, θ_k from the
-/// policy at [s_k, k] (its mean if `greedy`, a draw otherwise), then the step.
-/// Returns the rows ([s_k, k], θ_k, r_k, [s_{k+1}, k+1], outcome_k); the final
-/// reward R_{K+1} is added to the last row's reward and recorded as the last
-/// outcome's term `final_reward`.
-fn play(
-    seq: &dyn SequentialTask,
-    policy: &dyn Policy,
-    greedy: bool,
-    rng: &mut Rng,
-    what: &str,
-) -> Result<Vec<StepRow>> {
-    let mut s = seq.initial_context(rng);
-    let horizon = seq.horizon();
-    let mut rows = Vec::with_capacity(horizon);
-    for k in 0..horizon {
-        let c = PerStep::context(&s, k);
-        let theta = if greedy {
-            policy.mean(&c)?
-        } else {
-            policy.sample(&c, rng)?
-        };
-        let st = seq
-            .step(k, &s, &theta, rng)
-            .map_err(|err| Error::invalid(format!("{what}, step {k}: {err}")))?;
-        finite_reward(st.reward, &format!("{what}, step {k}"))?;
-        let mut out = st.outcome;
-        out.paths = Vec::new();
-        out.reward = st.reward;
-        rows.push((
-            c,
-            theta,
-            st.reward,
-            PerStep::context(&st.next_context, k + 1),
-            out,
-        ));
-        s = st.next_context;
-    }
-    let fin = finite_reward(seq.final_reward(&s), &format!("{what}, final reward"))?;
-    if let Some(last) = rows.last_mut() {
-        last.2 += fin;
-        last.4.reward += fin;
-        last.4.terms.push(("final_reward".into(), fin));
-    }
-    Ok(rows)
+fn step_rows(ep: Episode) -> Vec<StepRow> {
+    let k_last = ep.steps.len().saturating_sub(1);
+    ep.steps
+        .into_iter()
+        .enumerate()
+        .map(|(k, st)| {
+            let mut out = st.outcome;
+            out.paths = Vec::new();
+            let mut r = st.reward;
+            if k == k_last {
+                r += ep.final_reward;
+                out.terms.push(("final_reward".into(), ep.final_reward));
+            }
+            out.reward = r;
+            (
+                PerStep::context(&st.context, k),
+                st.theta,
+                r,
+                PerStep::context(&st.next_context, k + 1),
+                out,
+            )
+        })
+        .collect()
 }
 
 /// The mean return of the policy's mean action over `episodes` contexts drawn
@@ -348,7 +329,7 @@ pub fn evaluate(task: &dyn Task, policy: &dyn Policy, episodes: usize, seed: u64
                     &mut rng,
                     &format!("evaluation episode {e}"),
                 )?;
-                Ok(rows.iter().map(|r| r.2).sum())
+                Ok(rows.total())
             })
             .collect();
         let mut sum = 0.0;
@@ -473,7 +454,7 @@ fn collect_sequential(
             let _budget = crate::memory::budget_scope(budget);
             let what = format!("trial {trial}, iteration {iteration}, episode {e}");
             let mut rng = stream(seed, trial as u64, ((iteration as u64) << 32) | e as u64);
-            play(seq, policy, false, &mut rng, &what)
+            play(seq, policy, false, &mut rng, &what).map(step_rows)
         })
         .collect();
     let mut ctx = Vec::new();

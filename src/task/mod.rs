@@ -7,6 +7,7 @@
 pub mod benchmarks;
 pub mod hockey;
 pub mod lq_chain;
+pub mod play;
 pub mod tetherball;
 
 use crate::error::{Error, Result};
@@ -215,4 +216,14 @@ pub trait SequentialTask: Send + Sync {
     fn step(&self, k: usize, s: &Vector, theta: &Vector, rng: &mut Rng) -> Result<StepOutcome>;
     /// The final reward R_{K+1} of the state reached after the last step.
     fn final_reward(&self, s: &Vector) -> f64;
+    /// [`SequentialTask::initial_context`] for a task that can fail to draw
+    /// one (a script closure): the learning loop calls this one.
+    fn try_initial_context(&self, rng: &mut Rng) -> Result<Vector> {
+        Ok(self.initial_context(rng))
+    }
+    /// [`SequentialTask::final_reward`] for a task whose final reward can fail
+    /// (a script closure): the learning loop calls this one.
+    fn try_final_reward(&self, s: &Vector) -> Result<f64> {
+        Ok(self.final_reward(s))
+    }
 }

@@ -17,13 +17,15 @@
 use super::super::core::{
     err, guard, type_name, vector, with_thread_rng, Opts, RResult, Registrar, ScriptEnv,
 };
+use super::defined_seq::{script_seq_task, ScriptSeqSpec, ScriptSeqTask};
 use super::outcome::outcome_of;
 use crate::math::Vector;
 use crate::rng::Rng;
 use crate::task::benchmarks::Benchmark;
+use crate::task::lq_chain::LqChain;
 use crate::task::{Outcome, Task};
 use rand::RngCore;
-use rhai::{Dynamic, Engine, FnPtr, Map, NativeCallContext, AST};
+use rhai::{Array, Dynamic, Engine, FnPtr, Map, NativeCallContext, AST};
 use std::sync::Arc;
 
 /// A task as a script value: built in (any Rust [`Task`]) or defined by closures.
@@ -35,6 +37,8 @@ pub enum TaskValue {
     Bench(Arc<Benchmark>),
     /// A task defined in the script with `task(#{ ... })`.
     Script(ScriptTaskSpec),
+    /// A sequential task defined in the script with `sequential_task(#{ ... })`.
+    Sequential(ScriptSeqSpec),
 }
 
 /// The parts of a script-defined task.
@@ -156,6 +160,14 @@ pub(crate) fn with_task<R>(
             };
             f(&st)
         }
+        TaskValue::Sequential(spec) => {
+            let st = ScriptSeqTask {
+                engine,
+                ast: env.current_ast(),
+                spec: spec.clone(),
+            };
+            f(&st)
+        }
     }
 }
 
@@ -250,11 +262,57 @@ fn bench_of(t: &TaskValue) -> RResult<Arc<Benchmark>> {
 /// Register this domain's functions.
 pub(super) fn register(r: &mut Registrar) {
     r.ty::<TaskValue>("Task");
+    r.ty::<LqChain>("LqChain").task_type::<LqChain>("LqChain");
     r.func(
         "task",
         "task(#{ name, context_dim, param_dim, context: || [...], reward: |s, theta| ... }) -> Task",
         "a task defined by closures; the context closure may use rand()/randn() (reproducible per episode)",
         |m: Map| -> RResult<TaskValue> { guard(|| script_task(&m)) },
+    );
+    r.func(
+        "sequential_task",
+        "sequential_task(#{ name, horizon, context_dim, param_dim, initial_context: || [...], step: |k, s, theta| #{ reward, next }, final_reward: |s| ... }) -> Task",
+        "a sequential task of `horizon` decision steps defined by closures (k counts from 0; context_dim and param_dim are one step's); learn it with per-step policies and seq_reps(), or as an episodic task with the steps' θ stacked",
+        |m: Map| -> RResult<TaskValue> { guard(|| Ok(TaskValue::Sequential(script_seq_task(&m)?))) },
+    );
+    r.func(
+        "lq_chain",
+        "lq_chain(#{ dim, horizon, rho, q }) -> LqChain",
+        "benchmark sequential task with a known optimum: s_{k+1} = s_k + θ_k, r_k = −rho‖θ_k‖², R_{K+1} = −q‖s_{K+1}‖², s_1 ~ U[−1,1]^dim (defaults 1, 3, 0.5, 4); t.optimal_return() and t.optimal_gains() from the Riccati recursion",
+        |m: Map| -> RResult<LqChain> {
+            guard(|| {
+                let o = Opts::new(&m, "lq_chain", &["dim", "horizon", "rho", "q"])?;
+                Ok(LqChain::new(
+                    o.usize("dim", 1)?,
+                    o.usize("horizon", 3)?,
+                    o.f64("rho", 0.5)?,
+                    o.f64("q", 4.0)?,
+                )?)
+            })
+        },
+    );
+    r.func(
+        "lq_chain",
+        "lq_chain() -> LqChain",
+        "the LQ chain with default options (1-D, 3 steps, rho 0.5, q 4)",
+        || -> RResult<LqChain> { guard(|| Ok(LqChain::new(1, 3, 0.5, 4.0)?)) },
+    );
+    r.func(
+        "optimal_return",
+        "t.optimal_return() -> float",
+        "the LQ chain's optimal expected return −P_1 dim / 3 (Riccati)",
+        |t: &mut LqChain| -> f64 { t.optimal_return() },
+    );
+    r.func(
+        "optimal_gains",
+        "t.optimal_gains() -> array",
+        "the LQ chain's optimal gains L_k (θ*_k = −L_k s_k), one per step",
+        |t: &mut LqChain| -> Array {
+            t.optimal_gains()
+                .into_iter()
+                .map(Dynamic::from_float)
+                .collect()
+        },
     );
     for (name, help) in [
         ("contextual_quadratic", "benchmark: s ~ U[−1,1]^d, R = −(θ − b − Ms)ᵀH(θ − b − Ms), optimum 0 (defaults d = 3, n = 10)"),
@@ -290,6 +348,7 @@ pub(super) fn register(r: &mut Registrar) {
                 TaskValue::Native(n) => n.name(),
                 TaskValue::Bench(b) => b.name(),
                 TaskValue::Script(s) => s.name.clone(),
+                TaskValue::Sequential(s) => s.name.clone(),
             }
         },
     );
@@ -302,6 +361,7 @@ pub(super) fn register(r: &mut Registrar) {
                 TaskValue::Native(n) => n.context_dim() as i64,
                 TaskValue::Bench(b) => b.context_dim() as i64,
                 TaskValue::Script(s) => s.context_dim as i64,
+                TaskValue::Sequential(s) => s.context_dim as i64,
             }
         },
     );
@@ -314,6 +374,7 @@ pub(super) fn register(r: &mut Registrar) {
                 TaskValue::Native(n) => n.param_dim() as i64,
                 TaskValue::Bench(b) => b.param_dim() as i64,
                 TaskValue::Script(s) => s.param_dim as i64,
+                TaskValue::Sequential(s) => s.stacked_dim() as i64,
             }
         },
     );

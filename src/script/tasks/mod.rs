@@ -3,6 +3,8 @@
 //! - `defined.rs`: tasks a script defines with closures (`task(#{ ... })`) and
 //!   the built-in benchmarks, as one `Task` value, and how `learn`/`evaluate`
 //!   accept any task (also a registered Rust one);
+//! - `defined_seq.rs`: sequential tasks a script defines with closures
+//!   (`sequential_task(#{ ... })`) and the LQ chain benchmark;
 //! - `simulated.rs`: the robot tasks (`hockey_target`, `hockey_sequential`,
 //!   `tetherball`) and the methods every simulated task has;
 //! - `options.rs`: their scene options, each declared once in a table (key,
@@ -11,6 +13,7 @@
 //! - `outcome.rs`: a rollout's outcome as a map and back.
 
 mod defined;
+mod defined_seq;
 mod options;
 mod outcome;
 mod sequential;
