@@ -22,6 +22,7 @@ mod printing;
 pub mod promp;
 pub mod registrar_ext;
 pub mod robot;
+pub mod sequence;
 pub mod sweep;
 pub mod tasks;
 pub mod trajectory;
@@ -469,6 +470,7 @@ fn register_all(r: &mut Registrar) {
     trajectory::register(r);
     dmp::register(r);
     promp::register(r);
+    sequence::register(r);
     robot::register(r);
     learn::register(r);
     tasks::register(r);

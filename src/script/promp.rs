@@ -5,6 +5,7 @@
 //! converted here, the work happens in `primitives::promp*`.
 
 mod controller;
+mod handover;
 mod plot;
 
 use super::core::{
@@ -225,6 +226,53 @@ fn activation_values(
 
 fn promps(d: &Dynamic, what: &str) -> RResult<Vec<ProMp>> {
     array_of::<ProMp>(d, what, "ProMP")
+}
+
+/// `blend` on the grid of `o` (`times`, or `steps` over the first ProMP's
+/// duration); shared with `handover` (promp/handover.rs), whose options map
+/// names the function in the errors.
+fn blend_impl(
+    ctx: &NativeCallContext,
+    ps: &Dynamic,
+    acts: &Dynamic,
+    o: &Opts,
+) -> RResult<TrajDist> {
+    let f = o.func();
+    let ps = promps(ps, &format!("{f}: ProMPs"))?;
+    let acts = acts.clone().try_cast::<Array>().ok_or_else(|| {
+        err(format!(
+            "{f}: activations must be an array, got {}",
+            type_name(acts)
+        ))
+    })?;
+    if o.has("times") && o.has("steps") {
+        return Err(err(format!(
+            "{f}: give either `times` (the grid itself) or `steps` (a grid of steps + 1 times over the first ProMP's duration), not both"
+        )));
+    }
+    let times = match o.get("times") {
+        Some(d) => times_of(d, &format!("{f}: option `times`"))?,
+        None => {
+            let p0 = ps
+                .first()
+                .ok_or_else(|| err(format!("{f} needs at least one ProMP, got none")))?;
+            let steps = o.usize("steps", 100)?;
+            // The distribution keeps a mean and a covariance per time.
+            let dof = p0.dof();
+            crate::memory::check(
+                &format!("{f}(..., #{{ steps }})"),
+                &[steps.saturating_add(1), dof.saturating_mul(dof + 1)],
+                8,
+            )?;
+            p0.default_times(steps)
+        }
+    };
+    let vals = acts
+        .iter()
+        .enumerate()
+        .map(|(i, a)| activation_values(ctx, a, &times, i))
+        .collect::<RResult<Vec<_>>>()?;
+    Ok(blend(&ps, &vals, &times)?)
 }
 
 /// Register the ProMP domain.
@@ -618,48 +666,6 @@ pub fn register(r: &mut Registrar) {
         |ps: Dynamic| -> RResult<ProMp> { guard(|| stack_impl(&ps, &Opts::empty("stack"))) },
     );
 
-    fn blend_impl(
-        ctx: &NativeCallContext,
-        ps: &Dynamic,
-        acts: &Dynamic,
-        o: &Opts,
-    ) -> RResult<TrajDist> {
-        let ps = promps(ps, "blend: ProMPs")?;
-        let acts = acts.clone().try_cast::<Array>().ok_or_else(|| {
-            err(format!(
-                "blend: activations must be an array, got {}",
-                type_name(acts)
-            ))
-        })?;
-        if o.has("times") && o.has("steps") {
-            return Err(err(
-                "blend: give either `times` (the grid itself) or `steps` (a grid of steps + 1 times over the first ProMP's duration), not both",
-            ));
-        }
-        let times = match o.get("times") {
-            Some(d) => times_of(d, "blend: option `times`")?,
-            None => {
-                let p0 = ps
-                    .first()
-                    .ok_or_else(|| err("blend needs at least one ProMP, got none"))?;
-                let steps = o.usize("steps", 100)?;
-                // The distribution keeps a mean and a covariance per time.
-                let dof = p0.dof();
-                crate::memory::check(
-                    "blend(..., #{ steps })",
-                    &[steps.saturating_add(1), dof.saturating_mul(dof + 1)],
-                    8,
-                )?;
-                p0.default_times(steps)
-            }
-        };
-        let vals = acts
-            .iter()
-            .enumerate()
-            .map(|(i, a)| activation_values(ctx, a, &times, i))
-            .collect::<RResult<Vec<_>>>()?;
-        Ok(blend(&ps, &vals, &times)?)
-    }
     r.func(
         "blend",
         "blend([p, q, ...], [a1, a2, ...], #{ times | steps }) -> TrajDist",
@@ -732,5 +738,6 @@ pub fn register(r: &mut Registrar) {
     );
 
     controller::register(r);
+    handover::register(r);
     plot::register(r);
 }
