@@ -196,3 +196,76 @@ fn mismatched_policies_and_tasks_are_clear_errors() {
     assert!(e.contains("episodic"), "{e}");
     assert!(SeqReps::new(0.0, None, WeightedMl::default()).is_err());
 }
+
+// ------------------------------------------------------------ scripts ----
+
+fn eval(src: &str) -> Result<rhai::Dynamic, modpol::ScriptError> {
+    modpol::Runtime::new().eval(src)
+}
+
+/// The LQ chain written as a script's sequential_task learns like the
+/// built-in one: the same optimum from the same Riccati numbers, reached by
+/// seq_reps from one step policy copied per step; `play` gives K + 1
+/// contexts and a total equal to the rewards plus the final reward.
+#[test]
+fn a_script_sequential_task_is_learned_by_seq_reps() {
+    let v = eval(
+        r#"
+        let t = sequential_task(#{ name: "chain", horizon: 3, context_dim: 1, param_dim: 1,
+            initial_context: || [rand() * 2.0 - 1.0],
+            step: |k, s, theta| #{ reward: -0.5 * theta[0] * theta[0], next: [s[0] + theta[0]] },
+            final_reward: |s| -4.0 * s[0] * s[0] });
+        let p = linear_gaussian(#{ mean: [0.0], std: 0.5, context_dim: 1, features: "linear" });
+        let g = play(t, p, #{ seed: 1 });
+        let check = g.contexts.len() == 4 && (g.total - (g.rewards[0] + g.rewards[1] + g.rewards[2] + g.final_reward)).abs() < 1e-12;
+        let run = learn(t, p, seq_reps(#{ epsilon: 0.3, features: "quadratic", min_eig: 1e-8 }),
+                        #{ iterations: 25, episodes: 150, seed: 11, eval_episodes: 50 });
+        let chain = lq_chain();
+        let gains = run.policy.steps().map(|q| -q.gain().get(0, 0));
+        let riccati = per_step(chain.optimal_gains().map(|l| linear_gaussian(#{ mean: [0.0], std: 1e-6, context_dim: 1, features: "linear", gain: [[-l]] })));
+        [check, evaluate(t, run.policy, #{ episodes: 500, seed: 2 }), evaluate(t, riccati, #{ episodes: 500, seed: 2 }),
+         gains, chain.optimal_gains(), evaluate(t, p, #{ episodes: 500, seed: 2 }), run.policy.horizon()]
+        "#,
+    )
+    .unwrap();
+    let a = v.into_typed_array::<rhai::Dynamic>().unwrap();
+    assert!(a[0].as_bool().unwrap(), "play's shape");
+    let learned = a[1].as_float().unwrap();
+    let best = a[2].as_float().unwrap();
+    let start = a[5].as_float().unwrap();
+    // 500 evaluation contexts: the Monte Carlo error of E[s²] is 1.3 %, so
+    // compare within 5 % of the optimum (the start is 20× worse).
+    assert!(
+        (learned - best).abs() < 0.05 * best.abs(),
+        "{learned} vs {best} (start {start})"
+    );
+    assert!(start < 10.0 * best);
+    let gains: Vec<f64> = a[3].clone().into_typed_array::<f64>().unwrap();
+    let opt: Vec<f64> = a[4].clone().into_typed_array::<f64>().unwrap();
+    for (g, o) in gains.iter().zip(&opt) {
+        assert!((g - o).abs() < 1e-3, "gains {gains:?} vs Riccati {opt:?}");
+    }
+    assert_eq!(a[6].as_int().unwrap(), 3);
+}
+
+/// Bad sequential tasks and policies are script errors that say what was
+/// expected, with the script position.
+#[test]
+fn bad_sequential_scripts_are_clear_errors() {
+    let cases = [
+        ("sequential_task(#{ horizon: 3, context_dim: 1, param_dim: 1, step: |k, s, t| #{ reward: 0, next: s } })", "initial_context"),
+        ("sequential_task(#{ horizon: 0, context_dim: 1, param_dim: 1, initial_context: || [0.0], step: |k, s, t| 0 })", "at least 1"),
+        ("sequential_task(#{ horizon: 2, context_dim: 1, param_dim: 1, initial_context: || [0.0], step: |k, s, t| 0, colour: 1 })", "colour"),
+        ("let t = sequential_task(#{ horizon: 2, context_dim: 1, param_dim: 1, initial_context: || [0.0], step: |k, s, t| 5 }); play(t, linear_gaussian(#{ mean: [0.0], context_dim: 1 }))", "#{ reward, next }"),
+        ("let t = sequential_task(#{ horizon: 2, context_dim: 1, param_dim: 1, initial_context: || [0.0], step: |k, s, t| #{ reward: 1.0, next: [0.0, 1.0] } }); play(t, linear_gaussian(#{ mean: [0.0], context_dim: 1 }))", "context_dim"),
+        ("let t = lq_chain(); learn(t, [linear_gaussian(#{ mean: [0.0], context_dim: 1 })], seq_reps(), #{ iterations: 1 })", "3 decision steps"),
+        ("let t = lq_chain(); learn(t, linear_gaussian(#{ mean: [0.0, 0.0, 0.0], context_dim: 1 }), seq_reps(), #{ iterations: 1 })", "per_step"),
+        ("play(sphere(#{ dim: 1 }), linear_gaussian(#{ mean: [0.0] }))", "not a sequential task"),
+        ("seq_reps(#{ epsilon: -1 })", "epsilon"),
+    ];
+    for (src, want) in cases {
+        let e = eval(src).expect_err(src);
+        assert!(e.message.contains(want), "{src}: {}", e.message);
+        assert!(e.line.is_some(), "{src}: no position in {e:?}");
+    }
+}

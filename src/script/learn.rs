@@ -4,6 +4,7 @@
 //! they take are in `script::tasks`.
 
 mod run;
+mod sequential;
 
 pub use run::RunValue;
 
@@ -25,7 +26,7 @@ use rhai::{Dynamic, ImmutableString, Map};
 
 // ------------------------------------------------------------- policies ----
 
-fn features_arg(d: &Dynamic, what: &str) -> RResult<Features> {
+pub(super) fn features_arg(d: &Dynamic, what: &str) -> RResult<Features> {
     if let Some(f) = d.clone().try_cast::<Features>() {
         return Ok(f);
     }
@@ -48,6 +49,9 @@ fn linear_gaussian(m: &Map) -> RResult<LinearGaussian> {
         .vector_opt("mean")?
         .ok_or_else(|| err("linear_gaussian: option `mean` (the offset a) is required"))?;
     let n = mean.len();
+    // The policy holds Σ and its Cholesky factor, n × n each (and a copy while
+    // it is built): refuse a size the memory cannot hold before allocating.
+    crate::memory::check("linear_gaussian(mean)", &[n, n, 3], 8)?;
     let context_dim = o.usize("context_dim", 0)?;
     let features = match o.get("features") {
         Some(d) => features_arg(d, "linear_gaussian: option `features`")?,
@@ -138,7 +142,7 @@ fn samples_from(contexts: &Dynamic, params: &Dynamic, returns: &Dynamic) -> RRes
 #[derive(Clone)]
 pub struct LearnerValue(pub Box<dyn Learner>);
 
-fn ml_opts(o: &Opts) -> RResult<WeightedMl> {
+pub(super) fn ml_opts(o: &Opts) -> RResult<WeightedMl> {
     let d = WeightedMl::default();
     Ok(WeightedMl {
         ridge: o.f64("ridge", d.ridge)?,
@@ -204,6 +208,7 @@ pub fn register(r: &mut Registrar) {
     register_policy(r);
     register_learners(r);
     run::register(r);
+    sequential::register(r);
 }
 
 fn register_features(r: &mut Registrar) {

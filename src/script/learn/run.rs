@@ -6,7 +6,8 @@
 
 use super::super::core::{err, guard, Opts, RResult, Registrar, ScriptEnv};
 use super::super::tasks::{task_arg, with_task};
-use super::{policy_arg, policy_value, stats_map, LearnerValue};
+use super::sequential::policy_for;
+use super::{policy_value, stats_map, LearnerValue};
 use crate::experiment::history::IterationRecord;
 use crate::experiment::runner::{evaluate, learn, LearnOptions, Run};
 use crate::sandbox::Access;
@@ -71,13 +72,13 @@ fn do_learn(
     m: Map,
 ) -> RResult<RunValue> {
     let task = task_arg(env, &t)?;
-    let policy = policy_arg(env, &p, "learn: the policy")?;
     let learner = l.try_cast::<LearnerValue>().ok_or_else(|| {
-        err("learn: the third argument must be a learner (reps(), crkr(), rwr(), cmaes())")
+        err("learn: the third argument must be a learner (reps(), seq_reps(), crkr(), rwr(), cmaes())")
     })?;
     let o = learn_opts(&m, env)?;
-    let run = with_task(ctx.engine(), env, &task, |tk| {
-        learn(tk, policy.as_ref(), learner.0.as_ref(), &o)
+    let run = with_task(ctx.engine(), env, &task, |tk| -> RResult<Run> {
+        let policy = policy_for(env, &p, tk, "learn: the policy")?;
+        Ok(learn(tk, policy.as_ref(), learner.0.as_ref(), &o)?)
     })?;
     Ok(RunValue(Arc::new(run)))
 }
@@ -90,14 +91,14 @@ fn do_evaluate(
     m: Map,
 ) -> RResult<f64> {
     let task = task_arg(env, &t)?;
-    let policy = policy_arg(env, &p, "evaluate: the policy")?;
     let o = Opts::new(&m, "evaluate", &["episodes", "seed"])?;
     let episodes = o.usize("episodes", 100)?;
     crate::memory::check("evaluate(episodes)", &[episodes, 64], 8)?;
     let seed = env.seed_from(&o, "seed")?;
-    Ok(with_task(ctx.engine(), env, &task, |tk| {
-        evaluate(tk, policy.as_ref(), episodes, seed)
-    })?)
+    with_task(ctx.engine(), env, &task, |tk| -> RResult<f64> {
+        let policy = policy_for(env, &p, tk, "evaluate: the policy")?;
+        Ok(evaluate(tk, policy.as_ref(), episodes, seed)?)
+    })
 }
 
 /// An iteration's record as a script map (keys: iteration, interactions,
@@ -139,7 +140,7 @@ pub(super) fn register(r: &mut Registrar) {
     r.func(
         "learn",
         "learn(task, policy, learner, #{ iterations, episodes, trials, seed, checkpoint, eval_episodes, label }) -> Run",
-        "run the learning loop (trials and episodes in parallel, bit-identical at any thread count); resumes from checkpoint",
+        "run the learning loop (trials and episodes in parallel, bit-identical at any thread count); resumes from checkpoint; on a sequential task with per-step policies ([p1, ..], a PerStep, or one step policy copied) an episode is K decision steps and the curve's x counts episodes",
         move |ctx: NativeCallContext, t: Dynamic, p: Dynamic, l: Dynamic, m: Map| -> RResult<RunValue> {
             guard(|| do_learn(&ctx, &env, t, p, l, m))
         },

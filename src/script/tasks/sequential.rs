@@ -1,8 +1,8 @@
 //! The sequential hockey game's own methods: `horizon`, `step`,
-//! `final_reward`, `zones`, `initial_step_policy` and `play` (one game of three strikes
-//! with a per-step policy).
+//! `final_reward`, `zones` and `initial_step_policy` (a game is played by the
+//! generic `play` of `script::learn::sequential`).
 
-use super::super::core::{count, err, guard, type_name, vector, Opts, RResult, Registrar};
+use super::super::core::{count, err, guard, vector, Opts, RResult, Registrar};
 use super::outcome::outcome_to_map;
 use super::simulated::std_of;
 use crate::policy::linear_gaussian::LinearGaussian;
@@ -98,67 +98,6 @@ pub(super) fn register(r: &mut Registrar) {
     r.doc(
         "initial_step_policy",
         "t.initial_step_policy(#{ std: 0.05 }) -> LinearGaussian",
-        "per-strike policy N(demo joint goals, std^2 I) over a 2-D context (for t.play; no sequential learner exists yet)",
-    );
-    let env_play = r.env();
-    let play = move |t: &mut HockeySequential, pol: Dynamic, m: Map| -> RResult<Map> {
-        guard(|| {
-            let o = Opts::new(&m, "play", &["seed"])?;
-            let pol = pol.clone().try_cast::<LinearGaussian>().ok_or_else(|| {
-                err(format!(
-                    "play: expected a LinearGaussian per-step policy, got {}",
-                    type_name(&pol)
-                ))
-            })?;
-            let mut rng = crate::rng::from_seed(env_play.seed_from(&o, "seed")?);
-            let g = t.play(&pol, &mut rng)?;
-            let mut out = Map::new();
-            let ret: f64 = g.rewards.iter().sum::<f64>() + g.final_reward;
-            out.insert(
-                "contexts".into(),
-                g.contexts
-                    .into_iter()
-                    .map(Dynamic::from)
-                    .collect::<Array>()
-                    .into(),
-            );
-            out.insert(
-                "thetas".into(),
-                g.thetas
-                    .into_iter()
-                    .map(Dynamic::from)
-                    .collect::<Array>()
-                    .into(),
-            );
-            out.insert(
-                "rewards".into(),
-                g.rewards
-                    .into_iter()
-                    .map(Dynamic::from_float)
-                    .collect::<Array>()
-                    .into(),
-            );
-            out.insert("final_reward".into(), Dynamic::from_float(g.final_reward));
-            out.insert("total".into(), Dynamic::from_float(ret));
-            out.insert(
-                "outcomes".into(),
-                g.outcomes
-                    .iter()
-                    .map(|o| Dynamic::from(outcome_to_map(o)))
-                    .collect::<Array>()
-                    .into(),
-            );
-            Ok(out)
-        })
-    };
-    r.overload("play", play.clone());
-    r.overload(
-        "play",
-        move |t: &mut HockeySequential, pol: Dynamic| -> RResult<Map> { play(t, pol, Map::new()) },
-    );
-    r.doc(
-        "play",
-        "t.play(step_policy, #{ seed }) -> #{ contexts, thetas, rewards, final_reward, total, outcomes }",
-        "one game of three strikes with theta_k drawn from the per-step policy at context s_k",
+        "per-strike policy N(demo joint goals, std^2 I) over a 2-D context (for play and seq_reps, which copies it per strike)",
     );
 }

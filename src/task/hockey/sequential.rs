@@ -7,6 +7,7 @@ use crate::error::{Error, Result};
 use crate::math::features::Features;
 use crate::math::Vector;
 use crate::policy::linear_gaussian::LinearGaussian;
+use crate::policy::per_step::PerStep;
 use crate::primitives::dmp::DmpParam;
 use crate::rng::Rng;
 use crate::task::{Outcome, SequentialTask, StepOutcome, Task};
@@ -85,8 +86,10 @@ impl HockeySequential {
             .exploration(self.demo_step_theta(), &[DmpParam::Goal], std, 2)
     }
 
-    /// Play one game: at each step draw θ_k ~ π(θ|s_k) and strike. Returns the
-    /// contexts s_1..s_K, s_{K+1}, the θ_k, the step rewards and the final reward.
+    /// Play one game: at each step draw θ_k ~ π(θ|s_k) and strike (the
+    /// generic [`crate::task::play::play`] with the policy copied per strike).
+    /// Returns the contexts s_1..s_K, s_{K+1}, the θ_k, the step rewards and
+    /// the final reward.
     pub fn play(&self, policy: &LinearGaussian, rng: &mut Rng) -> Result<Game> {
         if policy.dim() != self.step_param_dim() || policy.context_dim() != 2 {
             return Err(Error::invalid(format!(
@@ -96,19 +99,20 @@ impl HockeySequential {
                 policy.context_dim()
             )));
         }
-        let mut s = self.initial_context(rng);
-        let mut game = Game::default();
-        for k in 0..STRIKES {
-            let theta = policy.sample(&s, rng)?;
-            let st = self.step(k, &s, &theta, rng)?;
-            game.contexts.push(s);
-            game.thetas.push(theta);
+        let per_step = PerStep::repeated(policy, STRIKES)?;
+        let ep = crate::task::play::play(self, &per_step, false, rng, "hockey_sequential.play")?;
+        let mut game = Game {
+            final_reward: ep.final_reward,
+            ..Default::default()
+        };
+        let last = ep.steps.last().map(|s| s.next_context.clone());
+        for st in ep.steps {
+            game.contexts.push(st.context);
+            game.thetas.push(st.theta);
             game.rewards.push(st.reward);
             game.outcomes.push(st.outcome);
-            s = st.next_context;
         }
-        game.final_reward = self.final_reward(&s);
-        game.contexts.push(s);
+        game.contexts.extend(last);
         Ok(game)
     }
 
