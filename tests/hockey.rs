@@ -992,3 +992,30 @@ fn strike_dmp(
         .with_params(th, &[DmpParam::Goal, DmpParam::GoalVel, DmpParam::Tau])
         .unwrap()
 }
+
+/// scripts/hockey_sequential_reps.rhai in reduced mode: both learners run on
+/// the game, the summary lines name both, and the curve picture and the
+/// scene of a learned game are drawn (decoded: full size, not blank).
+#[test]
+fn the_hockey_sequential_reps_script_runs_in_reduced_mode() {
+    let d = run_script("hockey_sequential_reps.rhai");
+    for want in [
+        "sequential REPS: mean final reward",
+        "episodic REPS: mean final reward",
+        "shown game: return",
+    ] {
+        assert!(d.stdout.contains(want), "missing {want:?} in\n{}", d.stdout);
+    }
+    for (file, min_w) in [
+        ("hockey_sequential_reps.png", 400),
+        ("hockey_sequential_reps_game.png", 400),
+    ] {
+        let img = image::open(d.path().join(file)).unwrap().to_rgb8();
+        assert!(img.width() >= min_w, "{file}: {}", img.width());
+        let coloured = img
+            .pixels()
+            .filter(|p| p.0.iter().max().unwrap() - p.0.iter().min().unwrap() > 40)
+            .count();
+        assert!(coloured > 500, "{file}: only {coloured} coloured pixels");
+    }
+}
