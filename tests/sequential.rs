@@ -269,3 +269,22 @@ fn bad_sequential_scripts_are_clear_errors() {
         assert!(e.line.is_some(), "{src}: no position in {e:?}");
     }
 }
+
+/// A sequential run checkpoints like an episodic one: three iterations, then
+/// the same run asked for six resumes after the third and ends where an
+/// uninterrupted six-iteration run ends (curve and per-step policies equal).
+#[test]
+fn a_sequential_run_resumes_from_its_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let chain = LqChain::new(1, 3, 0.5, 4.0).unwrap();
+    let p0 = start(&chain);
+    let full = learn(&chain, &p0, &learner(0.3), &opts(6, 40)).unwrap();
+    let mut o = opts(3, 40);
+    o.checkpoint = Some(dir.path().join("seq.json"));
+    learn(&chain, &p0, &learner(0.3), &o).unwrap();
+    o.iterations = 6;
+    let resumed = learn(&chain, &p0, &learner(0.3), &o).unwrap();
+    assert_eq!(resumed.resumed_from, Some(3));
+    assert_eq!(resumed.curve, full.curve);
+    assert_eq!(resumed.policies, full.policies);
+}
