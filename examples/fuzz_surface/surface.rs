@@ -428,6 +428,8 @@ pub fn type_snippets(ty: &str) -> &'static [&'static str] {
         "HockeyTarget" => &["hockey_target()"],
         "HockeySequential" => &["hockey_sequential()"],
         "Tetherball" => &["tetherball()"],
+        "LqChain" => &["lq_chain()", "lq_chain(#{ dim: 2, horizon: 2 })"],
+        "PerStep" => &["per_step(linear_gaussian(#{ mean: [0.0], context_dim: 1 }), 3)"],
         "float" => &["2.0 / 3.0", "0.0 / 0.0", "1e308", "-0.0"],
         "int" => &["7", "0", "-1", "9223372036854775807"],
         _ => &[],
@@ -457,6 +459,8 @@ pub const TYPES: &[&str] = &[
     "HockeyTarget",
     "HockeySequential",
     "Tetherball",
+    "LqChain",
+    "PerStep",
     "float",
     "int",
 ];
@@ -476,7 +480,7 @@ pub fn candidate_types(letter: &str, pinned: Option<&str>) -> Vec<String> {
         "m" | "M" | "N" => &["Matrix"],
         "tr" => &["Trajectory"],
         "d" => &["DMP", "TrajDist"],
-        "p" | "q" => &["ProMP", "LinearGaussian", "CrkrPolicy"],
+        "p" | "q" => &["ProMP", "LinearGaussian", "CrkrPolicy", "PerStep"],
         "k" => &["CrkrPolicy"],
         "c" => &["Curve"],
         "r" => &["Robot", "Run"],
@@ -489,7 +493,13 @@ pub fn candidate_types(letter: &str, pinned: Option<&str>) -> Vec<String> {
         "f" => &["Features"],
         "x" => &["float", "Samples"],
         "l" | "learner" => &["Learner"],
-        "t" => &["Task", "HockeyTarget", "HockeySequential", "Tetherball"],
+        "t" => &[
+            "Task",
+            "HockeyTarget",
+            "HockeySequential",
+            "Tetherball",
+            "LqChain",
+        ],
         _ => TYPES,
     };
     known.iter().map(|s| s.to_string()).collect()
@@ -500,6 +510,8 @@ pub fn candidate_types(letter: &str, pinned: Option<&str>) -> Vec<String> {
 pub fn valid_args(func: &str, param: &str) -> &'static [&'static str] {
     match (func, param) {
         ("mat", "rows") => return &["[[1.0, 2.0], [3.0, 4.0]]"],
+        ("per_step", "horizon") => return &["3"],
+        ("per_step", "p") => return &["linear_gaussian(#{ mean: [0.0], context_dim: 1 })"],
         ("zeros", _) | ("ones", _) | ("eye", _) => return &["3", "2"],
         ("linspace", "a") => return &["0.0"],
         ("linspace", "b") => return &["1.0"],
