@@ -19,20 +19,20 @@ let z = task.zones();
 print(`hockey_sequential: ${task.horizon()} strikes; zones from ${fmt(z.radii, 4)} m (${fmt(z.depth, 4)} m deep)`);
 
 let trials = if quick { 1 } else { 3 };
-let iterations = if quick { 2 } else { 25 };
+let iterations = if quick { 2 } else { 30 };
 let episodes = if quick { 8 } else { 60 };
 let evals = if quick { 2 } else { 10 };
-let std = 0.08;
+let std = 0.15;
 let opts = #{ iterations: iterations, episodes: episodes, trials: trials, seed: 1, eval_episodes: evals };
 
 // Sequential REPS: one linear-Gaussian per strike, copied from the initial one.
 let step_policy = task.initial_step_policy(#{ std: std });
 opts.label = "sequential REPS";
-let seq = learn(task, step_policy, seq_reps(#{ epsilon: 0.5 }), opts);
+let seq = learn(task, step_policy, seq_reps(#{ epsilon: 1.0 }), opts);
 
 // Episodic REPS: the three strikes' goals stacked, one θ per game.
 opts.label = "episodic REPS (3 strikes stacked)";
-let epi = learn(task, task.initial_policy(#{ std: std }), reps(#{ epsilon: 0.5 }), opts);
+let epi = learn(task, task.initial_policy(#{ std: std }), reps(#{ epsilon: 1.0 }), opts);
 
 plot_curves([seq.curve, epi.curve], `${out}/hockey_sequential_reps.png`,
     #{ title: "hockey, three strikes", xlabel: "episodes (3 strikes each)", ylabel: "return of the mean policy" });
