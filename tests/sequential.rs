@@ -288,3 +288,37 @@ fn a_sequential_run_resumes_from_its_checkpoint() {
     assert_eq!(resumed.curve, full.curve);
     assert_eq!(resumed.policies, full.policies);
 }
+
+/// The shared option: one linear-Gaussian over [s, k] with quadratic
+/// features (so its gain on s is affine in k) learned by seq_reps from every
+/// step's samples. The Riccati gains (0.32, 0.47, 0.89) are not affine in k,
+/// so it cannot reach the optimum; it must still come within 0.005 of it
+/// (measured: −0.0578 against −0.0541, from −1.35) and not above it, on the
+/// same 2000 contexts.
+#[test]
+fn a_shared_step_policy_learns_the_chain_too() {
+    use modpol::policy::per_step::SharedStep;
+    let chain = LqChain::new(1, 3, 0.5, 4.0).unwrap();
+    let p = LinearGaussian::from_mean(
+        Vector::zeros(1),
+        Matrix::identity(1, 1) * 0.25,
+        2,
+        Features::Quadratic,
+    )
+    .unwrap();
+    let p0 = SharedStep::new(p, 3).unwrap();
+    let ml = WeightedMl {
+        min_eig: 1e-8,
+        ..Default::default()
+    };
+    let l = SeqReps::new(0.3, Some(Features::Quadratic), ml).unwrap();
+    let run = learn(&chain, &p0, &l, &opts(30, 150)).unwrap();
+    let shared = evaluate(&chain, run.policy(), 2000, 5).unwrap();
+    let best = evaluate(&chain, &riccati_policy(&chain), 2000, 5).unwrap();
+    let start = evaluate(&chain, &p0, 2000, 5).unwrap();
+    assert!(shared <= best + 1e-9, "{shared} vs {best}");
+    assert!(
+        shared > best - 0.005,
+        "shared {shared} vs optimum {best} (start {start})"
+    );
+}

@@ -26,7 +26,7 @@ use crate::experiment::history::IterationRecord;
 use crate::learn::samples::Samples;
 use crate::learn::{policy_kinds, Batch, Learner, Stats, UpdateContext};
 use crate::math::Vector;
-use crate::policy::per_step::PerStep;
+use crate::policy::per_step::{step_shape, PerStep};
 use crate::policy::{check_policy_dims, Policy, PolicyKinds, TaggedPolicy};
 use crate::rng::{splitmix64, stream, Rng};
 use crate::task::play::{play, Episode};
@@ -246,7 +246,7 @@ fn sequential_of<'a>(
     task: &'a dyn Task,
     policy: &dyn Policy,
 ) -> Result<Option<&'a dyn SequentialTask>> {
-    let Some(per_step) = crate::policy::downcast::<PerStep>(policy) else {
+    let Some((horizon, step_context_dim, dim)) = step_shape(policy) else {
         return Ok(None);
     };
     let Some(seq) = task.as_sequential() else {
@@ -255,20 +255,21 @@ fn sequential_of<'a>(
             task.name()
         )));
     };
-    if per_step.horizon() != seq.horizon() {
+    if horizon != seq.horizon() {
         return Err(Error::invalid(format!(
-            "{} has {} decision steps but the per-step policies have {}",
+            "{} has {} decision steps but the per-step policies have {horizon}",
             task.name(),
             seq.horizon(),
-            per_step.horizon()
         )));
     }
-    check_policy_dims(
-        per_step.step(0)?,
-        seq.step_context_dim(),
-        seq.step_param_dim(),
-        &format!("each step of {}", task.name()),
-    )?;
+    if dim != seq.step_param_dim() || step_context_dim != seq.step_context_dim() {
+        return Err(Error::invalid(format!(
+            "each step of {} takes θ of dimension {} and a context of {}, but the step policies have {dim} and {step_context_dim}",
+            task.name(),
+            seq.step_param_dim(),
+            seq.step_context_dim()
+        )));
+    }
     Ok(Some(seq))
 }
 

@@ -27,12 +27,13 @@ pub use batch::Batch;
 use serde::{Deserialize, Serialize};
 
 /// The policy kinds the built-in learners use: `linear_gaussian`, `crkr`
-/// and `per_step` (sequential REPS's one policy per decision step).
+/// `per_step` and `shared_step` (sequential REPS's policies over decision steps).
 pub fn policy_kinds() -> PolicyKinds {
     PolicyKinds::empty()
         .with::<LinearGaussian>("linear_gaussian")
         .with::<crkr::CrkrPolicy>("crkr")
         .with::<crate::policy::per_step::PerStep>("per_step")
+        .with::<crate::policy::per_step::SharedStep>("shared_step")
 }
 
 /// Named numbers describing a learner's last update (e.g. `eta`, `kl`,

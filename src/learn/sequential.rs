@@ -1,7 +1,8 @@
 //! Sequential REPS (Daniel et al. 2013; algorithms.md §5): one η_k and one
 //! value function V_k(s) = v_kᵀφ(s) per decision step k of a finite-horizon
 //! sequential task, learned from the steps of whole episodes, and one
-//! linear-Gaussian policy per step ([`PerStep`]) fitted by weighted ML.
+//! linear-Gaussian policy per step ([`PerStep`]) fitted by weighted ML — or,
+//! as the option, one policy over [s, k] shared by all steps ([`SharedStep`]).
 //!
 //! The advantage of sample i at step k uses its own observed next context:
 //!   A_k^i = r_k^i + V_{k+1}(s_{k+1}^i) − V_k(s_k^i),   V_{K+1} ≡ 0,
@@ -28,7 +29,7 @@ use crate::math::dual::{ess, kl_uniform, Dual};
 use crate::math::features::Features;
 use crate::math::{Matrix, Vector};
 use crate::policy::linear_gaussian::{LinearGaussian, WeightedMl};
-use crate::policy::per_step::PerStep;
+use crate::policy::per_step::{PerStep, SharedStep};
 use crate::policy::{expect_kind, Policy};
 use serde::{Deserialize, Serialize};
 
@@ -413,21 +414,18 @@ impl SeqReps {
         &self.values
     }
 
-    /// One update of per-step policies from sequential samples.
-    pub fn update_per_step(&mut self, policy: &PerStep, samples: &Samples) -> Result<PerStep> {
-        let horizon = policy.horizon();
+    /// Solve the joint dual of `samples` (K steps) with value features
+    /// `features`; records the statistics and v. Returns the steps' samples
+    /// and the solution.
+    fn solve(
+        &mut self,
+        samples: &Samples,
+        horizon: usize,
+        features: &Features,
+    ) -> Result<(Vec<StepSamples>, SeqDualSolution)> {
         let steps = split_steps(samples, horizon)?;
-        let features = self
-            .features
-            .clone()
-            .unwrap_or_else(|| policy.steps()[0].features().clone());
-        let dual = SeqDual::new(&steps, &features, self.epsilon)?;
+        let dual = SeqDual::new(&steps, features, self.epsilon)?;
         let sol = dual.solve(1e-9, 200)?;
-        let mut next = Vec::with_capacity(horizon);
-        for (k, st) in steps.iter().enumerate() {
-            let p: &LinearGaussian = policy.step(k)?;
-            next.push(p.fit_weighted(&st.contexts, &st.params, &sol.weights[k], &self.ml)?);
-        }
         let m = dual.dim_v() / horizon;
         self.values = (0..horizon)
             .map(|k| sol.v.rows(k * m, m).iter().copied().collect())
@@ -446,7 +444,50 @@ impl SeqReps {
             stats.push((format!("ess{}", k + 1), sol.ess[k]));
         }
         self.last = stats;
+        Ok((steps, sol))
+    }
+
+    /// One update of per-step policies from sequential samples: π_k is
+    /// fitted to step k's samples with its weights w_k.
+    pub fn update_per_step(&mut self, policy: &PerStep, samples: &Samples) -> Result<PerStep> {
+        let horizon = policy.horizon();
+        let features = self
+            .features
+            .clone()
+            .unwrap_or_else(|| policy.steps()[0].features().clone());
+        let (steps, sol) = self.solve(samples, horizon, &features)?;
+        let mut next = Vec::with_capacity(horizon);
+        for (k, st) in steps.iter().enumerate() {
+            let p: &LinearGaussian = policy.step(k)?;
+            next.push(p.fit_weighted(&st.contexts, &st.params, &sol.weights[k], &self.ml)?);
+        }
         PerStep::new(next)
+    }
+
+    /// One update of a shared step policy: π(θ | [s, k]) is fitted to every
+    /// step's samples at once, step k's rows weighted by w_k (each step's
+    /// weights sum to one, so every step counts alike). The value features
+    /// default to linear ones of s (the shared policy's own features are of
+    /// [s, k]).
+    pub fn update_shared(&mut self, policy: &SharedStep, samples: &Samples) -> Result<SharedStep> {
+        let horizon = policy.horizon();
+        let features = self.features.clone().unwrap_or(Features::Linear);
+        let (_, sol) = self.solve(samples, horizon, &features)?;
+        let steps = samples
+            .steps
+            .as_ref()
+            .ok_or_else(|| Error::invalid("sequential samples need their decision steps"))?;
+        let mut next_row = vec![0usize; horizon];
+        let mut w = Vector::zeros(samples.len());
+        for (i, &k) in steps.iter().enumerate() {
+            w[i] = sol.weights[k][next_row[k]];
+            next_row[k] += 1;
+        }
+        let fitted =
+            policy
+                .policy()
+                .fit_weighted(&samples.contexts, &samples.params, &w, &self.ml)?;
+        SharedStep::new(fitted, horizon)
     }
 }
 
@@ -461,7 +502,10 @@ impl Learner for SeqReps {
         batch: &Batch,
         _cx: &mut UpdateContext<'_>,
     ) -> Result<Box<dyn Policy>> {
-        let p = expect_kind::<PerStep>(policy, "seq_reps", "per_step")?;
+        if let Some(p) = crate::policy::downcast::<SharedStep>(policy) {
+            return Ok(Box::new(self.update_shared(p, &batch.samples)?));
+        }
+        let p = expect_kind::<PerStep>(policy, "seq_reps", "per_step or shared_step")?;
         Ok(Box::new(self.update_per_step(p, &batch.samples)?))
     }
 

@@ -2,6 +2,9 @@
 //! linear-Gaussian π_k(θ|s) per decision step k, as one [`Policy`] whose
 //! context is the step's context with the step index appended, [s, k].
 //!
+//! [`SharedStep`] is the other option: one linear-Gaussian over [s, k] for
+//! every step.
+//!
 //! Why one policy object with k in the context rather than K loose policies:
 //! the learning loop, checkpoints, `evaluate` and saved files all handle one
 //! `Policy`; appending k keeps the trait as it is (a learner of episodic tasks
@@ -142,6 +145,116 @@ impl Policy for PerStep {
         self.steps[k].log_density(&s.into_owned(), theta)
     }
     crate::policy_plumbing!("per_step");
+}
+
+/// One linear-Gaussian shared by all K decision steps, with the step index in
+/// its context: π(θ | [s, k]) (the option of sequential REPS that fits one
+/// policy to every step's samples; its features of [s, k] say how the step
+/// enters, e.g. `quadratic` lets k scale the gain on s).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "SharedStepData", into = "SharedStepData")]
+pub struct SharedStep {
+    policy: LinearGaussian,
+    horizon: usize,
+}
+
+/// The serialised form of a [`SharedStep`].
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SharedStepData {
+    /// π(θ | [s, k]).
+    pub policy: LinearGaussian,
+    /// K.
+    pub horizon: usize,
+}
+
+impl TryFrom<SharedStepData> for SharedStep {
+    type Error = Error;
+    fn try_from(d: SharedStepData) -> Result<Self> {
+        SharedStep::new(d.policy, d.horizon)
+    }
+}
+
+impl From<SharedStep> for SharedStepData {
+    fn from(p: SharedStep) -> Self {
+        SharedStepData {
+            policy: p.policy,
+            horizon: p.horizon,
+        }
+    }
+}
+
+impl SharedStep {
+    /// `policy` over [s, k] (context_dim = the step's + 1) for `horizon` steps.
+    pub fn new(policy: LinearGaussian, horizon: usize) -> Result<Self> {
+        if horizon == 0 {
+            return Err(Error::invalid("a shared step policy needs horizon ≥ 1"));
+        }
+        if policy.context_dim() == 0 {
+            return Err(Error::invalid(
+                "a shared step policy takes [s, k]: its context_dim must be the step's context dimension + 1 (the step index)",
+            ));
+        }
+        Ok(SharedStep { policy, horizon })
+    }
+
+    /// The number of steps K.
+    pub fn horizon(&self) -> usize {
+        self.horizon
+    }
+
+    /// π(θ | [s, k]).
+    pub fn policy(&self) -> &LinearGaussian {
+        &self.policy
+    }
+
+    /// The step's own context dimension (without k).
+    pub fn step_context_dim(&self) -> usize {
+        self.policy.context_dim() - 1
+    }
+
+    fn check(&self, s: &Vector) -> Result<()> {
+        let d = self.step_context_dim();
+        let k = s.get(d).copied().unwrap_or(f64::NAN);
+        if s.len() != d + 1 || !(k >= 0.0 && k.fract() == 0.0 && (k as usize) < self.horizon) {
+            return Err(Error::invalid(format!(
+                "a shared step policy takes [s, k] with a {d}-D s and an integer k in 0..{}, got {:?}",
+                self.horizon,
+                s.as_slice()
+            )));
+        }
+        Ok(())
+    }
+}
+
+impl Policy for SharedStep {
+    fn context_dim(&self) -> usize {
+        self.policy.context_dim()
+    }
+    fn dim(&self) -> usize {
+        self.policy.dim()
+    }
+    fn mean(&self, s: &Vector) -> Result<Vector> {
+        self.check(s)?;
+        self.policy.mean(s)
+    }
+    fn sample(&self, s: &Vector, rng: &mut Rng) -> Result<Vector> {
+        self.check(s)?;
+        self.policy.sample(s, rng)
+    }
+    fn log_density(&self, s: &Vector, theta: &Vector) -> Result<f64> {
+        self.check(s)?;
+        self.policy.log_density(s, theta)
+    }
+    crate::policy_plumbing!("shared_step");
+}
+
+/// The shape of a policy that plays decision steps: (K, the step's context
+/// dimension, dim θ) for [`PerStep`] and [`SharedStep`], None for any other.
+pub fn step_shape(p: &dyn Policy) -> Option<(usize, usize, usize)> {
+    if let Some(ps) = super::downcast::<PerStep>(p) {
+        return Some((ps.horizon(), ps.step_context_dim(), ps.dim()));
+    }
+    super::downcast::<SharedStep>(p).map(|sh| (sh.horizon(), sh.step_context_dim(), sh.dim()))
 }
 
 #[cfg(test)]

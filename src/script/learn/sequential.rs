@@ -8,7 +8,7 @@ use super::super::tasks::{outcome_to_map, task_arg, with_task};
 use super::{features_arg, ml_opts, policy_arg, LearnerValue};
 use crate::learn::sequential::SeqReps;
 use crate::policy::linear_gaussian::LinearGaussian;
-use crate::policy::per_step::PerStep;
+use crate::policy::per_step::{step_shape, PerStep, SharedStep};
 use crate::policy::{check_policy_dims, downcast, Policy};
 use crate::task::play::play;
 use crate::task::Task;
@@ -91,30 +91,31 @@ fn do_play(
             )));
         };
         let policy = policy_for(env, &p, tk, "play: the policy")?;
-        let Some(ps) = downcast::<PerStep>(policy.as_ref()) else {
+        let Some((horizon, step_context_dim, dim)) = step_shape(policy.as_ref()) else {
             return Err(err(format!(
-                "play: {} needs one policy per step ([p1, p2, ...]) or one policy over a step's θ, got a {} policy over θ of dimension {}",
+                "play: {} needs one policy per step ([p1, p2, ...]), a shared_step policy, or one policy over a step's θ, got a {} policy over θ of dimension {}",
                 tk.name(),
                 policy.kind(),
                 policy.dim()
             )));
         };
-        if ps.horizon() != seq.horizon() {
+        if horizon != seq.horizon() {
             return Err(err(format!(
-                "play: {} has {} steps but {} per-step policies were given",
+                "play: {} has {} steps but {horizon} per-step policies were given",
                 tk.name(),
                 seq.horizon(),
-                ps.horizon()
             )));
         }
-        check_policy_dims(
-            ps.step(0)?,
-            seq.step_context_dim(),
-            seq.step_param_dim(),
-            &format!("play: each step of {}", tk.name()),
-        )?;
+        if dim != seq.step_param_dim() || step_context_dim != seq.step_context_dim() {
+            return Err(err(format!(
+                "play: each step of {} takes θ of dimension {} and a context of {}, the step policies have {dim} and {step_context_dim}",
+                tk.name(),
+                seq.step_param_dim(),
+                seq.step_context_dim()
+            )));
+        }
         let mut rng = crate::rng::from_seed(seed);
-        let ep = play(seq, ps, greedy, &mut rng, "play")?;
+        let ep = play(seq, policy.as_ref(), greedy, &mut rng, "play")?;
         let mut out = Map::new();
         let mut contexts: Array = ep
             .steps
@@ -176,6 +177,20 @@ pub(super) fn register(r: &mut Registrar) {
                     )));
                 }
                 Ok(PerStep::repeated(&p, k as usize)?)
+            })
+        },
+    );
+    r.policy_kind::<SharedStep>("SharedStep", "shared_step");
+    r.func(
+        "shared_step",
+        "shared_step(p, horizon) -> SharedStep",
+        "one linear_gaussian over [s, k] (context_dim = the step's + 1; features of [s, k], e.g. \"quadratic\") shared by all `horizon` decision steps: seq_reps fits it to every step's samples at once",
+        |p: LinearGaussian, k: i64| -> RResult<SharedStep> {
+            guard(|| {
+                if k < 1 {
+                    return Err(err(format!("shared_step: horizon must be at least 1, got {k}")));
+                }
+                Ok(SharedStep::new(p, k as usize)?)
             })
         },
     );
