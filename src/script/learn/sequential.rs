@@ -93,8 +93,9 @@ fn do_play(
         let policy = policy_for(env, &p, tk, "play: the policy")?;
         let Some((horizon, step_context_dim, dim)) = step_shape(policy.as_ref()) else {
             return Err(err(format!(
-                "play: {} needs one policy per step ([p1, p2, ...]), a shared_step policy, or one policy over a step's θ, got a {} policy over θ of dimension {}",
+                "play: {} plays decision steps and needs a per-step policy: one policy per step ([p1, p2, ...]), a shared_step policy, or one policy over a step's {}-D θ; got a {} policy over θ of dimension {}",
                 tk.name(),
+                seq.step_param_dim(),
                 policy.kind(),
                 policy.dim()
             )));
