@@ -2,7 +2,9 @@
 //! 1000 samples with 10-D θ and quadratic features of a 3-D context (target:
 //! < 1 ms for N = 1000); a 100-iteration `learn` on the contextual quadratic;
 //! and the per-episode cost of a script-defined reward against the same task
-//! built in (1000 evaluation episodes per measurement, single-threaded).
+//! built in (1000 evaluation episodes per measurement, single-threaded); one
+//! HiREPS update (E-step, dual, M-step, pruning) of 15 options from N = 300
+//! tetherball rollouts of its 15-D θ (target: < 20 ms).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use modpol::experiment::runner::{learn, LearnOptions};
@@ -112,5 +114,49 @@ fn script_reward(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, reps_update, learn_loop, script_reward);
+fn hireps_update(c: &mut Criterion) {
+    use modpol::learn::hireps::{Hireps, Kappa};
+    use modpol::policy::mixture::Mixture;
+    use modpol::policy::Policy;
+    use modpol::task::tetherball::{TetherOptions, Tetherball};
+    modpol::host::keep_freed_memory();
+    let task = Tetherball::new(TetherOptions::default()).unwrap();
+    let std: Vec<f64> = task
+        .param_names()
+        .iter()
+        .map(|n| if n.contains("[j1]") { 0.3 } else { 0.05 })
+        .collect();
+    let demo = task.initial_policy(&std).unwrap();
+    let mix = Mixture::around(&demo, 15, 1.0, &mut from_seed(11)).unwrap();
+    let mut rng = from_seed(3);
+    let s0 = Vector::zeros(0);
+    let th: Vec<Vector> = (0..300)
+        .map(|_| mix.sample(&s0, &mut rng).unwrap())
+        .collect();
+    let r: Vec<f64> = th
+        .iter()
+        .map(|t| task.rollout(&s0, t, &mut rng).unwrap().reward)
+        .collect();
+    let samples = Samples::from_rows(&vec![s0.clone(); 300], &th, &r).unwrap();
+    c.bench_function("hireps_update/15_options_300_samples", |b| {
+        let mut h = Hireps::new(
+            0.5,
+            Kappa::Relative(0.95),
+            None,
+            1,
+            0.001,
+            WeightedMl::default(),
+        )
+        .unwrap();
+        b.iter(|| black_box(h.update_mixture(&mix, &samples).unwrap()))
+    });
+}
+
+criterion_group!(
+    benches,
+    reps_update,
+    learn_loop,
+    script_reward,
+    hireps_update
+);
 criterion_main!(benches);

@@ -37,6 +37,15 @@ pub struct IterationRecord {
     /// For each note key, how many rollouts had each value (most frequent
     /// first, ties in order of first appearance).
     pub notes: Vec<(String, NoteCounts)>,
+    /// For a policy made of options (a mixture), how many were alive after
+    /// this iteration's update (summed over trials in a merged record).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub options: Option<usize>,
+    /// How many of those options' means belong to each of the task's
+    /// solutions ([`crate::task::Task::solution_label`]; empty when the task
+    /// does not tell them apart), most frequent first.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub option_labels: NoteCounts,
 }
 
 impl IterationRecord {
@@ -93,7 +102,25 @@ impl IterationRecord {
                 .map(|(k, s, c)| (k, s / c as f64))
                 .collect(),
             notes,
+            options: None,
+            option_labels: Vec::new(),
         }
+    }
+
+    /// The record with the number of live options and the labels of their
+    /// means (one label per option that has one).
+    pub fn with_options(mut self, options: usize, labels: &[String]) -> Self {
+        self.options = Some(options);
+        let mut counts: NoteCounts = Vec::new();
+        for l in labels {
+            match counts.iter_mut().find(|(v, _)| v == l) {
+                Some((_, c)) => *c += 1,
+                None => counts.push((l.clone(), 1)),
+            }
+        }
+        counts.sort_by_key(|c| std::cmp::Reverse(c.1));
+        self.option_labels = counts;
+        self
     }
 
     /// The records of one iteration over several trials as one: the mean
@@ -135,6 +162,20 @@ impl IterationRecord {
         for (_, counts) in &mut notes {
             counts.sort_by_key(|c| std::cmp::Reverse(c.1));
         }
+        let options = records
+            .iter()
+            .map(|r| r.options)
+            .try_fold(0usize, |acc, o| o.map(|o| acc + o));
+        let mut option_labels: NoteCounts = Vec::new();
+        for r in records {
+            for (val, c) in &r.option_labels {
+                match option_labels.iter_mut().find(|(v, _)| v == val) {
+                    Some((_, n)) => *n += c,
+                    None => option_labels.push((val.clone(), *c)),
+                }
+            }
+        }
+        option_labels.sort_by_key(|c| std::cmp::Reverse(c.1));
         IterationRecord {
             iteration: first.iteration,
             interactions: first.interactions,
@@ -145,6 +186,8 @@ impl IterationRecord {
                 .map(|(n, s, c)| (n, s / c as f64))
                 .collect(),
             notes,
+            options,
+            option_labels,
         }
     }
 

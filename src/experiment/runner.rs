@@ -325,6 +325,37 @@ fn collect_batch(
     Batch::new(Samples::from_rows(&ctx, &th, &r)?, outcomes)
 }
 
+/// For a policy made of options: their number and the task's label of each
+/// option's mean (at the batch's first context; the labels run in parallel,
+/// as a task may simulate to tell its solutions apart).
+fn option_labels(
+    task: &dyn Task,
+    policy: &dyn Policy,
+    batch: &Batch,
+) -> Result<Option<(usize, Vec<String>)>> {
+    let s = if !batch.samples.is_empty() && batch.samples.contexts.ncols() > 0 {
+        batch.samples.contexts.row(0).transpose()
+    } else {
+        Vector::zeros(task.context_dim())
+    };
+    let Some(means) = policy.option_means(&s)? else {
+        return Ok(None);
+    };
+    let budget = crate::memory::budget();
+    let labels: Vec<Result<Option<String>>> = means
+        .par_iter()
+        .map(|m| {
+            let _budget = crate::memory::budget_scope(budget);
+            task.solution_label(&s, m)
+        })
+        .collect();
+    let mut out = Vec::new();
+    for l in labels {
+        out.extend(l?);
+    }
+    Ok(Some((means.len(), out)))
+}
+
 /// Run `trials` independent learning trials of `iterations` updates each.
 ///
 /// Iteration 0 of the curve is the initial policy (0 interactions); point i is
@@ -469,11 +500,12 @@ pub fn learn(
                         .collect(),
                 );
                 let mut history = ts.state.history.clone();
-                history.push(IterationRecord::from_outcomes(
-                    it,
-                    (it + 1) * episodes,
-                    &batch.outcomes,
-                ));
+                let record =
+                    IterationRecord::from_outcomes(it, (it + 1) * episodes, &batch.outcomes);
+                history.push(match option_labels(task, p.as_ref(), &batch)? {
+                    Some((n, labels)) => record.with_options(n, &labels),
+                    None => record,
+                });
                 let new = canonical(
                     TrialState {
                         policy: TaggedPolicy::of(p.as_ref())?,

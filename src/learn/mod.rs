@@ -1,5 +1,5 @@
-//! Policy-search learners behind one [`Learner`] trait: contextual REPS and the
-//! baselines (CrKR, RWR, CMA-ES); [`policy_kinds`] names the policy kinds they
+//! Policy-search learners behind one [`Learner`] trait: contextual REPS, HiREPS
+//! (mixture policies) and the baselines (CrKR, RWR, CMA-ES); [`policy_kinds`] names the policy kinds they
 //! produce.
 //!
 //! An update maps the policy that produced a [`Batch`] of rollouts to a new
@@ -13,6 +13,7 @@
 pub mod batch;
 pub mod cmaes;
 pub mod crkr;
+pub mod hireps;
 pub mod reps;
 pub mod rwr;
 pub mod samples;
@@ -25,10 +26,12 @@ use crate::task::{Task, TaskModel};
 pub use batch::Batch;
 use serde::{Deserialize, Serialize};
 
-/// The policy kinds the built-in learners use: `linear_gaussian` and `crkr`.
+/// The policy kinds the built-in learners use: `linear_gaussian`, `mixture`
+/// (HiREPS) and `crkr`.
 pub fn policy_kinds() -> PolicyKinds {
     PolicyKinds::empty()
         .with::<LinearGaussian>("linear_gaussian")
+        .with::<crate::policy::mixture::Mixture>("mixture")
         .with::<crkr::CrkrPolicy>("crkr")
 }
 

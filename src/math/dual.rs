@@ -1,25 +1,35 @@
-//! The REPS dual kernel (algorithms.md §3), written once for every REPS-family
-//! learner: the stable log-sum-exp weights, the achieved KL, the effective
-//! sample size, and the dual
+//! The REPS dual kernel (algorithms.md §3, §4), written once for every
+//! REPS-family learner: the stable log-sum-exp weights, the achieved KL, the
+//! effective sample size, and the dual
 //!
-//!   g(η, v) = ηε + η log((1/N) Σ_i exp(A_i/η)),   A_i = r_i + d_iᵀ v,
+//!   g(η, ξ, v) = ηε + κξ + η log((1/N) Σ_j exp(c_j + a_j/η)),
+//!   a_j = r_j + ξ ℓ_j + d_jᵀ v,
 //!
-//! with its analytic gradient and Hessian and a damped Newton solver on
-//! (η, v) that keeps η > 0.
+//! over M rows j (N samples, M ≥ N), with its analytic gradient and Hessian
+//! and a damped Newton solver on (η, ξ, v) that keeps η > 0 and ξ ≥ 0.
 //!
-//! Contextual episodic REPS is the case r_i = R_i, d_i = φ̂ − φ(s_i): then
+//! Contextual episodic REPS is the case of one row per sample, c_j = 0, no ξ,
+//! r_i = R_i, d_i = φ̂ − φ(s_i) ([`Dual::new`], [`Dual::reps`]): then
 //! g = ηε + vᵀφ̂ + η log((1/N) Σ exp((R_i − vᵀφ_i)/η)), exactly the dual of
-//! the design, and Σ_i w_i d_i = φ̂ − Σ w_i φ_i is the feature error. Sequential
-//! REPS (planned, not implemented yet) is to build its own d_i from φ(s_k) and
-//! φ(s_{k+1}) and reuse [`lse_weights`], [`kl_uniform`] and [`Dual`] per
-//! decision step.
+//! the design, and Σ_i w_i d_i = φ̂ − Σ w_i φ_i is the feature error.
+//! HiREPS ([`Dual::hireps`]) has one row per (sample i, option o) with the
+//! per-row log-term c_io = ℓ_io = log p̃(o|s_i,θ_i) (the E-step's
+//! responsibilities) and the entropy bound κ with its multiplier ξ: the
+//! row weights are W_io ∝ p̃_io^{1+ξ/η} exp((R_i − vᵀφ_i)/η). Since
+//! Σ_o p̃_io = 1, HiREPS with ξ = 0 is REPS. Sequential REPS (issue 16) is to
+//! build one [`Dual`] per decision step from φ(s_k) and φ(s_{k+1}) and sum
+//! their [`Dual::eval_at`] (value, gradient, Hessian at a given point) with
+//! the v's shared between neighbouring steps.
 //!
-//! Derivatives, with w = softmax(A/η), Ā = Σ w_i A_i:
-//!   ∂g/∂η = ε + log((1/N) Σ z_i) − Σ w_i (A_i − m)/η   (z_i = e^{(A_i − m)/η}, m = max A)
-//!   ∂g/∂v = Σ w_i d_i
-//!   ∂²g/∂η² = Var_w(A)/η³,  ∂²g/∂η∂v = −Σ w_i (A_i − Ā) d_i / η²,
-//!   ∂²g/∂v∂vᵀ = Cov_w(d)/η.
-//! g is jointly convex in (η, v) (a perspective of log-sum-exp).
+//! Derivatives, with w = softmax(c + a/η), ā = Σ w_j a_j, e_j = (ℓ_j, d_j)
+//! the coefficients of y = (ξ, v) in a_j, λ = (κ, 0):
+//!   ∂g/∂η = ε + log((1/N) Σ z_j) − (ā − m)/η   (z_j = e^{(b_j − m)/η}, b_j = a_j + ηc_j, m = max b)
+//!   ∂g/∂y = λ + Σ w_j e_j
+//!   ∂²g/∂η² = Var_w(a)/η³,  ∂²g/∂η∂y = −Σ w_j (a_j − ā) e_j / η²,
+//!   ∂²g/∂y∂yᵀ = Cov_w(e)/η.
+//! g is jointly convex in (η, y) (a perspective of log-sum-exp plus linear
+//! terms). Without c and ξ every operation is the one the REPS-only kernel
+//! did, so REPS weights are the same bits as before the extension.
 
 use super::{Matrix, Vector};
 use crate::error::{Error, Result};
@@ -40,7 +50,13 @@ pub struct LseWeights {
 /// The weights and log-mean-exp of a/η with the max-subtraction trick, so that
 /// neither exp nor log can overflow for any finite a and η > 0.
 pub fn lse_weights(a: &Vector, eta: f64) -> LseWeights {
-    let n = a.len().max(1) as f64;
+    lse_weights_n(a, eta, a.len().max(1) as f64)
+}
+
+/// [`lse_weights`] with the mean taken over `n` (the number of samples)
+/// rather than over the entries of `a` (HiREPS has one entry per sample and
+/// option): `log_mean` is log((1/n) Σ_i exp(a_i/η)).
+pub fn lse_weights_n(a: &Vector, eta: f64, n: f64) -> LseWeights {
     let m = a.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let m = if m.is_finite() { m } else { 0.0 };
     let z = a.map(|ai| ((ai - m) / eta).exp());
@@ -76,16 +92,16 @@ pub fn ess(p: &Vector) -> f64 {
 }
 
 /// Value, gradient and Hessian of the dual at one point. The unknowns are
-/// ordered (η, v_1, …, v_k).
+/// ordered (η, ξ, v_1, …, v_k), ξ only when the dual has an entropy bound.
 #[derive(Clone, Debug)]
 pub struct DualEval {
-    /// g(η, v).
+    /// g(η, ξ, v).
     pub value: f64,
-    /// ∇g (length 1 + k).
+    /// ∇g (length [`Dual::dim`]).
     pub grad: Vector,
-    /// ∇²g ((1 + k) × (1 + k)).
+    /// ∇²g ([`Dual::dim`] × [`Dual::dim`]).
     pub hess: Matrix,
-    /// The sample weights w at this point.
+    /// The row weights w at this point (sum to one).
     pub weights: Vector,
 }
 
@@ -116,32 +132,58 @@ impl Default for DualOptions {
 pub struct DualSolution {
     /// The temperature η > 0 (0 only when `degenerate`).
     pub eta: f64,
+    /// The entropy multiplier ξ ≥ 0 (0 without an entropy bound).
+    pub xi: f64,
     /// The multipliers v.
     pub v: Vector,
-    /// The sample weights p_i (sum to one).
+    /// The row weights (sum to one; for REPS one per sample, for HiREPS
+    /// W_io row-major by sample, then option).
     pub weights: Vector,
-    /// The dual value g(η, v).
+    /// The dual value g(η, ξ, v).
     pub value: f64,
-    /// Achieved KL Σ p_i log(N p_i).
+    /// Achieved KL of the row weights from the reference the bound is
+    /// about, Σ_j w_j log(N w_j / e^{c_j}): for REPS Σ p_i log(N p_i), for
+    /// HiREPS the KL of p(s,θ,o) from q(s,θ) p̃(o|s,θ) (≈ ε when the bound is
+    /// active; the KL of the per-sample weights is at most this).
     pub kl: f64,
     /// ‖Σ p_i d_i‖ (for REPS: ‖Σ p_i φ_i − φ̂‖).
     pub feature_error: f64,
-    /// Effective sample size 1/Σ p_i².
+    /// Effective sample size 1/Σ p_i² of the per-sample weights.
     pub ess: f64,
+    /// −Σ_j w_j ℓ_j (HiREPS: the expected cross-entropy of the new
+    /// responsibilities against p̃, which the bound keeps ≤ κ); 0 without ξ.
+    pub cross_entropy: f64,
     /// Newton iterations used.
     pub iterations: usize,
     /// True when the gradient tolerance was reached.
     pub converged: bool,
-    /// True when all r_i were equal: the weights are uniform, η is reported as 0.
+    /// True when all r_i were equal: the weights are those of the log-terms
+    /// alone (uniform for REPS), η is reported as 0.
     pub degenerate: bool,
 }
 
-/// The dual g(η, v) = ηε + η log((1/N) Σ exp((r_i + d_iᵀv)/η)).
+/// The entropy bound of a HiREPS-type dual: the coefficients ℓ_j of ξ in
+/// a_j and the bound κ (the linear term κξ).
+#[derive(Clone, Debug)]
+struct EntropyBound {
+    ell: Vector,
+    kappa: f64,
+}
+
+/// The dual g(η, ξ, v) = ηε + κξ + η log((1/N) Σ_j exp(c_j + (r_j + ξℓ_j + d_jᵀv)/η)).
 #[derive(Clone, Debug)]
 pub struct Dual {
     r: Vector,
     d: Matrix,
     epsilon: f64,
+    /// Per-row log-terms c_j (None: all 0, as in REPS).
+    log_terms: Option<Vector>,
+    /// N, the number of samples the M rows come from (M for REPS).
+    samples: usize,
+    /// ξ and κ, if the dual bounds an entropy.
+    entropy: Option<EntropyBound>,
+    /// [ℓ | d] (M × (1 + k)) when there is a ξ, so that a = r + E y is one product.
+    e: Option<Matrix>,
 }
 
 impl Dual {
@@ -173,18 +215,106 @@ impl Dual {
                 "the context features contain NaN or infinity",
             ));
         }
-        Ok(Dual { r, d, epsilon })
+        let samples = r.len();
+        Ok(Dual {
+            r,
+            d,
+            epsilon,
+            log_terms: None,
+            samples,
+            entropy: None,
+            e: None,
+        })
     }
 
     /// The contextual REPS dual: r = returns, d_i = φ̂ − φ_i for the rows φ_i of `phi`.
     pub fn reps(returns: &Vector, phi: &Matrix, epsilon: f64) -> Result<Self> {
-        let n = phi.nrows().max(1) as f64;
-        let phi_hat = phi.row_sum() / n;
-        let mut d = -phi.clone();
-        for mut row in d.row_iter_mut() {
-            row += &phi_hat;
+        Dual::new(returns.clone(), centred_features(phi), epsilon)
+    }
+
+    /// The HiREPS dual (algorithms.md §4) of N samples and O options: one row
+    /// per (sample i, option o), row-major, with r_io = R_i,
+    /// d_io = φ̂ − φ_i, and c_io = ℓ_io = log p̃(o|s_i,θ_i) from
+    /// `log_resp` (N × O, each row's exponentials summing to one; −∞ for an
+    /// option that cannot have produced the sample), entropy bound κ > 0.
+    pub fn hireps(
+        returns: &Vector,
+        phi: &Matrix,
+        log_resp: &Matrix,
+        epsilon: f64,
+        kappa: f64,
+    ) -> Result<Self> {
+        let n = returns.len();
+        let o = log_resp.ncols();
+        if log_resp.nrows() != n || o == 0 {
+            return Err(Error::invalid(format!(
+                "the HiREPS dual needs {n}×O log-responsibilities with O ≥ 1, got {}x{o}",
+                log_resp.nrows()
+            )));
         }
-        Dual::new(returns.clone(), d, epsilon)
+        if phi.nrows() != n {
+            return Err(Error::invalid(format!(
+                "the dual has {n} returns but {} feature rows",
+                phi.nrows()
+            )));
+        }
+        if log_resp.iter().any(|x| x.is_nan() || *x > 1e-9) {
+            return Err(Error::invalid(
+                "log-responsibilities must be log-probabilities (≤ 0, not NaN)",
+            ));
+        }
+        let d1 = centred_features(phi);
+        let k = d1.ncols();
+        let m = n * o;
+        let r = Vector::from_fn(m, |j, _| returns[j / o]);
+        let d = Matrix::from_fn(m, k, |j, c| d1[(j / o, c)]);
+        // An impossible (sample, option) pair: weight 0 and no ξ-pull. A
+        // finite floor keeps a_j finite (ξ·ℓ with ℓ = −∞ would be NaN at ξ = 0).
+        let ell = Vector::from_fn(m, |j, _| log_resp[(j / o, j % o)].max(-745.0));
+        let mut dual = Dual::new(r, d, epsilon)?;
+        dual.samples = n;
+        dual = dual.with_log_terms(ell.clone())?;
+        dual.with_entropy_bound(ell, kappa)
+    }
+
+    /// Add per-row log-terms c_j (finite), so that row j's weight is
+    /// ∝ exp(c_j + a_j/η).
+    pub fn with_log_terms(mut self, c: Vector) -> Result<Self> {
+        if c.len() != self.r.len() || c.iter().any(|x| !x.is_finite()) {
+            return Err(Error::invalid(format!(
+                "the dual needs {} finite log-terms, got {}",
+                self.r.len(),
+                c.len()
+            )));
+        }
+        self.log_terms = Some(c);
+        Ok(self)
+    }
+
+    /// Add the entropy bound: a multiplier ξ ≥ 0 with a_j += ξ ℓ_j and the
+    /// linear term κξ (κ > 0).
+    pub fn with_entropy_bound(mut self, ell: Vector, kappa: f64) -> Result<Self> {
+        if !(kappa.is_finite() && kappa > 0.0) {
+            return Err(Error::invalid(format!(
+                "the entropy bound kappa must be a positive number, got {kappa}"
+            )));
+        }
+        if ell.len() != self.r.len() || ell.iter().any(|x| !x.is_finite()) {
+            return Err(Error::invalid(format!(
+                "the entropy bound needs {} finite coefficients, got {}",
+                self.r.len(),
+                ell.len()
+            )));
+        }
+        let k = self.d.ncols();
+        let mut e = Matrix::zeros(self.r.len(), 1 + k);
+        e.column_mut(0).copy_from(&ell);
+        if k > 0 {
+            e.view_mut((0, 1), (self.r.len(), k)).copy_from(&self.d);
+        }
+        self.e = Some(e);
+        self.entropy = Some(EntropyBound { ell, kappa });
+        Ok(self)
     }
 
     /// The number of multipliers k = dim v.
@@ -192,57 +322,146 @@ impl Dual {
         self.d.ncols()
     }
 
-    fn advantages(&self, v: &Vector) -> Vector {
-        if self.d.ncols() == 0 {
+    /// True when the dual has the entropy multiplier ξ.
+    pub fn has_xi(&self) -> bool {
+        self.entropy.is_some()
+    }
+
+    /// The number of unknowns: 1 (η) + 1 (ξ, if any) + k.
+    pub fn dim(&self) -> usize {
+        1 + self.ny()
+    }
+
+    /// The number of samples N (the normaliser of the mean).
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    fn ny(&self) -> usize {
+        self.d.ncols() + usize::from(self.has_xi())
+    }
+
+    /// The coefficients of y = (ξ, v) in a_j: d, or [ℓ | d].
+    fn coeffs(&self) -> &Matrix {
+        self.e.as_ref().unwrap_or(&self.d)
+    }
+
+    fn advantages(&self, y: &Vector) -> Vector {
+        if self.coeffs().ncols() == 0 {
             self.r.clone()
         } else {
-            &self.r + &self.d * v
+            &self.r + self.coeffs() * y
         }
     }
 
-    /// g(η, v) alone (cheap; used by line searches and finite-difference tests).
-    pub fn value(&self, eta: f64, v: &Vector) -> f64 {
-        let a = self.advantages(v);
-        let l = lse_weights(&a, eta);
-        eta * self.epsilon + l.max + eta * l.log_mean_z
+    /// b_j = a_j + η c_j: the exponent of row j times η.
+    fn shifted(&self, a: &Vector, eta: f64) -> Option<Vector> {
+        self.log_terms.as_ref().map(|c| a + c * eta)
     }
 
-    /// Value, gradient and Hessian at (η, v); η must be positive.
+    fn lse(&self, b: &Vector, eta: f64) -> LseWeights {
+        if self.samples == b.len() {
+            lse_weights(b, eta)
+        } else {
+            lse_weights_n(b, eta, self.samples as f64)
+        }
+    }
+
+    /// The linear term λᵀy = κξ (0 without ξ).
+    fn linear(&self, y: &Vector) -> f64 {
+        self.entropy.as_ref().map_or(0.0, |h| h.kappa * y[0])
+    }
+
+    /// g at the unknowns x = (η, [ξ], v) (see [`Dual::dim`]).
+    pub fn value_at(&self, x: &Vector) -> f64 {
+        let eta = x[0];
+        let y = x.rows(1, self.ny()).into_owned();
+        let a = self.advantages(&y);
+        let l = match self.shifted(&a, eta) {
+            Some(b) => self.lse(&b, eta),
+            None => self.lse(&a, eta),
+        };
+        let g = eta * self.epsilon + l.max + eta * l.log_mean_z;
+        if self.has_xi() {
+            g + self.linear(&y)
+        } else {
+            g
+        }
+    }
+
+    /// g(η, v) alone for a dual without ξ (cheap; used by line searches and
+    /// finite-difference tests).
+    pub fn value(&self, eta: f64, v: &Vector) -> f64 {
+        self.value_at(&self.point(eta, 0.0, v))
+    }
+
+    /// The unknowns x = (η, [ξ], v) as one vector (ξ dropped without a bound).
+    pub fn point(&self, eta: f64, xi: f64, v: &Vector) -> Vector {
+        let mut x = Vector::zeros(self.dim());
+        x[0] = eta;
+        let off = if self.has_xi() {
+            x[1] = xi;
+            2
+        } else {
+            1
+        };
+        x.rows_mut(off, v.len()).copy_from(v);
+        x
+    }
+
+    /// Value, gradient and Hessian at (η, v) of a dual without ξ; η > 0.
     pub fn eval(&self, eta: f64, v: &Vector) -> DualEval {
-        let k = self.d.ncols();
-        let a = self.advantages(v);
-        let l = lse_weights(&a, eta);
+        self.eval_at(&self.point(eta, 0.0, v))
+    }
+
+    /// Value, gradient and Hessian at x = (η, [ξ], v); η must be positive.
+    /// This is the per-point kernel that composite duals (sequential REPS: a
+    /// sum over steps) add up.
+    pub fn eval_at(&self, x: &Vector) -> DualEval {
+        let ny = self.ny();
+        let eta = x[0];
+        let y = x.rows(1, ny).into_owned();
+        let a = self.advantages(&y);
+        let l = match self.shifted(&a, eta) {
+            Some(b) => self.lse(&b, eta),
+            None => self.lse(&a, eta),
+        };
         let w = &l.weights;
-        let value = eta * self.epsilon + l.max + eta * l.log_mean_z;
+        let mut value = eta * self.epsilon + l.max + eta * l.log_mean_z;
         let abar = w.dot(&a);
-        // Σ w (A − m)/η computed from centred values for accuracy.
+        // Σ w (a − m)/η computed from centred values for accuracy.
         let g_eta = self.epsilon + l.log_mean_z - (abar - l.max) / eta;
         let var_a: f64 = w
             .iter()
             .zip(a.iter())
             .map(|(wi, ai)| wi * (ai - abar) * (ai - abar))
             .sum();
-        let mut grad = Vector::zeros(1 + k);
-        let mut hess = Matrix::zeros(1 + k, 1 + k);
+        let mut grad = Vector::zeros(1 + ny);
+        let mut hess = Matrix::zeros(1 + ny, 1 + ny);
         grad[0] = g_eta;
         hess[(0, 0)] = var_a / (eta * eta * eta);
-        if k > 0 {
-            let dbar = self.d.tr_mul(w); // Σ w d
-            grad.rows_mut(1, k).copy_from(&dbar);
-            // Cov_w(d) = DᵀWD − d̄d̄ᵀ (column scaling: contiguous in memory), and
-            // Σ w (A − Ā)(d − d̄) = Dᵀ(w ∘ (A − Ā)) because Σ w (A − Ā) = 0.
-            let mut dw = self.d.clone();
-            for mut col in dw.column_iter_mut() {
+        if ny > 0 {
+            let e = self.coeffs();
+            let ebar = e.tr_mul(w); // Σ w e
+            grad.rows_mut(1, ny).copy_from(&ebar);
+            // Cov_w(e) = EᵀWE − ēēᵀ (column scaling: contiguous in memory), and
+            // Σ w (a − ā)(e − ē) = Eᵀ(w ∘ (a − ā)) because Σ w (a − ā) = 0.
+            let mut ew = e.clone();
+            for mut col in ew.column_iter_mut() {
                 col.component_mul_assign(w);
             }
-            let mut cov = dw.tr_mul(&self.d);
-            cov.ger(-1.0, &dbar, &dbar, 1.0);
+            let mut cov = ew.tr_mul(e);
+            cov.ger(-1.0, &ebar, &ebar, 1.0);
             cov /= eta;
-            hess.view_mut((1, 1), (k, k)).copy_from(&cov);
+            hess.view_mut((1, 1), (ny, ny)).copy_from(&cov);
             let wac = a.zip_map(w, |ai, wi| wi * (ai - abar));
-            let cross = -self.d.tr_mul(&wac) / (eta * eta);
-            hess.view_mut((1, 0), (k, 1)).copy_from(&cross);
-            hess.view_mut((0, 1), (1, k)).copy_from(&cross.transpose());
+            let cross = -e.tr_mul(&wac) / (eta * eta);
+            hess.view_mut((1, 0), (ny, 1)).copy_from(&cross);
+            hess.view_mut((0, 1), (1, ny)).copy_from(&cross.transpose());
+        }
+        if let Some(h) = &self.entropy {
+            value += h.kappa * y[0];
+            grad[1] += h.kappa;
         }
         DualEval {
             value,
@@ -252,18 +471,34 @@ impl Dual {
         }
     }
 
-    /// Minimise g over η > 0 and v by damped Newton steps, starting at
-    /// η = std(r), v = 0.
+    /// The per-sample weights p_i = Σ_o W_io of row weights (the rows
+    /// themselves for REPS).
+    pub fn sample_weights(&self, w: &Vector) -> Vector {
+        let n = self.samples;
+        if w.len() == n {
+            return w.clone();
+        }
+        let o = w.len() / n;
+        Vector::from_fn(n, |i, _| w.rows(i * o, o).sum())
+    }
+
+    /// Minimise g over η > 0, ξ ≥ 0 and v by damped Newton steps, starting at
+    /// η = std(r), ξ = 0, v = 0.
     ///
     /// The problem is solved for returns scaled to zero mean and unit standard
-    /// deviation (g is shift- and scale-equivariant), so η can neither overflow
-    /// nor underflow for any scale of rewards. Steps are truncated so that η
-    /// shrinks by at most a factor ten per step and stays above `min_eta`·std(r);
-    /// when the bound cannot be active (ε ≥ log N with one best sample) η rests
-    /// at that floor. All r_i equal gives uniform weights (`degenerate`).
+    /// deviation (g is shift- and scale-equivariant: η, ξ and v scale with
+    /// std(r), the log-terms do not), so η can neither overflow nor underflow
+    /// for any scale of rewards. Steps are truncated so that η shrinks by at
+    /// most a factor ten per step and stays above `min_eta`·std(r), and ξ
+    /// stops at 0; a bound coordinate whose gradient pushes outwards is held
+    /// there (projected Newton). When the KL bound cannot be active
+    /// (ε ≥ log N with one best sample) η rests at that floor. All r_i equal
+    /// gives the weights of the log-terms alone (`degenerate`).
     pub fn solve(&self, opts: &DualOptions) -> Result<DualSolution> {
         let n = self.r.len() as f64;
         let k = self.d.ncols();
+        let ny = self.ny();
+        let xi_at = usize::from(self.has_xi());
         // Moments of r / max|r| so that squares cannot overflow.
         let scale = self.r.amax().max(1e-300);
         let rn = &self.r / scale;
@@ -272,7 +507,11 @@ impl Dual {
         let mean = mean_n * scale;
         let sd = sd_n * scale;
         if sd_n <= 1e-12 {
-            let w = Vector::from_element(self.r.len(), 1.0 / n);
+            let w = match &self.log_terms {
+                None => Vector::from_element(self.r.len(), 1.0 / n),
+                Some(c) => lse_weights(c, 1.0).weights,
+            };
+            let p = self.sample_weights(&w);
             let fe = if k > 0 {
                 (self.d.transpose() * &w).norm()
             } else {
@@ -280,11 +519,13 @@ impl Dual {
             };
             return Ok(DualSolution {
                 eta: 0.0,
+                xi: 0.0,
                 v: Vector::zeros(k),
                 value: mean,
-                kl: 0.0,
+                kl: self.kl(&w),
                 feature_error: fe,
-                ess: n,
+                ess: ess(&p),
+                cross_entropy: self.cross_entropy(&w),
                 weights: w,
                 iterations: 0,
                 converged: true,
@@ -293,33 +534,42 @@ impl Dual {
         }
         let scaled = Dual {
             r: rn.map(|x| (x - mean_n) / sd_n),
-            d: self.d.clone(),
-            epsilon: self.epsilon,
+            ..self.clone()
         };
         let min_eta = opts.min_eta;
         let mut eta = 1.0;
-        let mut v = Vector::zeros(k);
+        let mut y = Vector::zeros(ny);
         let mut converged = false;
         let mut iterations = 0;
-        let mut ev = scaled.eval(eta, &v);
+        let mut ev = scaled.eval_at(&join(eta, &y));
         for it in 0..opts.max_iter {
             iterations = it + 1;
-            let at_floor = eta <= min_eta * 1.000001 && ev.grad[0] > 0.0;
-            let gmax = if at_floor {
-                ev.grad.rows(1, k).amax()
-            } else {
-                ev.grad.amax()
-            };
-            let gmax = if k == 0 && at_floor { 0.0 } else { gmax };
+            // Coordinates held at their bound: η at its floor, ξ at 0, each
+            // while the gradient pushes outwards.
+            let mut fixed = vec![false; 1 + ny];
+            fixed[0] = eta <= min_eta * 1.000001 && ev.grad[0] > 0.0;
+            if xi_at == 1 {
+                fixed[1] = y[0] <= 0.0 && ev.grad[1] > 0.0;
+            }
+            let gmax = ev
+                .grad
+                .iter()
+                .zip(&fixed)
+                .filter(|(_, f)| !**f)
+                .map(|(g, _)| g.abs())
+                .fold(0.0, f64::max);
             if gmax <= opts.tol {
                 converged = true;
                 break;
             }
-            let step = newton_step(&ev, at_floor)?;
+            let step = newton_step(&ev, &fixed)?;
             // Keep η > 0: at most a factor ten smaller per step, never below the floor.
             let mut t: f64 = 1.0;
             if step[0] < 0.0 {
                 t = t.min(0.9 * eta / -step[0]);
+            }
+            if xi_at == 1 && step[1] < 0.0 && y[0] > 0.0 {
+                t = t.min(y[0] / -step[1]);
             }
             let slope = ev.grad.dot(&step);
             if slope >= 0.0 {
@@ -337,19 +587,23 @@ impl Dual {
             let mut accepted = false;
             for trial in 0..60 {
                 let e2 = (eta + t * step[0]).max(min_eta);
-                let v2 = &v + step.rows(1, k) * t;
+                let mut y2 = &y + step.rows(1, ny) * t;
+                if xi_at == 1 {
+                    y2[0] = y2[0].max(0.0);
+                }
+                let x2 = join(e2, &y2);
                 let (g2, full) = if trial == 0 {
-                    let e = scaled.eval(e2, &v2);
+                    let e = scaled.eval_at(&x2);
                     (e.value, Some(e))
                 } else {
-                    (scaled.value(e2, &v2), None)
+                    (scaled.value_at(&x2), None)
                 };
                 if g2.is_finite() && g2 <= ev.value + 1e-4 * t * slope {
                     eta = e2;
-                    v = v2;
+                    y = y2;
                     ev = match full {
                         Some(e) => e,
-                        None => scaled.eval(eta, &v),
+                        None => scaled.eval_at(&x2),
                     };
                     accepted = true;
                     break;
@@ -360,6 +614,16 @@ impl Dual {
                 converged = gmax <= opts.tol.sqrt();
                 break;
             }
+        }
+        // With unit-variance returns η stays below ~1/√(2ε) when the bounds
+        // can be met; a HiREPS dual whose entropy bound cannot be met is
+        // unbounded below along growing (η, ξ).
+        if self.has_xi() && !converged && eta > 1e8 {
+            return Err(Error::numerical(format!(
+                "the entropy bound κ = {} cannot be met within the KL bound ε = {} (the dual is unbounded)",
+                self.entropy.as_ref().map_or(0.0, |h| h.kappa),
+                self.epsilon
+            )));
         }
         let w = ev.weights.clone();
         if w.iter().any(|x| !x.is_finite()) {
@@ -372,38 +636,103 @@ impl Dual {
         } else {
             0.0
         };
+        let p = self.sample_weights(&w);
+        let v = y.rows(xi_at, k).into_owned();
         Ok(DualSolution {
             eta: eta * sd,
+            xi: if xi_at == 1 { y[0] * sd } else { 0.0 },
             v: &v * sd,
             value: ev.value * sd + mean,
-            kl: kl_uniform(&w),
+            kl: self.kl(&w),
             feature_error: fe,
-            ess: ess(&w),
+            ess: ess(&p),
+            cross_entropy: self.cross_entropy(&w),
             weights: w,
             iterations,
             converged,
             degenerate: false,
         })
     }
+
+    /// Σ_j w_j log(N w_j / e^{c_j}) (kl_uniform for REPS).
+    fn kl(&self, w: &Vector) -> f64 {
+        match &self.log_terms {
+            None => kl_uniform(w),
+            Some(c) => {
+                let ln_n = (self.samples as f64).ln();
+                w.iter()
+                    .zip(c.iter())
+                    .filter(|(x, _)| **x > 0.0)
+                    .map(|(x, cj)| x * (x.ln() + ln_n - cj))
+                    .sum::<f64>()
+                    .max(0.0)
+            }
+        }
+    }
+
+    /// The least cross-entropy −Σ_j w_j ℓ_j that row weights within the KL
+    /// bound ε can reach (0 without an entropy bound): the REPS problem that
+    /// maximises E_w[ℓ] over the same rows and log-terms. An entropy bound
+    /// κ at or below it cannot be met (the dual is then unbounded below).
+    pub fn least_cross_entropy(&self, opts: &DualOptions) -> Result<f64> {
+        let Some(h) = &self.entropy else {
+            return Ok(0.0);
+        };
+        let mut aux = Dual::new(h.ell.clone(), Matrix::zeros(h.ell.len(), 0), self.epsilon)?;
+        aux.samples = self.samples;
+        aux.log_terms = self.log_terms.clone();
+        let s = aux.solve(opts)?;
+        Ok(-s.weights.dot(&h.ell))
+    }
+
+    /// −Σ_j w_j ℓ_j (0 without an entropy bound).
+    fn cross_entropy(&self, w: &Vector) -> f64 {
+        self.entropy.as_ref().map_or(0.0, |h| -w.dot(&h.ell))
+    }
 }
 
-/// The Newton direction −H⁻¹∇g (through a Cholesky solve with jitter; a
-/// Levenberg shift if H is not positive definite); with `fix_eta` only v moves.
-fn newton_step(ev: &DualEval, fix_eta: bool) -> Result<Vector> {
+/// d_i = φ̂ − φ_i for the rows φ_i of `phi`.
+fn centred_features(phi: &Matrix) -> Matrix {
+    let n = phi.nrows().max(1) as f64;
+    let phi_hat = phi.row_sum() / n;
+    let mut d = -phi.clone();
+    for mut row in d.row_iter_mut() {
+        row += &phi_hat;
+    }
+    d
+}
+
+/// (η, y) as one vector.
+fn join(eta: f64, y: &Vector) -> Vector {
+    let mut x = Vector::zeros(1 + y.len());
+    x[0] = eta;
+    x.rows_mut(1, y.len()).copy_from(y);
+    x
+}
+
+/// The Newton direction −H⁻¹∇g over the free coordinates (through a
+/// Cholesky solve with jitter; a Levenberg shift if H is not positive
+/// definite); `fixed` coordinates do not move.
+fn newton_step(ev: &DualEval, fixed: &[bool]) -> Result<Vector> {
     let m = ev.grad.len();
-    let (h, g, off) = if fix_eta {
-        (
-            ev.hess.view((1, 1), (m - 1, m - 1)).into_owned(),
-            ev.grad.rows(1, m - 1).into_owned(),
-            1,
-        )
+    let free: Vec<usize> = (0..m).filter(|&i| !fixed[i]).collect();
+    let (h, g) = if free.len() == m {
+        (ev.hess.clone(), ev.grad.clone())
     } else {
-        (ev.hess.clone(), ev.grad.clone(), 0)
+        (
+            ev.hess.select_rows(&free).select_columns(&free),
+            ev.grad.select_rows(&free),
+        )
     };
     let mut step = Vector::zeros(m);
     if h.nrows() == 0 {
         return Ok(step);
     }
+    let put = |step: &mut Vector, s: &Vector| {
+        for (j, &i) in free.iter().enumerate() {
+            step[i] = s[j];
+        }
+    };
     let scale = h.diagonal().amax().max(1e-300);
     let mut mu = 0.0;
     for _ in 0..12 {
@@ -411,14 +740,14 @@ fn newton_step(ev: &DualEval, fix_eta: bool) -> Result<Vector> {
         if let Some(c) = nalgebra::Cholesky::new(hm) {
             let s = c.solve(&(-&g));
             if s.iter().all(|x| x.is_finite()) {
-                step.rows_mut(off, m - off).copy_from(&s);
+                put(&mut step, &s);
                 return Ok(step);
             }
         }
         mu = if mu == 0.0 { 1e-10 * scale } else { mu * 100.0 };
     }
     // Fall back to steepest descent, scaled by the curvature.
-    step.rows_mut(off, m - off).copy_from(&(-&g / scale));
+    put(&mut step, &(-&g / scale));
     Ok(step)
 }
 
@@ -552,5 +881,118 @@ mod tests {
             .solve(&DualOptions::default())
             .unwrap();
         assert!(s.eta > 0.0 && (s.weights[2] - 1.0).abs() < 1e-9);
+    }
+
+    /// A HiREPS problem: N samples, O options, log-responsibilities of
+    /// random logits normalised per sample.
+    fn hireps_problem(n: usize, o: usize, k: usize, seed: u64) -> (Vector, Matrix, Matrix) {
+        let (r, phi) = problem(n, k, seed);
+        let mut rng = from_seed(seed + 100);
+        let mut lr = Matrix::from_fn(n, o, |_, _| 2.0 * randn_vector(1, &mut rng)[0]);
+        for mut row in lr.row_iter_mut() {
+            let m = row.max();
+            let lse = m + row.iter().map(|x| (x - m).exp()).sum::<f64>().ln();
+            row.add_scalar_mut(-lse);
+        }
+        (r, phi, lr)
+    }
+
+    #[test]
+    fn hireps_gradient_and_hessian_match_finite_differences() {
+        // Central differences with h = 1e-6: truncation error O(h² g‴) ≈ 1e-12,
+        // round-off ≈ 1e-16·|g|/h ≈ 1e-9 for |g| ~ 10, so the analytic
+        // derivatives must agree to 1e-6 relative (1e-5 for the Hessian, whose
+        // differences are of gradients).
+        let (r, phi, lr) = hireps_problem(40, 4, 2, 4);
+        let dual = Dual::hireps(&r, &phi, &lr, 0.5, 0.8).unwrap();
+        assert_eq!(dual.dim(), 4);
+        let x0 = Vector::from_vec(vec![1.3, 0.4, 0.2, -0.3]);
+        let ev = dual.eval_at(&x0);
+        assert!((ev.value - dual.value_at(&x0)).abs() < 1e-12);
+        let h = 1e-6;
+        for j in 0..4 {
+            let mut xp = x0.clone();
+            let mut xm = x0.clone();
+            xp[j] += h;
+            xm[j] -= h;
+            let fd = (dual.value_at(&xp) - dual.value_at(&xm)) / (2.0 * h);
+            assert!(
+                (fd - ev.grad[j]).abs() < 1e-6 * (1.0 + fd.abs()),
+                "grad {j}: {fd} vs {}",
+                ev.grad[j]
+            );
+            let gp = dual.eval_at(&xp).grad;
+            let gm = dual.eval_at(&xm).grad;
+            for i in 0..4 {
+                let fdh = (gp[i] - gm[i]) / (2.0 * h);
+                assert!(
+                    (fdh - ev.hess[(i, j)]).abs() < 1e-5 * (1.0 + fdh.abs()),
+                    "hess {i},{j}: {fdh} vs {}",
+                    ev.hess[(i, j)]
+                );
+            }
+        }
+        // The closed form W_io ∝ p̃^{1+ξ/η} exp((R − vᵀφ)/η), computed naively.
+        let (eta, xi) = (x0[0], x0[1]);
+        let v = x0.rows(2, 2).into_owned();
+        let phi_hat = phi.row_sum() / 40.0;
+        let mut z = Vec::new();
+        for i in 0..40 {
+            for o in 0..4 {
+                let adv = r[i] + (&phi_hat - phi.row(i)).dot(&v.transpose());
+                z.push(((1.0 + xi / eta) * lr[(i, o)] + adv / eta).exp());
+            }
+        }
+        let sz: f64 = z.iter().sum();
+        for (j, zj) in z.iter().enumerate() {
+            assert!((zj / sz - ev.weights[j]).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn hireps_solution_meets_both_bounds() {
+        let (r, phi, lr) = hireps_problem(200, 5, 1, 6);
+        let h0 = -lr.map(f64::exp).component_mul(&lr).sum() / 200.0;
+        for kappa in [0.3 * h0, 0.6 * h0, 10.0] {
+            let s = Dual::hireps(&r, &phi, &lr, 0.5, kappa)
+                .unwrap()
+                .solve(&DualOptions::default())
+                .unwrap();
+            assert!(s.converged && s.eta > 0.0 && s.xi >= 0.0);
+            // Active bounds hold to the solver's gradient tolerance (1e-9 in
+            // normalised units; ∂g/∂ξ = κ − cross-entropy, ∂g/∂η = ε − KL).
+            assert!((s.kl - 0.5).abs() < 1e-6, "kl {}", s.kl);
+            assert!(
+                s.cross_entropy <= kappa + 1e-6,
+                "{} > {kappa}",
+                s.cross_entropy
+            );
+            if kappa < 1.0 {
+                assert!(s.xi > 0.0 && (s.cross_entropy - kappa).abs() < 1e-6);
+            } else {
+                assert_eq!(s.xi, 0.0, "an inactive bound leaves ξ at 0");
+            }
+            assert!((s.weights.sum() - 1.0).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn one_option_hireps_is_reps() {
+        // p̃ = 1 for the single option: c = ℓ = 0 and ∂g/∂ξ = κ > 0 holds ξ
+        // at 0, so the solver takes REPS's steps.
+        let (r, phi) = problem(150, 2, 8);
+        let a = Dual::reps(&r, &phi, 0.7)
+            .unwrap()
+            .solve(&DualOptions::default())
+            .unwrap();
+        let b = Dual::hireps(&r, &phi, &Matrix::zeros(150, 1), 0.7, 5.0)
+            .unwrap()
+            .solve(&DualOptions::default())
+            .unwrap();
+        assert_eq!(b.xi, 0.0);
+        assert!((&a.weights - &b.weights).amax() < 1e-12);
+        assert!((a.eta - b.eta).abs() < 1e-9 * a.eta);
+        assert!(Dual::hireps(&r, &phi, &Matrix::zeros(150, 1), 0.7, 0.0).is_err());
+        assert!(Dual::hireps(&r, &phi, &Matrix::zeros(150, 0), 0.7, 1.0).is_err());
     }
 }

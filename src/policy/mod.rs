@@ -1,5 +1,5 @@
 //! Upper-level policies π(θ|s) behind one [`Policy`] trait: the linear-Gaussian
-//! policy here, CrKR's kernel policy in `learn::crkr`, and any kind an
+//! and mixture policies here, CrKR's kernel policy in `learn::crkr`, and any kind an
 //! embedding program adds. The learning loop, `Run`, checkpoints and the script
 //! layer hold policies as `Box<dyn Policy>`; a policy is saved as a
 //! [`TaggedPolicy`] (its kind's tag and its own JSON) and read back through a
@@ -8,6 +8,7 @@
 
 pub mod kinds;
 pub mod linear_gaussian;
+pub mod mixture;
 
 pub use kinds::{PolicyKinds, TaggedPolicy};
 
@@ -39,6 +40,12 @@ pub trait Policy: Send + Sync + std::fmt::Debug + Any {
     fn clone_box(&self) -> Box<dyn Policy>;
     /// For typed downcasts ([`downcast`]).
     fn as_any(&self) -> &dyn Any;
+    /// The means at s of the live options of a policy made of options (a
+    /// [`mixture::Mixture`]); None for a policy of one component. The learning
+    /// loop records their number and the task's label of each per iteration.
+    fn option_means(&self, _s: &Vector) -> Result<Option<Vec<Vector>>> {
+        Ok(None)
+    }
 }
 
 impl Clone for Box<dyn Policy> {

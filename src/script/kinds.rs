@@ -118,6 +118,18 @@ impl Registrar<'_> {
         type_name: &str,
         tag: &str,
     ) -> &mut Self {
+        self.policy_kind_with::<T>(type_name, tag, true)
+    }
+
+    /// [`Registrar::policy_kind`] for a kind whose script `sample` says more
+    /// than θ (a mixture also returns the option it drew): the kind registers
+    /// its own `sample` overloads; `with_sample = false` leaves them out here.
+    pub fn policy_kind_with<T: Policy + Variant + Clone + Serialize + DeserializeOwned>(
+        &mut self,
+        type_name: &str,
+        tag: &str,
+        with_sample: bool,
+    ) -> &mut Self {
         self.ty::<T>(type_name).saveable::<T>(type_name);
         self.env().with_kinds(|k| {
             k.policies.register::<T>(tag);
@@ -125,7 +137,7 @@ impl Registrar<'_> {
             k.policy_casts
                 .push((type_name.to_string(), policy_from::<T>, policy_to::<T>));
         });
-        register_policy_methods::<T>(self, type_name);
+        register_policy_methods::<T>(self, type_name, with_sample);
         self
     }
 
@@ -141,7 +153,19 @@ impl Registrar<'_> {
 }
 
 /// The methods every policy has, through the [`Policy`] trait.
-fn register_policy_methods<T: Policy + Variant + Clone>(r: &mut Registrar, type_name: &str) {
+fn register_policy_methods<T: Policy + Variant + Clone>(
+    r: &mut Registrar,
+    type_name: &str,
+    with_sample: bool,
+) {
+    if with_sample {
+        register_sample::<T>(r, type_name);
+    }
+    register_queries::<T>(r, type_name);
+}
+
+/// `p.sample(s)` and `p.sample()`: θ alone.
+fn register_sample<T: Policy + Variant + Clone>(r: &mut Registrar, type_name: &str) {
     let env = r.env();
     r.func(
         "sample",
@@ -166,6 +190,10 @@ fn register_policy_methods<T: Policy + Variant + Clone>(r: &mut Registrar, type_
             })
         },
     );
+}
+
+/// `mean`, `log_pdf`, `dim`, `context_dim`, `kind`.
+fn register_queries<T: Policy + Variant + Clone>(r: &mut Registrar, type_name: &str) {
     r.func(
         "mean",
         &format!("p.mean(s) -> Vector  ({type_name})"),

@@ -1,8 +1,10 @@
 //! Bindings of policy search: context features, the linear-Gaussian and CrKR
-//! policies, samples and the learners (REPS, CrKR, RWR, CMA-ES). `learn`,
+//! policies, samples and the learners (REPS, CrKR, RWR, CMA-ES); the mixture
+//! policy and HiREPS are in [`mixture`]. `learn`,
 //! `evaluate` and the `Run` value are in the [`run`] submodule; the tasks
 //! they take are in `script::tasks`.
 
+mod mixture;
 mod run;
 
 pub use run::RunValue;
@@ -25,7 +27,7 @@ use rhai::{Dynamic, ImmutableString, Map};
 
 // ------------------------------------------------------------- policies ----
 
-fn features_arg(d: &Dynamic, what: &str) -> RResult<Features> {
+pub(super) fn features_arg(d: &Dynamic, what: &str) -> RResult<Features> {
     if let Some(f) = d.clone().try_cast::<Features>() {
         return Ok(f);
     }
@@ -203,6 +205,7 @@ pub fn register(r: &mut Registrar) {
     register_features(r);
     register_policy(r);
     register_learners(r);
+    mixture::register(r);
     run::register(r);
 }
 

@@ -7,6 +7,9 @@
 //!   and a quartic penalty R = −ΔᵀHΔ − ½ (ΔᵀΔ)², Δ = θ − θ*(s): the optimum is
 //!   still 0, but linear features cannot reach it — richer features can.
 //! - `sphere`: non-contextual R(θ) = −‖θ − c‖².
+//! - `bimodal`: non-contextual R(θ) = −min(‖θ − c‖², ‖θ + c‖²) with
+//!   ‖c‖ = separation/2: two equally good optima ±c (reward 0), for learners
+//!   that select (HiREPS keeps an option on each; one Gaussian settles on one).
 //!
 //! H has eigenvalues log-spaced in [1, 10] along a random rotation, and all
 //! constants are drawn from the task's own seed. Optional Gaussian reward
@@ -30,6 +33,8 @@ pub enum BenchmarkKind {
     ContextualNonlinear,
     /// −‖θ − c‖², no context.
     Sphere,
+    /// −min(‖θ − c‖², ‖θ + c‖²), no context: two optima ±c.
+    Bimodal,
 }
 
 /// A benchmark task (immutable; all constants fixed by its seed).
@@ -57,7 +62,8 @@ impl Benchmark {
         if param_dim == 0 {
             return Err(Error::invalid("a benchmark needs param_dim ≥ 1"));
         }
-        if kind != BenchmarkKind::Sphere && context_dim == 0 {
+        let contextual = !matches!(kind, BenchmarkKind::Sphere | BenchmarkKind::Bimodal);
+        if contextual && context_dim == 0 {
             return Err(Error::invalid(
                 "a contextual benchmark needs context_dim ≥ 1 (use sphere for none)",
             ));
@@ -75,7 +81,7 @@ impl Benchmark {
             let z: f64 = StandardNormal.sample(&mut rng);
             0.5 * z
         });
-        let h = if kind == BenchmarkKind::Sphere {
+        let h = if !contextual {
             Matrix::identity(n, n)
         } else {
             let g = Matrix::from_fn(n, n, |_, _| -> f64 { StandardNormal.sample(&mut rng) });
@@ -141,6 +147,29 @@ impl Benchmark {
         Self::build(BenchmarkKind::Sphere, 0, param_dim, seed, noise)
     }
 
+    /// The bimodal benchmark: optima ±c, c a random direction (from the
+    /// seed) of length separation/2 > 0.
+    pub fn bimodal(param_dim: usize, separation: f64, seed: u64, noise: f64) -> Result<Self> {
+        if !(separation.is_finite() && separation > 0.0) {
+            return Err(Error::invalid(format!(
+                "bimodal: the separation must be a positive number, got {separation}"
+            )));
+        }
+        let mut t = Self::build(BenchmarkKind::Bimodal, 0, param_dim, seed, noise)?;
+        let mut rng = from_seed(seed ^ 0xB1_0DA1);
+        let u = randn_vector(param_dim, &mut rng);
+        t.b = &u * (0.5 * separation / u.norm().max(1e-300));
+        Ok(t)
+    }
+
+    /// The bimodal benchmark's optima c and −c.
+    pub fn optima(&self) -> Vec<Vector> {
+        match self.kind {
+            BenchmarkKind::Bimodal => vec![self.b.clone(), -&self.b],
+            _ => vec![self.b.clone()],
+        }
+    }
+
     /// Which benchmark this is.
     pub fn kind(&self) -> BenchmarkKind {
         self.kind
@@ -170,7 +199,7 @@ impl Benchmark {
 
     fn opt(&self, s: &Vector) -> Vector {
         match self.kind {
-            BenchmarkKind::Sphere => self.b.clone(),
+            BenchmarkKind::Sphere | BenchmarkKind::Bimodal => self.b.clone(),
             BenchmarkKind::ContextualQuadratic => &self.b + &self.m * s,
             BenchmarkKind::ContextualNonlinear => {
                 let ws = (&self.w * s).map(|x| (std::f64::consts::PI * x).sin());
@@ -215,6 +244,11 @@ impl Benchmark {
                 self.name()
             )));
         }
+        if self.kind == BenchmarkKind::Bimodal {
+            let d1 = (theta - &self.b).norm_squared();
+            let d2 = (theta + &self.b).norm_squared();
+            return Ok(-d1.min(d2));
+        }
         let delta = theta - self.opt(s);
         let q = delta.dot(&(&self.h * &delta));
         Ok(match self.kind {
@@ -227,7 +261,10 @@ impl Benchmark {
     /// θ = a + A s under s ~ U[−1, 1]^d (quadratic benchmark and sphere only):
     /// −(a − b)ᵀH(a − b) − tr((A − M)ᵀ H (A − M))/3.
     pub fn expected_return_linear(&self, a: &Vector, big_a: &Matrix) -> Result<f64> {
-        if self.kind == BenchmarkKind::ContextualNonlinear {
+        if matches!(
+            self.kind,
+            BenchmarkKind::ContextualNonlinear | BenchmarkKind::Bimodal
+        ) {
             return Err(Error::invalid(
                 "the expected return is only analytic for the quadratic benchmarks",
             ));
@@ -252,6 +289,7 @@ impl Task for Benchmark {
             BenchmarkKind::ContextualQuadratic => "contextual_quadratic".into(),
             BenchmarkKind::ContextualNonlinear => "contextual_nonlinear".into(),
             BenchmarkKind::Sphere => "sphere".into(),
+            BenchmarkKind::Bimodal => "bimodal".into(),
         }
     }
 
@@ -276,6 +314,24 @@ impl Task for Benchmark {
             r
         };
         Ok(Outcome::from_reward(r))
+    }
+
+    /// The bimodal benchmark's optimum θ is within a quarter of the
+    /// separation of: "first" (c) or "second" (−c), else "neither".
+    fn solution_label(&self, s: &Vector, theta: &Vector) -> Result<Option<String>> {
+        if self.kind != BenchmarkKind::Bimodal {
+            return Ok(None);
+        }
+        self.reward(s, theta)?;
+        let r = 0.5 * self.b.norm();
+        let label = if (theta - &self.b).norm() < r {
+            "first"
+        } else if (theta + &self.b).norm() < r {
+            "second"
+        } else {
+            "neither"
+        };
+        Ok(Some(label.into()))
     }
 }
 

@@ -178,6 +178,13 @@ pub trait Task: Send + Sync {
     fn model(&self) -> Option<&dyn TaskModel> {
         None
     }
+    /// Which of the task's known solutions θ belongs to (tetherball: the side
+    /// the ball winds round; a bimodal benchmark: the optimum it is near), if
+    /// the task tells its solutions apart. The learning loop labels the mean
+    /// of every live option of a mixture policy with it per iteration.
+    fn solution_label(&self, _s: &Vector, _theta: &Vector) -> Result<Option<String>> {
+        Ok(None)
+    }
 }
 
 /// One decision step of a [`SequentialTask`].

@@ -378,4 +378,15 @@ impl Task for Tetherball {
         }
         Ok(out)
     }
+
+    /// The side θ's stroke winds the ball round: "anticlockwise" (the
+    /// demonstration's), "clockwise" (the mirrored stroke's) or "none" (one
+    /// noise-free rollout of θ).
+    fn solution_label(&self, s: &Vector, theta: &Vector) -> Result<Option<String>> {
+        let o = self.rollout(s, theta, &mut crate::rng::from_seed(0))?;
+        Ok(o.notes
+            .into_iter()
+            .find(|(k, _)| k == "direction")
+            .map(|(_, v)| v))
+    }
 }

@@ -73,7 +73,7 @@ fn do_learn(
     let task = task_arg(env, &t)?;
     let policy = policy_arg(env, &p, "learn: the policy")?;
     let learner = l.try_cast::<LearnerValue>().ok_or_else(|| {
-        err("learn: the third argument must be a learner (reps(), crkr(), rwr(), cmaes())")
+        err("learn: the third argument must be a learner (reps(), hireps(), crkr(), rwr(), cmaes())")
     })?;
     let o = learn_opts(&m, env)?;
     let run = with_task(ctx.engine(), env, &task, |tk| {
@@ -101,7 +101,8 @@ fn do_evaluate(
 }
 
 /// An iteration's record as a script map (keys: iteration, interactions,
-/// episodes, mean_reward, terms, notes).
+/// episodes, mean_reward, terms, notes; for a mixture policy also options
+/// and option_labels).
 fn record_map(h: &IterationRecord) -> Map {
     let mut m = Map::new();
     m.insert("iteration".into(), Dynamic::from_int(h.iteration as i64));
@@ -129,6 +130,15 @@ fn record_map(h: &IterationRecord) -> Map {
         })
         .collect();
     m.insert("notes".into(), Dynamic::from_map(notes));
+    if let Some(n) = h.options {
+        m.insert("options".into(), Dynamic::from_int(n as i64));
+        let labels: Map = h
+            .option_labels
+            .iter()
+            .map(|(v, n)| (v.as_str().into(), Dynamic::from_int(*n as i64)))
+            .collect();
+        m.insert("option_labels".into(), Dynamic::from_map(labels));
+    }
     m
 }
 
@@ -207,7 +217,7 @@ pub(super) fn register(r: &mut Registrar) {
     r.doc(
         "history",
         "run.history -> array of maps",
-        "per iteration, what the rollouts produced, merged over trials: #{ iteration, interactions, episodes, mean_reward, terms: #{ name: mean }, notes: #{ key: #{ value: count } } }",
+        "per iteration, what the rollouts produced, merged over trials: #{ iteration, interactions, episodes, mean_reward, terms: #{ name: mean }, notes: #{ key: #{ value: count } } }; for a mixture policy also options (alive after the update, summed over trials) and option_labels: #{ label: count } (the task's solution of each option's mean)",
     );
     r.doc(
         "trial_history",

@@ -240,6 +240,22 @@ fn benchmark(m: &Map, func: &str, env: &ScriptEnv) -> RResult<TaskValue> {
     Ok(TaskValue::Bench(Arc::new(t)))
 }
 
+fn bimodal(m: &Map, env: &ScriptEnv) -> RResult<TaskValue> {
+    let o = Opts::new(m, "bimodal", &["dim", "separation", "seed", "noise"])?;
+    let n = o.usize("dim", 2)?;
+    crate::memory::check(
+        &format!("bimodal({n} dimensions)"),
+        &[n, n.saturating_add(2)],
+        8,
+    )?;
+    Ok(TaskValue::Bench(Arc::new(Benchmark::bimodal(
+        n,
+        o.f64("separation", 4.0)?,
+        env.seed_from(&o, "seed")?,
+        o.f64("noise", 0.0)?,
+    )?)))
+}
+
 fn bench_of(t: &TaskValue) -> RResult<Arc<Benchmark>> {
     match t {
         TaskValue::Bench(b) => Ok(b.clone()),
@@ -280,6 +296,20 @@ pub(super) fn register(r: &mut Registrar) {
         "sphere(#{ dim, seed, noise }) -> Task",
         "non-contextual benchmark R(θ) = −‖θ − c‖² (dim 20 by default)",
         move |m: Map| -> RResult<TaskValue> { guard(|| benchmark(&m, "sphere", &env)) },
+    );
+    let env = r.env();
+    r.func(
+        "bimodal",
+        "bimodal(#{ dim, separation, seed, noise }) -> Task",
+        "non-contextual benchmark with two equally good optima ±c: R(θ) = −min(‖θ − c‖², ‖θ + c‖²), ‖2c‖ = separation (dim 2, separation 4)",
+        move |m: Map| -> RResult<TaskValue> { guard(|| bimodal(&m, &env)) },
+    );
+    let env = r.env();
+    r.func(
+        "bimodal",
+        "bimodal() -> Task",
+        "the bimodal benchmark with default options",
+        move || -> RResult<TaskValue> { guard(|| bimodal(&Map::new(), &env)) },
     );
     r.func(
         "name",
