@@ -402,6 +402,10 @@ pub fn type_snippets(ty: &str) -> &'static [&'static str] {
             "linear_gaussian(#{ mean: [0.0, 0.0] })",
             "linear_gaussian(#{ mean: [0.0, 0.0, 0.0], std: 1e-300, context_dim: 2, features: \"quadratic\" })",
         ],
+        "Mixture" => &[
+            "mixture([linear_gaussian(#{ mean: [0.0, 0.0] }), linear_gaussian(#{ mean: [1.0, 1.0] })])",
+            "mixture_around(linear_gaussian(#{ mean: [0.0, 0.0], context_dim: 2 }), #{ options: 3, seed: 1 })",
+        ],
         "CrkrPolicy" => &[
             "crkr().update(linear_gaussian(#{ mean: [0.0, 0.0], context_dim: 2 }), samples([[0.0, 0.0], [1.0, 1.0], [0.5, 0.2]], [[0.1, 0.2], [0.3, 0.1], [0.0, 0.0]], [1.0, 2.0, 0.5]))",
         ],
@@ -444,6 +448,7 @@ pub const TYPES: &[&str] = &[
     "Robot",
     "Features",
     "LinearGaussian",
+    "Mixture",
     "CrkrPolicy",
     "Samples",
     "Learner",
@@ -468,7 +473,8 @@ pub fn candidate_types(letter: &str, pinned: Option<&str>) -> Vec<String> {
     }
     let known: &[&str] = match letter {
         "v" | "w" => &["Vector"],
-        "m" | "M" | "N" => &["Matrix"],
+        "m" => &["Matrix", "Mixture"],
+        "M" | "N" => &["Matrix"],
         "tr" => &["Trajectory"],
         "d" => &["DMP", "TrajDist"],
         "p" | "q" => &["ProMP", "LinearGaussian", "CrkrPolicy"],
@@ -576,10 +582,10 @@ pub fn valid_for_receiver(func: &str, ty: &str, param: &str) -> Option<&'static 
     match (param, ty) {
         ("s", "Task" | "HockeyTarget" | "Tetherball") => Some("R0.sample_context()"),
         ("s", "HockeySequential") => Some("[1.7, 0.75]"),
-        ("s", "LinearGaussian" | "CrkrPolicy") => Some("zeros(R0.context_dim())"),
+        ("s", "LinearGaussian" | "CrkrPolicy" | "Mixture") => Some("zeros(R0.context_dim())"),
         ("theta", _) if sim => Some("R0.demo_theta()"),
         ("theta", "Task") => Some("zeros(R0.param_dim())"),
-        ("theta", "LinearGaussian" | "CrkrPolicy") => Some("zeros(R0.dim())"),
+        ("theta", "LinearGaussian" | "CrkrPolicy" | "Mixture") => Some("zeros(R0.dim())"),
         ("theta", "DMP") => Some("R0.params()"),
         ("outcome", _) if sim => Some("R0.rollout(R0.sample_context(), R0.demo_theta())"),
         ("y", "ProMP") => Some("zeros(R0.dof())"),

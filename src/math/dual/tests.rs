@@ -1,0 +1,246 @@
+//! Tests of the dual kernel: derivatives against finite differences, the
+//! bounds met at the solution, scale invariance, degenerate and bad input,
+//! and HiREPS reducing to REPS with one option.
+
+use super::*;
+use crate::math::linalg::randn_vector;
+use crate::rng::from_seed;
+
+fn problem(n: usize, k: usize, seed: u64) -> (Vector, Matrix) {
+    let mut rng = from_seed(seed);
+    let phi = Matrix::from_fn(n, k, |_, _| randn_vector(1, &mut rng)[0]);
+    let r = Vector::from_fn(n, |i, _| {
+        let x: f64 = phi.row(i).iter().sum();
+        -x * x + 3.0 * randn_vector(1, &mut rng)[0]
+    });
+    (r, phi)
+}
+
+#[test]
+fn gradient_and_hessian_match_finite_differences() {
+    let (r, phi) = problem(50, 3, 1);
+    let dual = Dual::reps(&r, &phi, 0.5).unwrap();
+    let eta = 1.7;
+    let v = Vector::from_vec(vec![0.3, -0.2, 0.5]);
+    let ev = dual.eval(eta, &v);
+    let h = 1e-6;
+    let f = |x: &Vector| dual.value(x[0], &x.rows(1, 3).into_owned());
+    let x0 = Vector::from_vec(vec![eta, v[0], v[1], v[2]]);
+    for j in 0..4 {
+        let mut xp = x0.clone();
+        let mut xm = x0.clone();
+        xp[j] += h;
+        xm[j] -= h;
+        let fd = (f(&xp) - f(&xm)) / (2.0 * h);
+        assert!(
+            (fd - ev.grad[j]).abs() < 1e-6 * (1.0 + fd.abs()),
+            "grad {j}: {fd} vs {}",
+            ev.grad[j]
+        );
+        let gp = dual.eval(xp[0], &xp.rows(1, 3).into_owned()).grad;
+        let gm = dual.eval(xm[0], &xm.rows(1, 3).into_owned()).grad;
+        for i in 0..4 {
+            let fdh = (gp[i] - gm[i]) / (2.0 * h);
+            assert!(
+                (fdh - ev.hess[(i, j)]).abs() < 1e-5 * (1.0 + fdh.abs()),
+                "hess {i},{j}"
+            );
+        }
+    }
+}
+
+#[test]
+fn solution_is_stationary_and_kl_meets_the_bound() {
+    let (r, phi) = problem(200, 2, 2);
+    for eps in [0.1, 0.5, 1.0] {
+        let s = Dual::reps(&r, &phi, eps)
+            .unwrap()
+            .solve(&DualOptions::default())
+            .unwrap();
+        assert!(s.converged);
+        assert!(s.eta > 0.0);
+        // Bound active: at the optimum ∂g/∂η = ε − KL, and the solver stops
+        // at |∇g| ≤ 1e-9, so the achieved KL is ε to well within 1e-6.
+        assert!((s.kl - eps).abs() < 1e-6, "kl {} for eps {eps}", s.kl);
+        assert!(s.feature_error < 1e-6);
+        // Weights match the closed form p_i ∝ exp((R_i − vᵀφ_i)/η), naively.
+        let logits: Vec<f64> = (0..r.len())
+            .map(|i| (r[i] - s.v.dot(&phi.row(i).transpose())) / s.eta)
+            .collect();
+        let m = logits.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let z: Vec<f64> = logits.iter().map(|l| (l - m).exp()).collect();
+        let sz: f64 = z.iter().sum();
+        for (zi, wi) in z.iter().zip(s.weights.iter()) {
+            assert!((zi / sz - wi).abs() < 1e-12);
+        }
+    }
+}
+
+#[test]
+fn scale_invariance_and_no_overflow() {
+    // The weights depend on the returns only through (R − mean)/std, so
+    // R and aR + b (a > 0) give the same weights, η scales by a and v by a
+    // (v multiplies features, not returns); even for a = 1e±200, where a
+    // naive exp(R/η) would overflow or lose every digit.
+    let (r, phi) = problem(100, 1, 3);
+    let solve = |r: &Vector| {
+        Dual::reps(r, &phi, 0.5)
+            .unwrap()
+            .solve(&DualOptions::default())
+            .unwrap()
+    };
+    let base = solve(&r);
+    assert!(!base.degenerate && base.converged);
+    for (a, b) in [(1e200, 0.0), (1e-200, 0.0), (1e-3, 5.0), (7.0, -1e3)] {
+        let t = r.map(|x| a * x + b);
+        // Non-degenerate: the transformed returns still differ in f64.
+        assert!(t.max() > t.min(), "a = {a}, b = {b}");
+        let s = solve(&t);
+        assert!(!s.degenerate && s.converged, "a = {a}, b = {b}");
+        let dw = (&s.weights - &base.weights).amax();
+        assert!(dw < 1e-9, "a = {a}, b = {b}: weights differ by {dw}");
+        assert!(
+            (s.eta / base.eta / a - 1.0).abs() < 1e-6,
+            "a = {a}, b = {b}: η"
+        );
+        assert!((s.kl - base.kl).abs() < 1e-9, "a = {a}, b = {b}: KL");
+    }
+}
+
+#[test]
+fn degenerate_and_bad_input() {
+    let phi = Matrix::from_fn(10, 2, |i, j| (i * 3 + j) as f64);
+    let s = Dual::reps(&Vector::from_element(10, 4.0), &phi, 1.0)
+        .unwrap()
+        .solve(&DualOptions::default())
+        .unwrap();
+    assert!(s.degenerate);
+    assert!((s.weights.sum() - 1.0).abs() < 1e-12 && (s.weights[0] - 0.1).abs() < 1e-15);
+    assert_eq!(s.kl, 0.0);
+    assert!(Dual::reps(&Vector::from_element(10, 4.0), &phi, 0.0).is_err());
+    assert!(Dual::reps(&Vector::from_element(10, 4.0), &phi, -1.0).is_err());
+    let mut r = Vector::from_element(10, 1.0);
+    r[3] = f64::NAN;
+    assert!(Dual::reps(&r, &phi, 1.0).is_err());
+    // ε beyond log N: the bound cannot be active, η rests at its floor and
+    // all weight goes to the best sample.
+    let r = Vector::from_vec(vec![0.0, 1.0, 2.0]);
+    let s = Dual::reps(&r, &Matrix::zeros(3, 0), 5.0)
+        .unwrap()
+        .solve(&DualOptions::default())
+        .unwrap();
+    assert!(s.eta > 0.0 && (s.weights[2] - 1.0).abs() < 1e-9);
+}
+
+/// A HiREPS problem: N samples, O options, log-responsibilities of
+/// random logits normalised per sample.
+fn hireps_problem(n: usize, o: usize, k: usize, seed: u64) -> (Vector, Matrix, Matrix) {
+    let (r, phi) = problem(n, k, seed);
+    let mut rng = from_seed(seed + 100);
+    let mut lr = Matrix::from_fn(n, o, |_, _| 2.0 * randn_vector(1, &mut rng)[0]);
+    for mut row in lr.row_iter_mut() {
+        let m = row.max();
+        let lse = m + row.iter().map(|x| (x - m).exp()).sum::<f64>().ln();
+        row.add_scalar_mut(-lse);
+    }
+    (r, phi, lr)
+}
+
+#[test]
+fn hireps_gradient_and_hessian_match_finite_differences() {
+    // Central differences with h = 1e-6: truncation error O(h² g‴) ≈ 1e-12,
+    // round-off ≈ 1e-16·|g|/h ≈ 1e-9 for |g| ~ 10, so the analytic
+    // derivatives must agree to 1e-6 relative (1e-5 for the Hessian, whose
+    // differences are of gradients).
+    let (r, phi, lr) = hireps_problem(40, 4, 2, 4);
+    let dual = Dual::hireps(&r, &phi, &lr, 0.5, 0.8).unwrap();
+    assert_eq!(dual.dim(), 4);
+    let x0 = Vector::from_vec(vec![1.3, 0.4, 0.2, -0.3]);
+    let ev = dual.eval_at(&x0);
+    assert!((ev.value - dual.value_at(&x0)).abs() < 1e-12);
+    let h = 1e-6;
+    for j in 0..4 {
+        let mut xp = x0.clone();
+        let mut xm = x0.clone();
+        xp[j] += h;
+        xm[j] -= h;
+        let fd = (dual.value_at(&xp) - dual.value_at(&xm)) / (2.0 * h);
+        assert!(
+            (fd - ev.grad[j]).abs() < 1e-6 * (1.0 + fd.abs()),
+            "grad {j}: {fd} vs {}",
+            ev.grad[j]
+        );
+        let gp = dual.eval_at(&xp).grad;
+        let gm = dual.eval_at(&xm).grad;
+        for i in 0..4 {
+            let fdh = (gp[i] - gm[i]) / (2.0 * h);
+            assert!(
+                (fdh - ev.hess[(i, j)]).abs() < 1e-5 * (1.0 + fdh.abs()),
+                "hess {i},{j}: {fdh} vs {}",
+                ev.hess[(i, j)]
+            );
+        }
+    }
+    // The closed form W_io ∝ p̃^{1+ξ/η} exp((R − vᵀφ)/η), computed naively.
+    let (eta, xi) = (x0[0], x0[1]);
+    let v = x0.rows(2, 2).into_owned();
+    let phi_hat = phi.row_sum() / 40.0;
+    let mut z = Vec::new();
+    for i in 0..40 {
+        for o in 0..4 {
+            let adv = r[i] + (&phi_hat - phi.row(i)).dot(&v.transpose());
+            z.push(((1.0 + xi / eta) * lr[(i, o)] + adv / eta).exp());
+        }
+    }
+    let sz: f64 = z.iter().sum();
+    for (j, zj) in z.iter().enumerate() {
+        assert!((zj / sz - ev.weights[j]).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn hireps_solution_meets_both_bounds() {
+    let (r, phi, lr) = hireps_problem(200, 5, 1, 6);
+    let h0 = -lr.map(f64::exp).component_mul(&lr).sum() / 200.0;
+    for kappa in [0.3 * h0, 0.6 * h0, 10.0] {
+        let s = Dual::hireps(&r, &phi, &lr, 0.5, kappa)
+            .unwrap()
+            .solve(&DualOptions::default())
+            .unwrap();
+        assert!(s.converged && s.eta > 0.0 && s.xi >= 0.0);
+        // Active bounds hold to the solver's gradient tolerance (1e-9 in
+        // normalised units; ∂g/∂ξ = κ − cross-entropy, ∂g/∂η = ε − KL).
+        assert!((s.kl - 0.5).abs() < 1e-6, "kl {}", s.kl);
+        assert!(
+            s.cross_entropy <= kappa + 1e-6,
+            "{} > {kappa}",
+            s.cross_entropy
+        );
+        if kappa < 1.0 {
+            assert!(s.xi > 0.0 && (s.cross_entropy - kappa).abs() < 1e-6);
+        } else {
+            assert_eq!(s.xi, 0.0, "an inactive bound leaves ξ at 0");
+        }
+        assert!((s.weights.sum() - 1.0).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn one_option_hireps_is_reps() {
+    // p̃ = 1 for the single option: c = ℓ = 0 and ∂g/∂ξ = κ > 0 holds ξ
+    // at 0, so the solver takes REPS's steps.
+    let (r, phi) = problem(150, 2, 8);
+    let a = Dual::reps(&r, &phi, 0.7)
+        .unwrap()
+        .solve(&DualOptions::default())
+        .unwrap();
+    let b = Dual::hireps(&r, &phi, &Matrix::zeros(150, 1), 0.7, 5.0)
+        .unwrap()
+        .solve(&DualOptions::default())
+        .unwrap();
+    assert_eq!(b.xi, 0.0);
+    assert!((&a.weights - &b.weights).amax() < 1e-12);
+    assert!((a.eta - b.eta).abs() < 1e-9 * a.eta);
+    assert!(Dual::hireps(&r, &phi, &Matrix::zeros(150, 1), 0.7, 0.0).is_err());
+    assert!(Dual::hireps(&r, &phi, &Matrix::zeros(150, 0), 0.7, 1.0).is_err());
+}
