@@ -11,6 +11,14 @@
 // seed 11: 8 wind anticlockwise, 3 clockwise, 4 miss). All trials start from
 // the same 15 options; they differ in their exploration.
 //
+// Measured in full mode (issue 15's closing note): HiREPS does NOT keep both
+// sides yet. The demonstration's side starts with 8 of 15 options against 3
+// and improves faster; the KL-weighted M-step moves the priors towards it and
+// the clockwise options fall below 0.001 within 4-5 iterations (one trial:
+// 15 -> 13 -> 7 -> 4 -> 2 -> 1 options); every trial ends with one
+// anticlockwise option (4.1-5.5 rad/s after 50 iterations). REPS with one
+// Gaussian also ends anticlockwise in all 3 trials (5.1-5.7 rad/s).
+//
 //   modpol run scripts/tetherball_hireps.rhai                 3 trials, 50 iterations of 150 episodes
 //   modpol run scripts/tetherball_hireps.rhai -- --quick      reduced mode (used by the tests)
 //   ... -- --out=DIR                                          where the pictures go (default results/)
