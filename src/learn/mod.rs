@@ -1,5 +1,5 @@
-//! Policy-search learners behind one [`Learner`] trait: contextual REPS and the
-//! baselines (CrKR, RWR, CMA-ES); [`policy_kinds`] names the policy kinds they
+//! Policy-search learners behind one [`Learner`] trait: contextual REPS, HiREPS
+//! (mixture policies) and the baselines (CrKR, RWR, CMA-ES); [`policy_kinds`] names the policy kinds they
 //! produce.
 //!
 //! An update maps the policy that produced a [`Batch`] of rollouts to a new
@@ -13,6 +13,7 @@
 pub mod batch;
 pub mod cmaes;
 pub mod crkr;
+pub mod hireps;
 pub mod reps;
 pub mod rwr;
 pub mod samples;
@@ -26,11 +27,13 @@ use crate::task::{Task, TaskModel};
 pub use batch::Batch;
 use serde::{Deserialize, Serialize};
 
-/// The policy kinds the built-in learners use: `linear_gaussian`, `crkr`
-/// `per_step` and `shared_step` (sequential REPS's policies over decision steps).
+/// The policy kinds the built-in learners use: `linear_gaussian`, `mixture`
+/// (HiREPS), `crkr`, `per_step` and `shared_step` (sequential REPS's
+/// policies over decision steps).
 pub fn policy_kinds() -> PolicyKinds {
     PolicyKinds::empty()
         .with::<LinearGaussian>("linear_gaussian")
+        .with::<crate::policy::mixture::Mixture>("mixture")
         .with::<crkr::CrkrPolicy>("crkr")
         .with::<crate::policy::per_step::PerStep>("per_step")
         .with::<crate::policy::per_step::SharedStep>("shared_step")

@@ -17,8 +17,8 @@
 //! The joint value, gradient and Hessian are the sums of the steps'
 //! evaluations, each step owning its η_k; [`SeqDual::solve`] runs damped
 //! Newton over (η_1..η_K, v). It is a second Newton loop next to
-//! [`Dual::solve`]'s (which has one η): the two should become one solver for
-//! any number of temperatures once the kernel's HiREPS extension (ξ) lands.
+//! [`Dual::solve`]'s (which has one η and HiREPS's ξ): the two should become
+//! one solver for any number of temperatures.
 //! The constant part of v_k (k > 1) cancels between steps k − 1 and k, so the
 //! Hessian is singular along it; the Newton solve adds jitter for that.
 

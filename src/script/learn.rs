@@ -1,8 +1,10 @@
 //! Bindings of policy search: context features, the linear-Gaussian and CrKR
-//! policies, samples and the learners (REPS, CrKR, RWR, CMA-ES). `learn`,
+//! policies, samples and the learners (REPS, CrKR, RWR, CMA-ES); the mixture
+//! policy and HiREPS are in [`mixture`]. `learn`,
 //! `evaluate` and the `Run` value are in the [`run`] submodule; the tasks
 //! they take are in `script::tasks`.
 
+mod mixture;
 mod run;
 mod sequential;
 
@@ -207,6 +209,7 @@ pub fn register(r: &mut Registrar) {
     register_features(r);
     register_policy(r);
     register_learners(r);
+    mixture::register(r);
     run::register(r);
     sequential::register(r);
 }

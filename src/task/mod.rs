@@ -188,6 +188,14 @@ pub trait Task: Send + Sync {
     fn as_sequential(&self) -> Option<&dyn SequentialTask> {
         None
     }
+
+    /// Which of the task's known solutions θ belongs to (tetherball: the side
+    /// the ball winds round; a bimodal benchmark: the optimum it is near), if
+    /// the task tells its solutions apart. The learning loop labels the mean
+    /// of every live option of a mixture policy with it per iteration.
+    fn solution_label(&self, _s: &Vector, _theta: &Vector) -> Result<Option<String>> {
+        Ok(None)
+    }
 }
 
 /// One decision step of a [`SequentialTask`].
