@@ -272,6 +272,21 @@ fn sizes_beyond_memory_are_refused_with_the_size_they_need() {
         &format!("{p} blend([p, p], [1.0, 1.0], #{{ steps: 1e15 }})"),
         "blend(..., #{ steps }) would need",
     );
+    // Found by the surface fuzzer: quadratic features of a 100000-D context
+    // (5·10⁹ of them), a policy whose Σ alone is 8 TB, and a via-point noise
+    // narrower than a time step (1e7 bumps per joint).
+    refused(
+        "features(\"quadratic\").phi(zeros(100000))",
+        "features: φ(s) would need 40.0 GB",
+    );
+    refused(
+        "linear_gaussian(#{ mean: zeros(1000000) })",
+        "linear_gaussian(mean) would need",
+    );
+    refused(
+        "via_point_demos(robot(\"planar7\"), #{ dt: 0.01, noise_width: 1e-9 })",
+        "noise_width must be at least the time step",
+    );
 }
 
 /// NaN and ∞ are refused before a factorisation (a 2 × 2 panicked in the

@@ -139,6 +139,8 @@ impl Features {
             return Err(Error::invalid("the context contains NaN or infinity"));
         }
         self.check(context_dim)?;
+        // Quadratic features grow as d²/2: refuse what memory cannot hold.
+        crate::memory::check("features: φ(s)", &[self.dim(context_dim)], 8)?;
         Ok(self.phi(s))
     }
 
@@ -148,6 +150,7 @@ impl Features {
         self.check(d)?;
         let k = self.dim(d);
         let n = contexts.nrows();
+        crate::memory::check("features: Φ (contexts × features)", &[n, k], 8)?;
         // Filled column by column (contiguous) rather than through one φ(s) per row.
         Ok(match self {
             Features::Constant => Matrix::zeros(n, 0),

@@ -283,6 +283,15 @@ pub fn via_point_demos(
         )));
     }
     let dt = spec.duration / steps as f64;
+    // The noise is a sum of Gaussian bumps `noise_width` apart: narrower than
+    // one time step it is white noise at this resolution, and the number of
+    // bumps (duration / width) would grow without bound.
+    if spec.noise_width < dt {
+        return Err(Error::invalid(format!(
+            "noise_width must be at least the time step dt = {dt} s (the noise's correlation time), got {}",
+            spec.noise_width
+        )));
+    }
     let dof = robot.dof();
     let q0 = spec
         .q0
