@@ -26,11 +26,10 @@ use crate::experiment::history::IterationRecord;
 use crate::learn::samples::Samples;
 use crate::learn::{policy_kinds, Batch, Learner, Stats, UpdateContext};
 use crate::math::Vector;
-use crate::policy::per_step::{step_shape, PerStep};
 use crate::policy::{check_policy_dims, Policy, PolicyKinds, TaggedPolicy};
 use crate::rng::{splitmix64, stream, Rng};
-use crate::task::play::{play, Episode};
-use crate::task::{Outcome, SequentialTask, Task};
+use crate::task::play::play;
+use crate::task::{Outcome, Task};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -239,105 +238,17 @@ fn eval_seed(seed: u64, trial: usize) -> u64 {
     splitmix64(seed ^ 0x00E7_A1E7_A1E7_A1E7) ^ splitmix64(trial as u64)
 }
 
-/// The sequential face of `task` when `policy` is a per-step policy (the
-/// loop then plays decision steps), after checking that they fit; None for an
-/// episodic policy.
-fn sequential_of<'a>(
-    task: &'a dyn Task,
-    policy: &dyn Policy,
-) -> Result<Option<&'a dyn SequentialTask>> {
-    let Some((horizon, step_context_dim, dim)) = step_shape(policy) else {
-        return Ok(None);
-    };
-    let Some(seq) = task.as_sequential() else {
-        return Err(Error::invalid(format!(
-            "per-step policies play the decision steps of a sequential task, but {} is episodic: use one policy over its θ",
-            task.name()
-        )));
-    };
-    if horizon != seq.horizon() {
-        return Err(Error::invalid(format!(
-            "{} has {} decision steps but the per-step policies have {horizon}",
-            task.name(),
-            seq.horizon(),
-        )));
-    }
-    if dim != seq.step_param_dim() || step_context_dim != seq.step_context_dim() {
-        return Err(Error::invalid(format!(
-            "each step of {} takes θ of dimension {} and a context of {}, but the step policies have {dim} and {step_context_dim}",
-            task.name(),
-            seq.step_param_dim(),
-            seq.step_context_dim()
-        )));
-    }
-    Ok(Some(seq))
-}
-
-/// One decision step as the loop records it: ([s_k, k], θ_k, r_k,
-/// [s_{k+1}, k+1], the step's outcome without paths); the final reward
-/// R_{K+1} is added to the last step's reward and recorded as the last
-/// outcome's term `final_reward`.
-type StepRow = (Vector, Vector, f64, Vector, Outcome);
-
-fn step_rows(ep: Episode) -> Vec<StepRow> {
-    let k_last = ep.steps.len().saturating_sub(1);
-    ep.steps
-        .into_iter()
-        .enumerate()
-        .map(|(k, st)| {
-            let mut out = st.outcome;
-            out.paths = Vec::new();
-            let mut r = st.reward;
-            if k == k_last {
-                r += ep.final_reward;
-                out.terms.push(("final_reward".into(), ep.final_reward));
-            }
-            out.reward = r;
-            (
-                PerStep::context(&st.context, k),
-                st.theta,
-                r,
-                PerStep::context(&st.next_context, k + 1),
-                out,
-            )
-        })
-        .collect()
-}
-
 /// The mean return of the policy's mean action over `episodes` contexts drawn
 /// with `stream(seed, 0, e)`; no exploration. Episodes run in parallel. With
 /// per-step policies on a sequential task, an episode's return is Σ_k r_k +
 /// R_{K+1} of the greedy per-step policies.
 pub fn evaluate(task: &dyn Task, policy: &dyn Policy, episodes: usize, seed: u64) -> Result<f64> {
-    let seq = sequential_of(task, policy)?;
+    let seq = super::sequential::sequential_of(task, policy)?;
     if seq.is_none() {
         check_dims(task, policy)?;
     }
     if episodes == 0 {
         return Err(Error::invalid("evaluate needs at least one episode"));
-    }
-    if let Some(seq) = seq {
-        let budget = crate::memory::budget();
-        let rewards: Vec<Result<f64>> = (0..episodes)
-            .into_par_iter()
-            .map(|e| {
-                let _budget = crate::memory::budget_scope(budget);
-                let mut rng = stream(seed, 0, e as u64);
-                let rows = play(
-                    seq,
-                    policy,
-                    true,
-                    &mut rng,
-                    &format!("evaluation episode {e}"),
-                )?;
-                Ok(rows.total())
-            })
-            .collect();
-        let mut sum = 0.0;
-        for r in rewards {
-            sum += r?;
-        }
-        return Ok(sum / episodes as f64);
     }
     // rayon runs the jobs on its workers: each one under the caller's budget.
     let budget = crate::memory::budget();
@@ -346,6 +257,16 @@ pub fn evaluate(task: &dyn Task, policy: &dyn Policy, episodes: usize, seed: u64
         .map(|e| {
             let _budget = crate::memory::budget_scope(budget);
             let mut rng = stream(seed, 0, e as u64);
+            if let Some(seq) = seq {
+                return Ok(play(
+                    seq,
+                    policy,
+                    true,
+                    &mut rng,
+                    &format!("evaluation episode {e}"),
+                )?
+                .total());
+            }
             let s = task
                 .try_sample_context(&mut rng)
                 .map_err(|err| Error::invalid(format!("evaluation episode {e}: {err}")))?;
@@ -387,8 +308,8 @@ fn collect_batch(
     iteration: usize,
     episodes: usize,
 ) -> Result<Batch> {
-    if let Some(seq) = sequential_of(task, policy)? {
-        return collect_sequential(seq, policy, seed, trial, iteration, episodes);
+    if let Some(seq) = super::sequential::sequential_of(task, policy)? {
+        return super::sequential::collect(seq, policy, seed, trial, iteration, episodes);
     }
     let budget = crate::memory::budget();
     let rows: Vec<Result<(Vector, Vector, Outcome)>> = (0..episodes)
@@ -432,52 +353,10 @@ pub fn sample_batch(
     episodes: usize,
     seed: u64,
 ) -> Result<Batch> {
-    if sequential_of(task, policy)?.is_none() {
+    if super::sequential::sequential_of(task, policy)?.is_none() {
         check_dims(task, policy)?;
     }
     collect_batch(task, policy, seed, 0, 0, episodes)
-}
-
-/// A sequential iteration's rollouts: `episodes` episodes of K decision steps,
-/// one sample row per step (episode-major), with next contexts and steps.
-fn collect_sequential(
-    seq: &dyn SequentialTask,
-    policy: &dyn Policy,
-    seed: u64,
-    trial: usize,
-    iteration: usize,
-    episodes: usize,
-) -> Result<Batch> {
-    let budget = crate::memory::budget();
-    let played: Vec<Result<Vec<StepRow>>> = (0..episodes)
-        .into_par_iter()
-        .map(|e| {
-            let _budget = crate::memory::budget_scope(budget);
-            let what = format!("trial {trial}, iteration {iteration}, episode {e}");
-            let mut rng = stream(seed, trial as u64, ((iteration as u64) << 32) | e as u64);
-            play(seq, policy, false, &mut rng, &what).map(step_rows)
-        })
-        .collect();
-    let mut ctx = Vec::new();
-    let mut th = Vec::new();
-    let mut r = Vec::new();
-    let mut next = Vec::new();
-    let mut steps = Vec::new();
-    let mut outcomes = Vec::new();
-    for rows in played {
-        for (k, (c, t, rk, n, o)) in rows?.into_iter().enumerate() {
-            ctx.push(c);
-            th.push(t);
-            r.push(rk);
-            next.push(n);
-            steps.push(k);
-            outcomes.push(o);
-        }
-    }
-    let cols = ctx.first().map(|c| c.len()).unwrap_or(0);
-    let next = crate::math::Matrix::from_fn(next.len(), cols, |i, j| next[i][j]);
-    let samples = Samples::from_rows(&ctx, &th, &r)?.with_next(next, steps)?;
-    Batch::new(samples, outcomes)
 }
 
 /// For a policy made of options: their number and the task's label of each
@@ -526,7 +405,7 @@ pub fn learn(
     // Per-step policies on a sequential task play decision steps (an
     // iteration's x counts episodes, each of K steps); otherwise one θ per
     // episode.
-    if sequential_of(task, policy)?.is_none() {
+    if super::sequential::sequential_of(task, policy)?.is_none() {
         check_dims(task, policy)?;
     }
     if o.trials == 0 {

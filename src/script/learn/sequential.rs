@@ -6,9 +6,10 @@
 use super::super::core::{err, guard, type_name, Opts, RResult, Registrar, ScriptEnv};
 use super::super::tasks::{outcome_to_map, task_arg, with_task};
 use super::{features_arg, ml_opts, policy_arg, LearnerValue};
+use crate::experiment::sequential::sequential_of;
 use crate::learn::sequential::SeqReps;
 use crate::policy::linear_gaussian::LinearGaussian;
-use crate::policy::per_step::{step_shape, PerStep, SharedStep};
+use crate::policy::per_step::{PerStep, SharedStep};
 use crate::policy::{check_policy_dims, downcast, Policy};
 use crate::task::play::play;
 use crate::task::Task;
@@ -84,37 +85,23 @@ fn do_play(
     let seed = env.seed_from(&o, "seed")?;
     let greedy = o.bool("greedy", false)?;
     with_task(ctx.engine(), env, &task, |tk| -> RResult<Map> {
-        let Some(seq) = tk.as_sequential() else {
+        let Some(steps) = tk.as_sequential() else {
             return Err(err(format!(
                 "play: {} is not a sequential task (use rollout for an episodic one)",
                 tk.name()
             )));
         };
         let policy = policy_for(env, &p, tk, "play: the policy")?;
-        let Some((horizon, step_context_dim, dim)) = step_shape(policy.as_ref()) else {
+        // The loop's own check: horizon and step dimensions must match.
+        let Some(seq) = sequential_of(tk, policy.as_ref())? else {
             return Err(err(format!(
                 "play: {} plays decision steps and needs a per-step policy: one policy per step ([p1, p2, ...]), a shared_step policy, or one policy over a step's {}-D θ; got a {} policy over θ of dimension {}",
                 tk.name(),
-                seq.step_param_dim(),
+                steps.step_param_dim(),
                 policy.kind(),
                 policy.dim()
             )));
         };
-        if horizon != seq.horizon() {
-            return Err(err(format!(
-                "play: {} has {} steps but {horizon} per-step policies were given",
-                tk.name(),
-                seq.horizon(),
-            )));
-        }
-        if dim != seq.step_param_dim() || step_context_dim != seq.step_context_dim() {
-            return Err(err(format!(
-                "play: each step of {} takes θ of dimension {} and a context of {}, the step policies have {dim} and {step_context_dim}",
-                tk.name(),
-                seq.step_param_dim(),
-                seq.step_context_dim()
-            )));
-        }
         let mut rng = crate::rng::from_seed(seed);
         let ep = play(seq, policy.as_ref(), greedy, &mut rng, "play")?;
         let mut out = Map::new();
