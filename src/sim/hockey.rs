@@ -43,12 +43,13 @@ pub struct HockeyScene {
     /// Both pucks must rest this many consecutive steps to stop the simulation.
     pub rest_steps: usize,
     /// Hard time limit of one strike (s). The default outlasts the slowest
-    /// stop: the fastest puck the arm can launch within its joint velocity
-    /// limits (4.24 m/s, measured) slides 4.24 / (μ g) = 8.6 s on the ice.
+    /// stop: the fastest control puck that cross-entropy searches over a
+    /// strike's joint goals launched within the joint velocity limits
+    /// (4.46 m/s) slides 4.46 / (μ g) = 9.1 s on the ice.
     pub max_time: f64,
     /// Half the side of the square field (m), centred on the robot base. The
-    /// default, 20 m, holds every puck the arm can launch: the fastest slides
-    /// 4.24² / (2 μ g) = 18.3 m, and a struck target puck travels less.
+    /// default, 25 m, holds every puck those searches launched: the fastest
+    /// slides 4.46² / (2 μ g) = 20.3 m, and a struck target puck travels less.
     pub field_half: f64,
     /// Rapier solver iterations per step.
     pub solver_iterations: usize,
@@ -72,7 +73,7 @@ impl Default for HockeyScene {
             rest_speed: 0.01,
             rest_steps: 5,
             max_time: 12.0,
-            field_half: 20.0,
+            field_half: 25.0,
             solver_iterations: 4,
             stick_substeps: 1,
         }

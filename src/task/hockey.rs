@@ -99,8 +99,8 @@ pub const GAME_TARGET_MASS: f64 = 0.34;
 /// Inner radii of the game's zones 1, 2, 3 (m from the robot base), placed from
 /// the reachable single-strike distance: with [`GAME_TARGET_MASS`] one strike
 /// carries the target puck at most 6.57 m from the base (the largest of 4
-/// cross-entropy searches of 600 strikes each from the start box; the arm's
-/// joint velocity limits cap the control puck's launch at 4.25 m/s), so zone 2
+/// cross-entropy searches of 600 strikes each from the start box, whose
+/// launches stayed at or below 4.25 m/s within the joint velocity limits), so zone 2
 /// ([5.5, 7.5) m) needs a near-full single strike and zone 3 ([8, 10) m) needs
 /// more than one. Three greedy strikes reached 9.24, 9.79 and 9.82 m.
 pub const GAME_ZONES: [f64; 3] = [3.0, 5.5, 8.0];
