@@ -188,7 +188,11 @@ impl Hireps {
             current = current.fit_weighted(&samples.contexts, &samples.params, &w, &self.ml)?;
             sol = Some(s);
         }
-        let sol = sol.expect("em_iterations ≥ 1");
+        // `new` refuses em_iterations = 0, but a restored checkpoint state
+        // bypasses it: an error, never a panic.
+        let sol = sol.ok_or_else(|| {
+            Error::invalid("hireps: em_iterations must be at least 1 (the learner state says 0)")
+        })?;
         let pruned = current.prune(self.prune_below, Some(&samples.contexts))?;
         // The entropy of the new responsibilities W_io / p_i under the
         // sample weights p_i: at most the cross-entropy, which the dual keeps ≤ κ.
