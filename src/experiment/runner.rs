@@ -28,7 +28,7 @@ use crate::learn::{policy_kinds, Batch, Learner, Stats, UpdateContext};
 use crate::math::Vector;
 use crate::policy::{check_policy_dims, Policy, PolicyKinds, TaggedPolicy};
 use crate::rng::{splitmix64, stream, Rng};
-use crate::task::play::play;
+use crate::task::play::{finite_reward, play};
 use crate::task::{Outcome, Task};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -284,14 +284,15 @@ pub fn evaluate(task: &dyn Task, policy: &dyn Policy, episodes: usize, seed: u64
     Ok(sum / episodes as f64)
 }
 
-fn finite_reward(r: f64, what: &str) -> Result<f64> {
-    if r.is_finite() {
-        Ok(r)
-    } else {
-        Err(Error::invalid(format!(
-            "{what}: the reward is {r}, expected a finite number"
-        )))
-    }
+/// The random stream of one training episode: `stream(seed, trial,
+/// iteration·2³² + episode)`. Episodic and sequential batches both draw from
+/// it, so the determinism contract lives in one place.
+pub(super) fn episode_rng(seed: u64, trial: usize, iteration: usize, episode: usize) -> Rng {
+    stream(
+        seed,
+        trial as u64,
+        ((iteration as u64) << 32) | episode as u64,
+    )
 }
 
 fn check_dims(task: &dyn Task, policy: &dyn Policy) -> Result<()> {
@@ -317,7 +318,7 @@ fn collect_batch(
         .map(|e| {
             let _budget = crate::memory::budget_scope(budget);
             let what = format!("trial {trial}, iteration {iteration}, episode {e}");
-            let mut rng = stream(seed, trial as u64, ((iteration as u64) << 32) | e as u64);
+            let mut rng = episode_rng(seed, trial, iteration, e);
             let s = task
                 .try_sample_context(&mut rng)
                 .map_err(|err| Error::invalid(format!("{what}: {err}")))?;

@@ -9,7 +9,6 @@ use crate::learn::Batch;
 use crate::math::Vector;
 use crate::policy::per_step::{step_shape, PerStep};
 use crate::policy::Policy;
-use crate::rng::stream;
 use crate::task::play::{play, Episode};
 use crate::task::{Outcome, SequentialTask, Task};
 use rayon::prelude::*;
@@ -95,7 +94,7 @@ pub(super) fn collect(
         .map(|e| {
             let _budget = crate::memory::budget_scope(budget);
             let what = format!("trial {trial}, iteration {iteration}, episode {e}");
-            let mut rng = stream(seed, trial as u64, ((iteration as u64) << 32) | e as u64);
+            let mut rng = super::runner::episode_rng(seed, trial, iteration, e);
             play(seq, policy, false, &mut rng, &what).map(step_rows)
         })
         .collect();

@@ -40,7 +40,9 @@ impl Episode {
     }
 }
 
-fn finite(r: f64, what: &str) -> Result<f64> {
+/// `r` if it is a finite number, else an error naming `what` (the episode or
+/// step) and the value: a NaN reward must never reach a learner.
+pub fn finite_reward(r: f64, what: &str) -> Result<f64> {
     if r.is_finite() {
         Ok(r)
     } else {
@@ -75,7 +77,7 @@ pub fn play(
         let st = seq
             .step(k, &s, &theta, rng)
             .map_err(|err| Error::invalid(format!("{what}, step {k}: {err}")))?;
-        finite(st.reward, &format!("{what}, step {k}"))?;
+        finite_reward(st.reward, &format!("{what}, step {k}"))?;
         let next = st.next_context.clone();
         steps.push(StepRecord {
             context: s,
@@ -89,7 +91,7 @@ pub fn play(
     let fin = seq
         .try_final_reward(&s)
         .map_err(|err| Error::invalid(format!("{what}, final reward: {err}")))?;
-    let final_reward = finite(fin, &format!("{what}, final reward"))?;
+    let final_reward = finite_reward(fin, &format!("{what}, final reward"))?;
     Ok(Episode {
         steps,
         final_reward,
