@@ -464,4 +464,9 @@ fn huge_counts_in_learning_and_control_are_refused() {
         "let t = linspace(0, 1, 101).to_array(); let tr = trajectory(t, t.map(|x| [sin(6.283 * x)])); dmp_fit(tr, #{ basis: 10, kind: \"rhythmic\", period: 1e-9 }).rollout()",
         "at most 100 million are allowed",
     );
+    // 2³² copies of a step policy (found by the surface fuzzer: 893 GB).
+    refused(
+        "per_step(linear_gaussian(#{ mean: [0.0], context_dim: 1 }), 4294967296)",
+        "per_step(4294967296 steps) would need",
+    );
 }

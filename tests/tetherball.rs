@@ -126,7 +126,7 @@ fn strokes_from_either_side_wind_opposite_ways() {
     let s = Vector::zeros(0);
     let a = task.rollout(&s, &task.demo_theta(), &mut rng()).unwrap();
     let b = task
-        .rollout(&s, &task.mirrored_theta(), &mut rng())
+        .rollout(&s, &task.mirrored_theta().unwrap(), &mut rng())
         .unwrap();
     eprintln!("demo {:?}\nmirrored {:?}", a.terms, b.terms);
     assert_eq!(direction(&a), "anticlockwise");
@@ -135,25 +135,46 @@ fn strokes_from_either_side_wind_opposite_ways() {
     assert!(a.term("winding").unwrap() > quarter && b.term("winding").unwrap() < -quarter);
 }
 
-/// The scene is mirror-symmetric about the x–z plane (the anchor lies on it),
-/// so mirrored strokes must earn rewards within a factor 1.5 of each other
-/// (the DMPs scale their forcing from the rollout's own start, so the
-/// mirrored hit is the demonstration's mirror image).
+/// The scene is mirror-symmetric about the x–z plane (pole axis, anchor,
+/// resting ball and base lie on it), so `mirror(θ)` — the goals of the joints
+/// whose axes lie in the plane negated — is the same stroke from the other
+/// side: for the demonstration and perturbed strokes, the ball winds the
+/// other way at the same speed. Measured: the largest relative difference
+/// is 1.1e-7 (the physics solver meets the contacts in another order); the
+/// test allows 1e-5. Mirroring twice gives θ back exactly.
 #[test]
-fn mirrored_strokes_earn_rewards_within_a_factor_1_5() {
+fn mirrored_strokes_wind_the_other_way_at_the_same_speed() {
     let task = Tetherball::new(TetherOptions::default()).unwrap();
     let s = Vector::zeros(0);
-    let a = task.rollout(&s, &task.demo_theta(), &mut rng()).unwrap();
-    let b = task
-        .rollout(&s, &task.mirrored_theta(), &mut rng())
-        .unwrap();
-    let ratio = a.reward.max(b.reward) / a.reward.min(b.reward);
-    assert!(
-        ratio < 1.5,
-        "rewards {} vs {} (ratio {ratio:.2})",
-        a.reward,
-        b.reward
-    );
+    let demo = task.demo_theta();
+    assert_eq!(task.mirror(&demo).unwrap(), task.mirrored_theta().unwrap());
+    let mut checked = 0;
+    for k in 0..6 {
+        // Deterministic perturbations of every goal and of the timing.
+        let th = Vector::from_fn(demo.len(), |i, _| {
+            demo[i] + 0.08 * (((k * 31 + i * 7) as f64) * 0.61).sin()
+        });
+        let m = task.mirror(&th).unwrap();
+        assert_eq!(task.mirror(&m).unwrap(), th);
+        let a = task.rollout(&s, &th, &mut rng()).unwrap();
+        let b = task.rollout(&s, &m, &mut rng()).unwrap();
+        let (da, db) = (direction(&a), direction(&b));
+        if da == "none" {
+            assert_eq!(db, "none");
+            continue;
+        }
+        checked += 1;
+        assert_ne!(da, db, "θ and its mirror image wound the same way");
+        let rel = (a.reward - b.reward).abs() / a.reward.abs();
+        assert!(
+            rel < 1e-5,
+            "rewards {} vs {} (relative {rel:e})",
+            a.reward,
+            b.reward
+        );
+    }
+    assert!(checked >= 4, "only {checked} of 6 strokes hit the ball");
+    assert!(task.mirror(&Vector::zeros(3)).is_err());
 }
 
 /// Ball and string stay between floor and ceiling and outside the pole (the
@@ -170,7 +191,7 @@ fn nothing_passes_through_the_ceiling_the_pole_or_the_floor() {
         .collect();
     for (name, th) in [
         ("demo", task.demo_theta()),
-        ("mirrored", task.mirrored_theta()),
+        ("mirrored", task.mirrored_theta().unwrap()),
     ] {
         let st = task.strike(&th).unwrap();
         runs.push((name.into(), task.options().scene.clone(), st.run));
@@ -233,7 +254,7 @@ fn the_string_stretches_less_than_a_thousandth() {
     for v in [3.0, 8.0] {
         worst = worst.max(push(v, 2.0).1.max_stretch);
     }
-    for th in [task.demo_theta(), task.mirrored_theta()] {
+    for th in [task.demo_theta(), task.mirrored_theta().unwrap()] {
         worst = worst.max(task.strike(&th).unwrap().run.max_stretch);
     }
     let scene = TetherScene {

@@ -427,6 +427,7 @@ pub fn type_snippets(ty: &str) -> &'static [&'static str] {
             "sphere(#{ dim: 2 })",
             "contextual_quadratic(#{ context_dim: 2, param_dim: 2 })",
             "contextual_nonlinear(#{ context_dim: 2, param_dim: 2 })",
+            "contextual_plant(#{ context_dim: 2, param_dim: 2 })",
             "task(#{ name: \"q\", context_dim: 2, param_dim: 2, context: || [rand(), rand()], reward: |s, theta| -theta.norm() })",
         ],
         "HockeyTarget" => &["hockey_target()"],
@@ -518,6 +519,7 @@ pub fn candidate_types(letter: &str, pinned: Option<&str>) -> Vec<String> {
 pub fn valid_args(func: &str, param: &str) -> &'static [&'static str] {
     match (func, param) {
         ("mat", "rows") => return &["[[1.0, 2.0], [3.0, 4.0]]"],
+        ("mirror", "theta") => return &["tetherball().demo_theta()", "[0.1, 0.2]"],
         ("per_step", "horizon") => return &["3"],
         ("per_step", "p") => return &["linear_gaussian(#{ mean: [0.0], context_dim: 1 })"],
         ("shared_step", "horizon") => return &["3"],

@@ -394,7 +394,9 @@ fn option_labels(
 /// Run `trials` independent learning trials of `iterations` updates each.
 ///
 /// Iteration 0 of the curve is the initial policy (0 interactions); point i is
-/// after i updates, i·episodes interactions. With a `checkpoint` file that
+/// after i updates, i·episodes interactions (or the sum of
+/// [`Learner::episodes_at`] over the first i updates, for a learner that
+/// asks for its own numbers of real rollouts). With a `checkpoint` file that
 /// exists, the run resumes after its last saved iteration (an error if the file
 /// belongs to a different run); it is rewritten after every iteration.
 pub fn learn(
@@ -489,6 +491,17 @@ pub fn learn(
         save(o, &fingerprint, 0, &states)?;
     }
 
+    // Real interactions after i updates: the sum of the learner's schedule.
+    let schedule: Vec<usize> = (0..o.iterations.max(done))
+        .map(|it| learner.episodes_at(it, episodes))
+        .collect();
+    if let Some(it) = schedule.iter().position(|&n| n == 0) {
+        return Err(Error::invalid(format!(
+            "{} asks for 0 rollouts in iteration {it}; every update needs at least one",
+            learner.name()
+        )));
+    }
+    let interactions_after = |i: usize| schedule[..i].iter().sum::<usize>();
     let todo = o.iterations.saturating_sub(done);
     let label = o.label.clone().unwrap_or_else(|| learner.name());
     let bar = crate::progress::bar(todo as u64, &format!("{label} on {}", task.name()));
@@ -518,7 +531,7 @@ pub fn learn(
             .enumerate()
             .map(|(t, (l, ts))| {
                 let _budget = crate::memory::budget_scope(budget);
-                let batch = collect_batch(task, ts.policy.as_ref(), o.seed, t, it, episodes)?;
+                let batch = collect_batch(task, ts.policy.as_ref(), o.seed, t, it, schedule[it])?;
                 let mut rng = update_rng(o.seed, t, it);
                 let mut cx = UpdateContext {
                     rng: &mut rng,
@@ -541,7 +554,7 @@ pub fn learn(
                 );
                 let mut history = ts.state.history.clone();
                 let record =
-                    IterationRecord::from_outcomes(it, (it + 1) * episodes, &batch.outcomes);
+                    IterationRecord::from_outcomes(it, interactions_after(it + 1), &batch.outcomes);
                 history.push(match option_labels(task, p.as_ref(), &batch)? {
                     Some((n, labels)) => record.with_options(n, &labels),
                     None => record,
@@ -578,13 +591,15 @@ pub fn learn(
         bar.inc(1);
         bar.status(format!(
             "{} interactions, return {mean_r:.4}",
-            (it + 1) * episodes
+            interactions_after(it + 1)
         ));
     }
     bar.finish();
 
     let n_points = o.iterations.max(done) + 1;
-    let x: Vec<f64> = (0..n_points).map(|i| (i * episodes) as f64).collect();
+    let x: Vec<f64> = (0..n_points)
+        .map(|i| interactions_after(i) as f64)
+        .collect();
     let trials: Vec<Vec<f64>> = states.iter().map(|s| s.state.returns.clone()).collect();
     let curve = Curve::from_trials(label, x, trials)?;
     let mut policies = Vec::with_capacity(states.len());

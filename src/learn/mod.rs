@@ -122,6 +122,17 @@ pub trait Learner: Send + Sync {
         None
     }
 
+    /// The number of real rollouts to draw for update `iteration` (0-based)
+    /// of a run whose episodes per iteration are `episodes`. Default:
+    /// `episodes` every time. A model-based learner asks for a few at first
+    /// and one per iteration afterwards (GPREPS: `initial_rollouts`, then
+    /// `rollouts_per_iteration`); the curve's x counts these real rollouts.
+    /// It must depend on the learner's options only, never on its state, so
+    /// that a resumed run draws what an uninterrupted one does.
+    fn episodes_at(&self, _iteration: usize, episodes: usize) -> usize {
+        episodes
+    }
+
     /// The learner's internal state as JSON, for checkpoints.
     fn state(&self) -> Result<serde_json::Value>;
 

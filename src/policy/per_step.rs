@@ -69,6 +69,15 @@ impl PerStep {
 
     /// The same policy for each of `horizon` steps.
     pub fn repeated(policy: &LinearGaussian, horizon: usize) -> Result<Self> {
+        // K copies of the step policy (its Σ, Cholesky factor, mean and
+        // gain): refused before allocating when K is absurd (2³² steps).
+        let d = policy.dim();
+        let per_copy = 2 * d * d + d * (policy.context_dim() + 2);
+        crate::memory::check(
+            &format!("per_step({horizon} steps)"),
+            &[horizon, per_copy.max(1)],
+            8,
+        )?;
         PerStep::new(vec![policy.clone(); horizon])
     }
 

@@ -10,12 +10,20 @@
 //! - `bimodal`: non-contextual R(θ) = −min(‖θ − c‖², ‖θ + c‖²) with
 //!   ‖c‖ = separation/2: two equally good optima ±c (reward 0), for learners
 //!   that select (HiREPS keeps an option on each; one Gaussian settles on one).
+//! - `contextual_plant`: a model-learnable task for model-based learners
+//!   (GPREPS). θ drives an unknown smooth plant y = f(θ) = Q g(θ), g
+//!   elementwise θ_j + a_j sin(θ_j) with a_j ∈ [0.3, 0.5] (strictly monotone,
+//!   so f is one-to-one); the context asks for the plant output
+//!   y*(s) = f(b + M s) and R = −(y − y*)ᵀH(y − y*). The optimum θ*(s) = b + Ms
+//!   is linear in s with reward 0. Its [`TaskModel`] has one learnable stage,
+//!   `plant`: θ → y (measured with Gaussian sensor noise of std `noise`, from
+//!   which the reward is computed, so a replay reproduces it exactly).
 //!
 //! H has eigenvalues log-spaced in [1, 10] along a random rotation, and all
 //! constants are drawn from the task's own seed. Optional Gaussian reward
 //! noise comes from the episode's generator.
 
-use super::{Outcome, Task};
+use super::{Outcome, StagePredictor, StageRecord, StageSpec, Task, TaskModel};
 use crate::error::{Error, Result};
 use crate::math::linalg::randn_vector;
 use crate::math::{Matrix, Vector};
@@ -35,6 +43,8 @@ pub enum BenchmarkKind {
     Sphere,
     /// −min(‖θ − c‖², ‖θ + c‖²), no context: two optima ±c.
     Bimodal,
+    /// Quadratic reward in the output of a learnable plant y = f(θ).
+    ContextualPlant,
 }
 
 /// A benchmark task (immutable; all constants fixed by its seed).
@@ -49,6 +59,9 @@ pub struct Benchmark {
     amp: Vector,
     w: Matrix,
     noise: f64,
+    /// The plant's rotation Q (contextual_plant; empty otherwise).
+    #[serde(default)]
+    plant_q: Matrix,
 }
 
 impl Benchmark {
@@ -97,6 +110,12 @@ impl Benchmark {
         };
         let amp = randn_vector(n, &mut rng).map(|x| 0.3 + 0.2 * x.abs());
         let w = Matrix::from_fn(n, d, |_, _| -> f64 { StandardNormal.sample(&mut rng) });
+        let plant_q = if kind == BenchmarkKind::ContextualPlant {
+            let g = Matrix::from_fn(n, n, |_, _| -> f64 { StandardNormal.sample(&mut rng) });
+            g.qr().q()
+        } else {
+            Matrix::zeros(0, 0)
+        };
         Ok(Benchmark {
             kind,
             context_dim: d,
@@ -107,7 +126,67 @@ impl Benchmark {
             amp,
             w,
             noise,
+            plant_q,
         })
+    }
+
+    /// The plant benchmark: θ → y = f(θ), R = −(y − f(b + Ms))ᵀH(y − f(b + Ms)),
+    /// with sensor noise of std `noise` on y (see the module docs).
+    pub fn contextual_plant(
+        context_dim: usize,
+        param_dim: usize,
+        seed: u64,
+        noise: f64,
+    ) -> Result<Self> {
+        Self::build(
+            BenchmarkKind::ContextualPlant,
+            context_dim,
+            param_dim,
+            seed,
+            noise,
+        )
+    }
+
+    /// The plant's output y = f(θ) = Q g(θ), g_j = θ_j + a_j sin θ_j
+    /// (contextual_plant only).
+    pub fn plant(&self, theta: &Vector) -> Result<Vector> {
+        if self.kind != BenchmarkKind::ContextualPlant {
+            return Err(Error::invalid(format!("{} has no plant", self.name())));
+        }
+        self.check_theta(theta)?;
+        Ok(self.plant_unchecked(theta))
+    }
+
+    fn plant_unchecked(&self, theta: &Vector) -> Vector {
+        // a_j = min(amp_j, 0.5) ∈ [0.3, 0.5]: g_j' = 1 + a_j cos θ_j ≥ 0.5 > 0.
+        let g = Vector::from_fn(theta.len(), |j, _| {
+            theta[j] + self.amp[j].min(0.5) * theta[j].sin()
+        });
+        &self.plant_q * g
+    }
+
+    /// The plant task's reward of a measured output y in context s.
+    fn plant_reward(&self, s: &Vector, y: &Vector) -> f64 {
+        let d = y - self.plant_unchecked(&self.opt(s));
+        -d.dot(&(&self.h * &d))
+    }
+
+    fn check_theta(&self, theta: &Vector) -> Result<()> {
+        if theta.len() != self.param_dim {
+            return Err(Error::invalid(format!(
+                "{}: expected θ of dimension {}, got {}",
+                self.name(),
+                self.param_dim,
+                theta.len()
+            )));
+        }
+        if theta.iter().any(|x| !x.is_finite()) {
+            return Err(Error::invalid(format!(
+                "{}: θ contains NaN or infinity",
+                self.name()
+            )));
+        }
+        Ok(())
     }
 
     /// The contextual quadratic benchmark.
@@ -200,7 +279,9 @@ impl Benchmark {
     fn opt(&self, s: &Vector) -> Vector {
         match self.kind {
             BenchmarkKind::Sphere | BenchmarkKind::Bimodal => self.b.clone(),
-            BenchmarkKind::ContextualQuadratic => &self.b + &self.m * s,
+            BenchmarkKind::ContextualQuadratic | BenchmarkKind::ContextualPlant => {
+                &self.b + &self.m * s
+            }
             BenchmarkKind::ContextualNonlinear => {
                 let ws = (&self.w * s).map(|x| (std::f64::consts::PI * x).sin());
                 &self.b + &self.m * s + self.amp.component_mul(&ws)
@@ -230,19 +311,9 @@ impl Benchmark {
     /// The noise-free reward R(s, θ).
     pub fn reward(&self, s: &Vector, theta: &Vector) -> Result<f64> {
         self.check_context(s)?;
-        if theta.len() != self.param_dim {
-            return Err(Error::invalid(format!(
-                "{}: expected θ of dimension {}, got {}",
-                self.name(),
-                self.param_dim,
-                theta.len()
-            )));
-        }
-        if theta.iter().any(|x| !x.is_finite()) {
-            return Err(Error::invalid(format!(
-                "{}: θ contains NaN or infinity",
-                self.name()
-            )));
+        self.check_theta(theta)?;
+        if self.kind == BenchmarkKind::ContextualPlant {
+            return Ok(self.plant_reward(s, &self.plant_unchecked(theta)));
         }
         if self.kind == BenchmarkKind::Bimodal {
             let d1 = (theta - &self.b).norm_squared();
@@ -263,7 +334,9 @@ impl Benchmark {
     pub fn expected_return_linear(&self, a: &Vector, big_a: &Matrix) -> Result<f64> {
         if matches!(
             self.kind,
-            BenchmarkKind::ContextualNonlinear | BenchmarkKind::Bimodal
+            BenchmarkKind::ContextualNonlinear
+                | BenchmarkKind::Bimodal
+                | BenchmarkKind::ContextualPlant
         ) {
             return Err(Error::invalid(
                 "the expected return is only analytic for the quadratic benchmarks",
@@ -290,7 +363,12 @@ impl Task for Benchmark {
             BenchmarkKind::ContextualNonlinear => "contextual_nonlinear".into(),
             BenchmarkKind::Sphere => "sphere".into(),
             BenchmarkKind::Bimodal => "bimodal".into(),
+            BenchmarkKind::ContextualPlant => "contextual_plant".into(),
         }
+    }
+
+    fn model(&self) -> Option<&dyn TaskModel> {
+        (self.kind == BenchmarkKind::ContextualPlant).then_some(self as &dyn TaskModel)
     }
 
     fn context_dim(&self) -> usize {
@@ -306,6 +384,20 @@ impl Task for Benchmark {
     }
 
     fn rollout(&self, s: &Vector, theta: &Vector, rng: &mut Rng) -> Result<Outcome> {
+        if self.kind == BenchmarkKind::ContextualPlant {
+            // Sensor noise on the measured output; the reward is computed
+            // from the measurement, as the task model computes it.
+            self.check_context(s)?;
+            self.check_theta(theta)?;
+            let mut y = self.plant_unchecked(theta);
+            if self.noise > 0.0 {
+                for v in y.iter_mut() {
+                    let e: f64 = StandardNormal.sample(rng);
+                    *v += self.noise * e;
+                }
+            }
+            return self.plant_outcome(s, theta, y);
+        }
         let r = self.reward(s, theta)?;
         let r = if self.noise > 0.0 {
             let e: f64 = StandardNormal.sample(rng);
@@ -332,6 +424,48 @@ impl Task for Benchmark {
             "neither"
         };
         Ok(Some(label.into()))
+    }
+}
+
+impl Benchmark {
+    fn plant_outcome(&self, s: &Vector, theta: &Vector, y: Vector) -> Result<Outcome> {
+        let mut out = Outcome::from_reward(self.plant_reward(s, &y));
+        out.stages.push(StageRecord {
+            stage: "plant".into(),
+            input: theta.clone(),
+            output: y,
+        });
+        Ok(out)
+    }
+}
+
+impl TaskModel for Benchmark {
+    fn stages(&self) -> Vec<StageSpec> {
+        vec![StageSpec {
+            name: "plant".into(),
+            inputs: self.param_names(),
+            outputs: (0..self.param_dim).map(|j| format!("y[{j}]")).collect(),
+            doc: "θ → the plant's output y = f(θ)".into(),
+        }]
+    }
+
+    fn predict_outcome(
+        &self,
+        s: &Vector,
+        theta: &Vector,
+        predict: &mut StagePredictor<'_>,
+    ) -> Result<Outcome> {
+        self.check_context(s)?;
+        self.check_theta(theta)?;
+        let y = predict(0, theta)?;
+        if y.len() != self.param_dim || y.iter().any(|v| !v.is_finite()) {
+            return Err(Error::numerical(format!(
+                "contextual_plant: the model's plant output must be {} finite numbers, got {:?}",
+                self.param_dim,
+                y.as_slice()
+            )));
+        }
+        self.plant_outcome(s, theta, y)
     }
 }
 
@@ -368,5 +502,49 @@ mod tests {
         let s = nl.sample_context(&mut rng);
         assert_eq!(nl.reward(&s, &nl.optimal_params(&s).unwrap()).unwrap(), 0.0);
         assert!(Benchmark::contextual_quadratic(0, 3, 1, 0.0).is_err());
+    }
+
+    #[test]
+    fn plant_optimum_is_zero_and_its_model_replays_the_rollout() {
+        let t = Benchmark::contextual_plant(2, 3, 4, 0.05).unwrap();
+        let mut rng = from_seed(2);
+        for _ in 0..20 {
+            let s = t.sample_context(&mut rng);
+            let th = t.optimal_params(&s).unwrap();
+            assert_eq!(t.reward(&s, &th).unwrap(), 0.0);
+            // Any other θ is worse: f is one-to-one and H is positive definite.
+            assert!(t.reward(&s, &th.add_scalar(0.05)).unwrap() < 0.0);
+            // A noisy rollout's recorded stage, replayed through the model,
+            // gives the rollout's reward to the last bit.
+            let out = t.rollout(&s, &th.add_scalar(0.1), &mut rng).unwrap();
+            assert_eq!(out.stages.len(), 1);
+            let model = t.model().unwrap();
+            let mut replay = crate::task::replay(model, &out.stages, 0.0);
+            let again = model
+                .predict_outcome(&s, &th.add_scalar(0.1), &mut replay)
+                .unwrap();
+            assert_eq!(again.reward, out.reward);
+        }
+        // g_j' = 1 + a_j cos θ_j ≥ 0.5: the plant's Jacobian Q diag(g') is
+        // never singular; by central differences its smallest singular value
+        // stays ≥ 0.5 (Q is orthogonal).
+        let h = 1e-6;
+        for k in 0..50 {
+            let th = Vector::from_fn(3, |j, _| ((k * 7 + j * 3) as f64 * 0.37).sin() * 4.0);
+            let jac = Matrix::from_fn(3, 3, |i, j| {
+                let mut a = th.clone();
+                let mut b = th.clone();
+                a[j] += h;
+                b[j] -= h;
+                (t.plant(&a).unwrap()[i] - t.plant(&b).unwrap()[i]) / (2.0 * h)
+            });
+            let smin = jac.singular_values().min();
+            assert!(smin >= 0.5 - 1e-6, "smallest singular value {smin}");
+        }
+        assert!(t.plant(&Vector::zeros(2)).is_err());
+        assert!(Benchmark::sphere(2, 1, 0.0)
+            .unwrap()
+            .plant(&Vector::zeros(2))
+            .is_err());
     }
 }

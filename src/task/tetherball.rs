@@ -15,7 +15,9 @@
 //!
 //! The demonstration hits from the robot's left (a1 goes +A → −A, the racket
 //! moves along +y at the ball, the ball winds anticlockwise);
-//! [`Tetherball::mirrored_theta`] is the hand-set mirror image (from the right).
+//! [`Tetherball::mirror`] maps any θ to its mirror image across the plane of
+//! the pole, the ball and the base (the same stroke from the other side), and
+//! [`Tetherball::mirrored_theta`] is the demonstration's (from the right).
 //! Joint targets beyond the URDF limits are clamped and reported (term
 //! `clamped_steps`, note `clamped`), as in hockey.
 
@@ -232,18 +234,58 @@ impl Tetherball {
         &self.inner.home
     }
 
-    /// The hand-set mirror image of the demonstration: j1's swing-in and hitting
-    /// goals negated, so the racket hits from the other side (clockwise).
-    pub fn mirrored_theta(&self) -> Vector {
-        let mut th = self.demo_theta();
-        let j1 = &self.inner.arm.robot.joint_names()[0];
-        for part in ["swing", "hit"] {
-            let name = format!("{part}.goal[{j1}]");
-            if let Some(k) = self.inner.names.iter().position(|n| *n == name) {
-                th[k] = -th[k];
+    /// The mirror image of the demonstration: [`Tetherball::mirror`] of
+    /// θ_demo, which hits from the other side and winds the ball clockwise.
+    pub fn mirrored_theta(&self) -> Result<Vector> {
+        self.mirror(&self.demo_theta())
+    }
+
+    /// The mirror image of any θ across the plane y = 0, which holds the
+    /// pole's axis, the anchor, the ball at rest and the robot's base: the
+    /// stroke that winds the ball the other way at the same speed.
+    ///
+    /// A reflection maps a rotation by q about an axis a lying in the plane
+    /// to a rotation by −q about the same axis, and one about the plane's
+    /// normal to the same rotation. So every joint whose axis (at the zero
+    /// configuration, in the base frame) lies in the plane — the WAM's
+    /// j1, j3, j5, j7 — has its goal negated in both DMPs, and every joint
+    /// about the normal (j2, j4, j6) and the timing keep theirs. An arm with a
+    /// joint axis neither in the plane nor normal to it has no mirror image:
+    /// an error.
+    pub fn mirror(&self, theta: &Vector) -> Result<Vector> {
+        check_theta(theta, self.param_dim(), "tetherball.mirror")?;
+        let arm = &self.inner.arm;
+        if arm.base.translation.vector.y.abs() > 1e-12 {
+            return Err(Error::invalid(
+                "tetherball.mirror: the robot's base is off the plane y = 0, so the scene has no mirror symmetry",
+            ));
+        }
+        let normal = arm.base.rotation.inverse() * Vector3::y();
+        let jac = arm.robot.jacobian(&vec![0.0; arm.robot.dof()])?;
+        let mut out = theta.clone();
+        for (i, joint) in arm.robot.joint_names().iter().enumerate() {
+            let axis = Vector3::new(jac[(3, i)], jac[(4, i)], jac[(5, i)]);
+            let along = axis.dot(&normal).abs();
+            let negate = if along < 1e-9 {
+                true
+            } else if (along - axis.norm()).abs() < 1e-9 {
+                false
+            } else {
+                return Err(Error::invalid(format!(
+                    "tetherball.mirror: joint {joint}'s axis is neither in the mirror plane nor normal to it"
+                )));
+            };
+            if !negate {
+                continue;
+            }
+            for part in ["swing", "hit"] {
+                let name = format!("{part}.goal[{joint}]");
+                if let Some(k) = self.inner.names.iter().position(|n| *n == name) {
+                    out[k] = -out[k];
+                }
             }
         }
-        th
+        Ok(out)
     }
 
     /// The initial policy N(θ_demo, std² I) (no context: constant features).

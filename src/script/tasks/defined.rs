@@ -245,6 +245,8 @@ fn benchmark(m: &Map, func: &str, env: &ScriptEnv) -> RResult<TaskValue> {
         )?;
         if func == "contextual_quadratic" {
             Benchmark::contextual_quadratic(d, n, seed, noise)?
+        } else if func == "contextual_plant" {
+            Benchmark::contextual_plant(d, n, seed, noise)?
         } else {
             Benchmark::contextual_nonlinear(d, n, seed, noise)?
         }
@@ -333,6 +335,7 @@ pub(super) fn register(r: &mut Registrar) {
     for (name, help) in [
         ("contextual_quadratic", "benchmark: s ~ U[−1,1]^d, R = −(θ − b − Ms)ᵀH(θ − b − Ms), optimum 0 (defaults d = 3, n = 10)"),
         ("contextual_nonlinear", "benchmark with a non-linear optimum θ*(s) and a quartic reward, optimum 0"),
+        ("contextual_plant", "model-learnable benchmark (GPREPS): θ drives a smooth one-to-one plant y = f(θ), R = −(y − f(b + Ms))ᵀH(y − f(b + Ms)), optimum 0 at θ = b + Ms; one task-model stage `plant` (θ → y, sensor noise std `noise`)"),
     ] {
         let env = r.env();
         let n = name.to_string();

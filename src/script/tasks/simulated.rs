@@ -323,6 +323,14 @@ pub(super) fn register(r: &mut Registrar) {
         "mirrored_theta",
         "t.mirrored_theta() -> Vector",
         "tetherball: the demonstration mirrored (hits from the other side, winds the other way)",
-        |t: &mut Tetherball| -> Vector { t.mirrored_theta() },
+        |t: &mut Tetherball| -> RResult<Vector> { guard(|| Ok(t.mirrored_theta()?)) },
+    );
+    r.func(
+        "mirror",
+        "t.mirror(theta) -> Vector",
+        "tetherball: the mirror image of θ across the plane of the pole, the ball and the base (the goals of joints whose axes lie in that plane negated: the same stroke from the other side, winding the other way at the same speed)",
+        |t: &mut Tetherball, th: Dynamic| -> RResult<Vector> {
+            guard(|| Ok(t.mirror(&vector(&th, "tetherball.mirror: theta")?)?))
+        },
     );
 }
