@@ -525,13 +525,14 @@ pub fn learn(
             )));
         }
         let budget = crate::memory::budget();
+        let now = learner.episodes_at(it, episodes);
         let next: Vec<Result<Live>> = learners
             .par_iter_mut()
             .zip(states.par_iter())
             .enumerate()
             .map(|(t, (l, ts))| {
                 let _budget = crate::memory::budget_scope(budget);
-                let batch = collect_batch(task, ts.policy.as_ref(), o.seed, t, it, schedule[it])?;
+                let batch = collect_batch(task, ts.policy.as_ref(), o.seed, t, it, now)?;
                 let mut rng = update_rng(o.seed, t, it);
                 let mut cx = UpdateContext {
                     rng: &mut rng,
