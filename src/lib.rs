@@ -15,6 +15,7 @@ pub mod io;
 pub mod learn;
 pub mod math;
 pub mod memory;
+pub mod model;
 pub mod plot;
 pub mod policy;
 pub mod primitives;

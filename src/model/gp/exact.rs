@@ -1,0 +1,127 @@
+//! The exact GP of one output in standardised units: the negative log
+//! marginal likelihood with its analytic gradient (GPML eq. 5.9), and the
+//! cached posterior (Cholesky factor L of K + σ_n²I, α = K⁻¹y, L⁻¹).
+
+use super::dense::{cholesky_in_place, cholesky_solve, lower_gram_of_lower, lower_inverse};
+use super::kernel::{gram, scaled_rows, Theta};
+use super::posterior::Posterior;
+use crate::error::{Error, Result};
+use crate::math::{Matrix, Vector};
+
+/// The relative jitters tried, in turn, when a kernel matrix is not
+/// numerically positive definite: multiples of its mean diagonal added to the
+/// diagonal. 1e-10 only repairs round-off; 1e-4 already changes the model a
+/// little, so the ladder stops there and the caller gets an error.
+pub(crate) const JITTERS: [f64; 5] = [0.0, 1e-10, 1e-8, 1e-6, 1e-4];
+
+/// The Cholesky factor of the symmetric `k`, with the smallest jitter of
+/// [`JITTERS`] that makes it positive definite (returned with it, as the
+/// absolute amount added to the diagonal).
+/// `floor` bounds the scale of the jitter from below (a posterior
+/// covariance whose diagonal is all but zero still gets a usable jitter).
+pub(crate) fn factor_with_jitter(k: &Matrix, floor: f64, what: &str) -> Result<(Matrix, f64)> {
+    let n = k.nrows();
+    if k.iter().any(|v| !v.is_finite()) {
+        return Err(Error::numerical(format!(
+            "{what}: the kernel matrix has non-finite entries (hyper-parameters out of range)"
+        )));
+    }
+    let mean_diag = if n == 0 { 1.0 } else { k.diagonal().mean().abs().max(floor).max(f64::MIN_POSITIVE) };
+    for rel in JITTERS {
+        let mut l = k.clone();
+        let add = rel * mean_diag;
+        for i in 0..n {
+            l[(i, i)] += add;
+        }
+        if cholesky_in_place(&mut l) {
+            return Ok((l, add));
+        }
+    }
+    Err(Error::numerical(format!(
+        "{what}: the {n} × {n} kernel matrix is not positive definite even with a jitter of 1e-4 × its mean diagonal; the data are singular for this model (e.g. repeated inputs with no noise)"
+    )))
+}
+
+/// The negative log marginal likelihood −log p(y | X, θ) of standardised
+/// data, and its gradient with respect to [log ℓ, log σ_f, log σ_n] when
+/// `want_grad`.
+///
+/// The gradient is ½ tr((K⁻¹ − ααᵀ) ∂K/∂θ) with ∂K/∂log ℓ_d = K_f ∘ D_d/ℓ_d²,
+/// ∂K/∂log σ_f = 2K_f and ∂K/∂log σ_n = 2σ_n² I (K_f the noise-free kernel,
+/// D_d the squared distances in dimension d); it needs the whole of K⁻¹,
+/// which is what makes it cost a few matrix products.
+pub(crate) fn nll(
+    x: &Matrix,
+    y: &Vector,
+    theta: &Theta,
+    want_grad: bool,
+) -> Result<(f64, Option<Vec<f64>>)> {
+    let (n, d) = x.shape();
+    let xs = scaled_rows(x, &theta.inv_ell());
+    let kf = gram(&xs, n, d, theta.sf2());
+    let mut k = kf.clone();
+    let sn2 = theta.sn2();
+    for i in 0..n {
+        k[(i, i)] += sn2;
+    }
+    let (l, _) = factor_with_jitter(&k, 0.0, "GP fit")?;
+    let alpha = cholesky_solve(&l, y);
+    let log_det: f64 = (0..n).map(|i| l[(i, i)].ln()).sum();
+    let value = 0.5 * y.dot(&alpha) + log_det + 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln();
+    if !want_grad {
+        return Ok((value, None));
+    }
+    let kinv = lower_gram_of_lower(&lower_inverse(&l));
+    let mut g = vec![0.0; d + 2];
+    let mut g_sf = 0.0;
+    let mut trace_w = 0.0;
+    for j in 0..n {
+        let xj = &xs[j * d..(j + 1) * d];
+        let aj = alpha[j];
+        let w_jj = kinv[(j, j)] - aj * aj;
+        g_sf += w_jj * kf[(j, j)];
+        trace_w += w_jj;
+        for i in j + 1..n {
+            let m = (kinv[(i, j)] - alpha[i] * aj) * kf[(i, j)];
+            g_sf += 2.0 * m;
+            let xi = &xs[i * d..(i + 1) * d];
+            for t in 0..d {
+                let diff = xi[t] - xj[t];
+                g[t] += m * diff * diff;
+            }
+        }
+    }
+    g[d] = g_sf;
+    g[d + 1] = sn2 * trace_w;
+    Ok((value, Some(g)))
+}
+
+/// The exact posterior of standardised data at fixed θ, and its negative
+/// log marginal likelihood.
+pub(crate) fn posterior(x: &Matrix, y: &Vector, theta: &Theta) -> Result<(f64, Posterior)> {
+    let (n, d) = x.shape();
+    crate::memory::check("a GP fit (the n × n kernel matrix, several copies)", &[n, n, 4], 8)?;
+    let xs = scaled_rows(x, &theta.inv_ell());
+    let mut k = gram(&xs, n, d, theta.sf2());
+    let sn2 = theta.sn2();
+    for i in 0..n {
+        k[(i, i)] += sn2;
+    }
+    let (l, _) = factor_with_jitter(&k, 0.0, "GP fit")?;
+    let alpha = cholesky_solve(&l, y);
+    let log_det: f64 = (0..n).map(|i| l[(i, i)].ln()).sum();
+    let value = 0.5 * y.dot(&alpha) + log_det + 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln();
+    if !value.is_finite() || alpha.iter().any(|a| !a.is_finite()) {
+        return Err(Error::numerical(
+            "GP fit: the marginal likelihood is not finite (the data are singular for this model)",
+        ));
+    }
+    Ok((
+        value,
+        Posterior {
+            alpha,
+            minus: lower_inverse(&l),
+            plus: None,
+        },
+    ))
+}

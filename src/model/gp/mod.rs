@@ -1,0 +1,512 @@
+//! Gaussian-process regression: the forward models of model-based policy
+//! search (GPREPS, Kupcsik et al. 2013, 2017).
+//!
+//! [`Gp`] is a multi-output GP, one independent GP per output dimension, with
+//! an ARD squared-exponential kernel k(x, x') = σ_f² exp(−½ Σ_d (x_d − x'_d)²/ℓ_d²)
+//! and Gaussian noise σ_n². Inputs are standardised per dimension and targets
+//! per output, internally; everything a caller sees (predictions, samples,
+//! [`Hyper`], the log-likelihood) is in the data's own units.
+//!
+//! - Exact GP: the Cholesky factor of K + σ_n²I and α = (K + σ_n²I)⁻¹y are
+//!   computed once; predictions of many points are matrix products.
+//! - Hyper-parameters maximise the marginal likelihood (L-BFGS with the
+//!   analytic gradient, restarts, bounds, a noise floor: see [`GpOptions`]).
+//! - Sparse GP: FITC with fixed inducing inputs (greedy farthest points of
+//!   the data), used above [`GpOptions::sparse_above`] points. Its
+//!   hyper-parameters come from an exact GP on a subset of the data.
+//!
+//! Files: `kernel.rs` (the kernel, log-parameters), `dense.rs` (blocked
+//! Cholesky and triangular inverse), `exact.rs` (likelihood, gradient,
+//! exact posterior), `fitc.rs`, `hyper.rs` (the optimiser),
+//! `posterior.rs` (prediction), `sample.rs` (posterior draws).
+
+mod dense;
+mod exact;
+mod fitc;
+mod hyper;
+mod kernel;
+mod posterior;
+mod sample;
+
+use self::kernel::Theta;
+use self::posterior::Posterior;
+use crate::error::{Error, Result};
+use crate::math::{Matrix, Vector};
+use rand::seq::index::sample as sample_indices;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// log σ_n of a noise-free GP: exp(2 · −800) is exactly 0 in f64, and the
+/// parameter stays a finite number (which JSON can hold).
+const LOG_ZERO: f64 = -800.0;
+
+/// When the sparse approximation (FITC) replaces the exact GP.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Sparse {
+    /// Sparse once the data has more than [`GpOptions::sparse_above`] points.
+    Auto,
+    /// Always FITC (with all points as inducing inputs when there are fewer
+    /// than [`GpOptions::inducing`]).
+    Always,
+    /// Always the exact GP, whatever the size.
+    Never,
+}
+
+/// How a [`Gp`] is fitted. The defaults follow what GPREPS used for robot
+/// hockey (AIJ 2017, §5–6): ARD, a little noise for conditioning, a few
+/// hundred inducing inputs beyond a thousand points.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GpOptions {
+    /// Random restarts of the optimiser beyond the first run from the
+    /// data-driven start (default 1, i.e. two runs; they run in parallel).
+    pub restarts: usize,
+    /// With [`Sparse::Auto`], the number of points above which FITC is used
+    /// (default 1000).
+    pub sparse_above: usize,
+    /// FITC's number of inducing inputs m (default 200).
+    pub inducing: usize,
+    /// The hyper-parameters are fitted on at most this many points, a
+    /// seeded random subset when there are more (default 500); the model
+    /// itself is then built on all points with them.
+    pub hyper_subset: usize,
+    /// L-BFGS iterations per run (default 100; the paper's optimiser took
+    /// 50–150 steps).
+    pub max_iterations: usize,
+    /// Seed of the restarts and of the hyper-parameter subset (default 0).
+    pub seed: u64,
+    /// The smallest noise standard deviation the fit may choose, as a
+    /// fraction of each target's standard deviation (default 1e-2, as in the
+    /// paper: it keeps K + σ_n²I well conditioned).
+    pub noise_floor: f64,
+    /// Exact or sparse (default [`Sparse::Auto`]).
+    pub sparse: Sparse,
+}
+
+impl Default for GpOptions {
+    fn default() -> Self {
+        GpOptions {
+            restarts: 1,
+            sparse_above: 1000,
+            inducing: 200,
+            hyper_subset: 500,
+            max_iterations: 100,
+            seed: 0,
+            noise_floor: 1e-2,
+            sparse: Sparse::Auto,
+        }
+    }
+}
+
+impl GpOptions {
+    fn check(&self) -> Result<()> {
+        if !(self.noise_floor.is_finite() && self.noise_floor >= 0.0) {
+            return Err(Error::invalid(format!(
+                "GP options: noise_floor must be a finite number ≥ 0, got {}",
+                self.noise_floor
+            )));
+        }
+        if self.inducing == 0 {
+            return Err(Error::invalid("GP options: inducing must be at least 1, got 0"));
+        }
+        if self.hyper_subset < 2 {
+            return Err(Error::invalid(format!(
+                "GP options: hyper_subset must be at least 2, got {}",
+                self.hyper_subset
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The hyper-parameters of one output, in the data's units.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Hyper {
+    /// ℓ_d, one per input dimension, in that input's units.
+    pub lengthscales: Vector,
+    /// σ_f, the prior standard deviation of the latent function (target units).
+    pub signal_std: f64,
+    /// σ_n, the standard deviation of the observation noise (target units).
+    pub noise_std: f64,
+}
+
+/// One output's fitted model: θ in standardised units and its posterior.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct Output {
+    theta: Theta,
+    post: Posterior,
+    /// −log p(y) of the standardised targets.
+    nll: f64,
+}
+
+/// A fitted multi-output Gaussian process (see the module documentation).
+/// A value: fitting again builds a new one.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Gp {
+    x_mean: Vector,
+    x_scale: Vector,
+    y_mean: Vector,
+    y_scale: Vector,
+    n: usize,
+    /// The standardised basis points of every output's posterior: the
+    /// training inputs, or FITC's inducing inputs.
+    basis: Matrix,
+    sparse: bool,
+    outputs: Vec<Output>,
+}
+
+/// Mean and scale per column; a constant column gets scale 1 (it carries no
+/// information, and dividing by its zero spread would make NaNs).
+fn standardiser(m: &Matrix) -> (Vector, Vector) {
+    let n = m.nrows() as f64;
+    let mean = Vector::from_fn(m.ncols(), |j, _| m.column(j).sum() / n);
+    let scale = Vector::from_fn(m.ncols(), |j, _| {
+        let s = (m.column(j).iter().map(|v| (v - mean[j]).powi(2)).sum::<f64>() / n).sqrt();
+        if s > 1e-12 * mean[j].abs().max(f64::MIN_POSITIVE) && s.is_finite() {
+            s
+        } else {
+            1.0
+        }
+    });
+    (mean, scale)
+}
+
+fn apply(m: &Matrix, mean: &Vector, scale: &Vector) -> Matrix {
+    Matrix::from_fn(m.nrows(), m.ncols(), |i, j| (m[(i, j)] - mean[j]) / scale[j])
+}
+
+fn check_data(inputs: &Matrix, targets: &Matrix) -> Result<()> {
+    let (n, d) = inputs.shape();
+    if n == 0 {
+        return Err(Error::invalid("GP fit: needs at least one data point, got 0 rows"));
+    }
+    if d == 0 {
+        return Err(Error::invalid("GP fit: the inputs need at least one column, got 0"));
+    }
+    if targets.nrows() != n {
+        return Err(Error::invalid(format!(
+            "GP fit: inputs and targets must have one row per point, got {n} input rows and {} target rows",
+            targets.nrows()
+        )));
+    }
+    if targets.ncols() == 0 {
+        return Err(Error::invalid("GP fit: the targets need at least one column, got 0"));
+    }
+    if let Some(k) = inputs.iter().position(|v| !v.is_finite()) {
+        return Err(Error::invalid(format!(
+            "GP fit: input row {}, column {} is {}; inputs must be finite numbers",
+            k % n,
+            k / n,
+            inputs[k]
+        )));
+    }
+    if let Some(k) = targets.iter().position(|v| !v.is_finite()) {
+        return Err(Error::invalid(format!(
+            "GP fit: target row {}, column {} is {}; targets must be finite numbers",
+            k % n,
+            k / n,
+            targets[k]
+        )));
+    }
+    Ok(())
+}
+
+impl Gp {
+    /// Fit a GP with hyper-parameters by maximum marginal likelihood.
+    /// `inputs` has one point per row (n × d), `targets` one row per point
+    /// (n × p, one GP per column). Needs at least max(d, 2) points.
+    pub fn fit(inputs: &Matrix, targets: &Matrix, opts: &GpOptions) -> Result<Gp> {
+        opts.check()?;
+        check_data(inputs, targets)?;
+        let (n, d) = inputs.shape();
+        if n < d.max(2) {
+            return Err(Error::invalid(format!(
+                "GP fit: fitting hyper-parameters needs at least as many points as input dimensions (and at least 2): got {n} points of {d} dimensions"
+            )));
+        }
+        let (x_mean, x_scale) = standardiser(inputs);
+        let (y_mean, y_scale) = standardiser(targets);
+        let x = apply(inputs, &x_mean, &x_scale);
+        let y = apply(targets, &y_mean, &y_scale);
+        // The subset the hyper-parameters are fitted on: seeded, the same
+        // for every output, in the data's order.
+        let (xh, yh) = if n > opts.hyper_subset {
+            let mut g = crate::rng::stream(opts.seed, u64::MAX, 0);
+            let mut idx = sample_indices(&mut g, n, opts.hyper_subset).into_vec();
+            idx.sort_unstable();
+            (x.select_rows(idx.iter()), y.select_rows(idx.iter()))
+        } else {
+            (x.clone(), y.clone())
+        };
+        let m = xh.nrows();
+        crate::memory::check("a GP hyper-parameter fit (the n × n kernel matrix, several copies)", &[m, m, 6], 8)?;
+        let thetas: Vec<Result<Theta>> = (0..targets.ncols())
+            .into_par_iter()
+            .map(|o| {
+                let yo = yh.column(o).into_owned();
+                hyper::optimise(&xh, &yo, opts.restarts, opts.max_iterations, opts.noise_floor, opts.seed, o as u64)
+            })
+            .collect();
+        let thetas = thetas.into_iter().collect::<Result<Vec<_>>>()?;
+        Self::build(x, y, x_mean, x_scale, y_mean, y_scale, thetas, opts)
+    }
+
+    /// A GP with the given hyper-parameters (one [`Hyper`] per output, in
+    /// data units), without optimisation: a refit with more data that keeps
+    /// earlier hyper-parameters. The noise floor does not apply here; a
+    /// `noise_std` of 0 gives a noise-free GP (repeated inputs with different
+    /// targets are then an error).
+    pub fn with_hyper(inputs: &Matrix, targets: &Matrix, hyper: &[Hyper], opts: &GpOptions) -> Result<Gp> {
+        opts.check()?;
+        check_data(inputs, targets)?;
+        let d = inputs.ncols();
+        let p = targets.ncols();
+        if hyper.len() != p {
+            return Err(Error::invalid(format!(
+                "GP with_hyper: needs one set of hyper-parameters per output: {p} outputs, got {}",
+                hyper.len()
+            )));
+        }
+        let (x_mean, x_scale) = standardiser(inputs);
+        let (y_mean, y_scale) = standardiser(targets);
+        let mut thetas = Vec::with_capacity(p);
+        for (o, h) in hyper.iter().enumerate() {
+            if h.lengthscales.len() != d {
+                return Err(Error::invalid(format!(
+                    "GP with_hyper: output {o} has {} length-scales for {d} input dimensions",
+                    h.lengthscales.len()
+                )));
+            }
+            let ok = h.lengthscales.iter().all(|l| l.is_finite() && *l > 0.0)
+                && h.signal_std.is_finite()
+                && h.signal_std > 0.0
+                && h.noise_std.is_finite()
+                && h.noise_std >= 0.0;
+            if !ok {
+                return Err(Error::invalid(format!(
+                    "GP with_hyper: output {o}: length-scales and signal_std must be finite and positive, noise_std finite and ≥ 0; got lengthscales {:?}, signal_std {}, noise_std {}",
+                    h.lengthscales.as_slice(),
+                    h.signal_std,
+                    h.noise_std
+                )));
+            }
+            if h.noise_std == 0.0 {
+                if let Some((i, j)) = contradicting_duplicates(inputs, &targets.column(o).into_owned()) {
+                    return Err(Error::invalid(format!(
+                        "GP with_hyper: output {o} has noise_std 0, but rows {i} and {j} have the same inputs and different targets, which a noise-free GP cannot fit; give noise_std > 0"
+                    )));
+                }
+            }
+            let theta = Theta {
+                log_ell: (0..d).map(|t| (h.lengthscales[t] / x_scale[t]).ln()).collect(),
+                log_sf: (h.signal_std / y_scale[o]).ln(),
+                // A noise-free GP keeps a finite logarithm whose exp is 0.
+                log_sn: (h.noise_std / y_scale[o]).ln().max(LOG_ZERO),
+            };
+            if !theta.is_finite() {
+                return Err(Error::invalid(format!(
+                    "GP with_hyper: output {o}: the hyper-parameters are out of range for these data"
+                )));
+            }
+            thetas.push(theta);
+        }
+        let x = apply(inputs, &x_mean, &x_scale);
+        let y = apply(targets, &y_mean, &y_scale);
+        Self::build(x, y, x_mean, x_scale, y_mean, y_scale, thetas, opts)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn build(
+        x: Matrix,
+        y: Matrix,
+        x_mean: Vector,
+        x_scale: Vector,
+        y_mean: Vector,
+        y_scale: Vector,
+        thetas: Vec<Theta>,
+        opts: &GpOptions,
+    ) -> Result<Gp> {
+        let n = x.nrows();
+        let sparse = match opts.sparse {
+            Sparse::Auto => n > opts.sparse_above,
+            Sparse::Always => true,
+            Sparse::Never => false,
+        };
+        let basis = if sparse {
+            let idx = fitc::farthest_points(&x, opts.inducing);
+            x.select_rows(idx.iter())
+        } else {
+            x.clone()
+        };
+        let outputs: Vec<Result<Output>> = thetas
+            .into_par_iter()
+            .enumerate()
+            .map(|(o, theta)| {
+                let yo = y.column(o).into_owned();
+                let (nll, post) = if sparse {
+                    fitc::posterior(&x, &yo, &basis, &theta)?
+                } else {
+                    exact::posterior(&x, &yo, &theta)?
+                };
+                Ok(Output { theta, post, nll })
+            })
+            .collect();
+        Ok(Gp {
+            x_mean,
+            x_scale,
+            y_mean,
+            y_scale,
+            n,
+            basis,
+            sparse,
+            outputs: outputs.into_iter().collect::<Result<Vec<_>>>()?,
+        })
+    }
+
+    /// The number of input dimensions d.
+    pub fn input_dim(&self) -> usize {
+        self.x_mean.len()
+    }
+
+    /// The number of outputs p (independent GPs).
+    pub fn output_dim(&self) -> usize {
+        self.outputs.len()
+    }
+
+    /// The number of training points n.
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    /// True when the GP holds no data (never, for a fitted GP).
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// True when the GP is FITC-sparse rather than exact.
+    pub fn is_sparse(&self) -> bool {
+        self.sparse
+    }
+
+    /// FITC's inducing inputs in data units (m × d), if sparse.
+    pub fn inducing_inputs(&self) -> Option<Matrix> {
+        self.sparse.then(|| {
+            Matrix::from_fn(self.basis.nrows(), self.basis.ncols(), |i, j| {
+                self.basis[(i, j)] * self.x_scale[j] + self.x_mean[j]
+            })
+        })
+    }
+
+    /// Sizes agree (a value read from a file could say otherwise).
+    fn check_self(&self) -> Result<()> {
+        let d = self.x_mean.len();
+        let p = self.y_mean.len();
+        let nb = self.basis.nrows();
+        let ok = self.x_scale.len() == d
+            && self.y_scale.len() == p
+            && self.outputs.len() == p
+            && self.basis.ncols() == d
+            && self
+                .outputs
+                .iter()
+                .all(|o| o.theta.log_ell.len() == d && o.post.consistent(nb));
+        if ok {
+            Ok(())
+        } else {
+            Err(Error::invalid("GP: the model's parts do not agree in size"))
+        }
+    }
+
+    /// The rows of `xs` standardised, after checking their width and values.
+    fn queries(&self, xs: &Matrix, what: &str) -> Result<Matrix> {
+        self.check_self()?;
+        let d = self.input_dim();
+        if xs.ncols() != d {
+            return Err(Error::invalid(format!(
+                "GP {what}: expected points with {d} input dimensions (one per column), got {} columns",
+                xs.ncols()
+            )));
+        }
+        if let Some(k) = xs.iter().position(|v| !v.is_finite()) {
+            return Err(Error::invalid(format!(
+                "GP {what}: point {}, coordinate {} is {}; points must be finite",
+                k % xs.nrows(),
+                k / xs.nrows(),
+                xs[k]
+            )));
+        }
+        Ok(apply(xs, &self.x_mean, &self.x_scale))
+    }
+
+    /// The predictive mean and latent variance (of f, without the noise: add
+    /// [`Gp::noise_variance`] for a noisy observation) at every row of `xs`
+    /// (n* × d), both n* × p, in data units.
+    pub fn predict(&self, xs: &Matrix) -> Result<(Matrix, Matrix)> {
+        let q = self.queries(xs, "predict")?;
+        let nq = q.nrows();
+        let p = self.output_dim();
+        crate::memory::check("GP predict (the query kernel)", &[nq.max(1), self.basis.nrows().max(1), 3], 8)?;
+        let parts: Vec<(Vector, Vector)> = self
+            .outputs
+            .par_iter()
+            .map(|o| o.post.predict(&self.basis, &q, &o.theta))
+            .collect();
+        let mut mean = Matrix::zeros(nq, p);
+        let mut var = Matrix::zeros(nq, p);
+        for (o, (m, v)) in parts.into_iter().enumerate() {
+            let (mu, s) = (self.y_mean[o], self.y_scale[o]);
+            mean.set_column(o, &m.map(|v| mu + s * v));
+            var.set_column(o, &v.map(|v| s * s * v));
+        }
+        Ok((mean, var))
+    }
+
+    /// σ_n² per output, in data units: the variance to add to
+    /// [`Gp::predict`]'s latent variance for a noisy observation y*.
+    pub fn noise_variance(&self) -> Vector {
+        Vector::from_fn(self.output_dim(), |o, _| {
+            self.outputs[o].theta.sn2() * self.y_scale[o].powi(2)
+        })
+    }
+
+    /// log p(y | X, θ), summed over outputs, of the targets in data units:
+    /// the exact marginal likelihood, or FITC's approximation to it.
+    pub fn log_likelihood(&self) -> f64 {
+        let n = self.n as f64;
+        self.outputs
+            .iter()
+            .zip(self.y_scale.iter())
+            .map(|(o, s)| -o.nll - n * s.ln())
+            .sum()
+    }
+
+    /// The hyper-parameters of every output, in data units.
+    pub fn hyper(&self) -> Vec<Hyper> {
+        self.outputs
+            .iter()
+            .enumerate()
+            .map(|(o, out)| Hyper {
+                lengthscales: Vector::from_fn(self.input_dim(), |t, _| {
+                    out.theta.log_ell[t].exp() * self.x_scale[t]
+                }),
+                signal_std: out.theta.log_sf.exp() * self.y_scale[o],
+                noise_std: out.theta.log_sn.exp() * self.y_scale[o],
+            })
+            .collect()
+    }
+}
+
+/// The first pair of rows with equal inputs and different targets.
+fn contradicting_duplicates(x: &Matrix, y: &Vector) -> Option<(usize, usize)> {
+    let n = x.nrows();
+    let mut order: Vec<usize> = (0..n).collect();
+    let row = |i: usize| x.row(i).iter().copied().collect::<Vec<f64>>();
+    order.sort_by(|&a, &b| {
+        row(a)
+            .partial_cmp(&row(b))
+            .unwrap_or(std::cmp::Ordering::Equal)
+            .then(a.cmp(&b))
+    });
+    order.windows(2).find_map(|w| {
+        (row(w[0]) == row(w[1]) && y[w[0]] != y[w[1]]).then(|| (w[0].min(w[1]), w[0].max(w[1])))
+    })
+}
