@@ -125,3 +125,44 @@ pub(crate) fn posterior(x: &Matrix, y: &Vector, theta: &Theta) -> Result<(f64, P
         },
     ))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// ∂(−log p)/∂θ against central differences with h = 1e-5 on the
+    /// log-parameters: the truncation error is O(h²) ≈ 1e-10 and the
+    /// round-off about ε·|f|/h ≈ 1e-10 for |f| ≈ 10, so 1e-6 relative (of
+    /// the largest gradient component) leaves a wide margin and still
+    /// catches any missing factor or term.
+    #[test]
+    fn the_gradient_matches_central_differences() {
+        let n = 40;
+        let x = Matrix::from_fn(n, 3, |i, j| ((i * (j + 3) * 7919) % 101) as f64 / 50.0 - 1.0);
+        let y = Vector::from_fn(n, |i, _| (2.0 * x[(i, 0)]).sin() + 0.3 * x[(i, 1)] + 0.05 * ((i * 31) % 7) as f64);
+        for theta in [
+            Theta { log_ell: vec![-0.3, 0.4, 1.5], log_sf: 0.2, log_sn: -1.5 },
+            Theta { log_ell: vec![0.0, -1.0, 2.0], log_sf: -0.5, log_sn: -3.0 },
+        ] {
+            let (_, g) = nll(&x, &y, &theta, true).unwrap();
+            let g = g.unwrap();
+            let p = theta.to_vec();
+            let h = 1e-5;
+            let scale = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            for k in 0..p.len() {
+                let mut a = p.clone();
+                let mut b = p.clone();
+                a[k] += h;
+                b[k] -= h;
+                let fa = nll(&x, &y, &Theta::from_slice(&a), false).unwrap().0;
+                let fb = nll(&x, &y, &Theta::from_slice(&b), false).unwrap().0;
+                let fd = (fa - fb) / (2.0 * h);
+                assert!(
+                    (fd - g[k]).abs() <= 1e-6 * scale,
+                    "parameter {k}: analytic {} vs central difference {fd}",
+                    g[k]
+                );
+            }
+        }
+    }
+}
