@@ -151,6 +151,7 @@ fn fitting_recovers_known_lengthscales_and_flags_an_irrelevant_input() {
     let (x, y) = draw_from_gp(300, &truth, 7);
     let gp = Gp::fit(&x, &col(&y), &GpOptions::default()).unwrap();
     let h = &gp.hyper()[0];
+    eprintln!("recovered: {h:?}");
     let ratio = |a: f64, b: f64| (a / b).max(b / a);
     assert!(ratio(h.lengthscales[0], 0.5) < 1.3, "ℓ0 = {}", h.lengthscales[0]);
     assert!(ratio(h.lengthscales[1], 1.5) < 1.3, "ℓ1 = {}", h.lengthscales[1]);
@@ -219,10 +220,11 @@ fn fitc_with_fewer_inducing_points_is_close_to_exact_on_smooth_data() {
     let (l1, l2) = (exact.log_likelihood(), fitc.log_likelihood());
     eprintln!("FITC m = 40 of n = 600: |Δmean| {dm:.2e}, |Δvar| {dv:.2e}, log-lik {l1:.4} vs {l2:.4}");
     // 40 inducing inputs 0.25 apart against a length-scale of 1: the
-    // Nyström approximation of the kernel is accurate to ~1e-6 here.
-    assert!(dm < 1e-4, "mean differs by {dm}");
-    assert!(dv < 1e-5, "variance differs by {dv}");
-    assert!((l1 - l2).abs() < 1e-3 * l1.abs(), "{l1} vs {l2}");
+    // Nyström approximation of the kernel leaves differences of ~5e-9 here
+    // (measured); the bounds are 20 times that.
+    assert!(dm < 1e-7, "mean differs by {dm}");
+    assert!(dv < 1e-7, "variance differs by {dv}");
+    assert!((l1 - l2).abs() < 1e-7 * l1.abs(), "{l1} vs {l2}");
 }
 
 #[test]
@@ -353,4 +355,116 @@ fn duplicated_points_without_noise_do_not_panic() {
     let flat = Gp::fit(&Matrix::from_element(5, 2, 3.0), &Matrix::from_element(5, 1, 2.0), &GpOptions::default()).unwrap();
     let (m, v) = flat.predict(&Matrix::from_row_slice(1, 2, &[3.0, 3.0])).unwrap();
     assert!((m[(0, 0)] - 2.0).abs() < 1e-9 && v[(0, 0)].is_finite());
+}
+
+// ------------------------------------------------------------ scripts ----
+
+use modpol::Runtime;
+
+fn eval(src: &str) -> rhai::Dynamic {
+    Runtime::new().eval(src).unwrap_or_else(|e| panic!("{src}: {e}"))
+}
+
+#[test]
+fn scripts_fit_predict_sample_and_read_hyper_parameters() {
+    // One 1-D output: a number is one point, a Vector many.
+    let v = eval(
+        r#"
+        let x = linspace(0.0, 6.0, 40);
+        let y = [];
+        for i in 0..x.len() { y.push(sin(x[i])); }
+        let g = gp_fit(x, y, #{ kernel: "ard_se", restarts: 1, seed: 3 });
+        let one = g.predict(1.5);
+        let many = g.predict(linspace(0.0, 6.0, 7));
+        let h = g.hyper();
+        let s = g.sample([1.0, 2.0, 3.0], #{ seed: 1, joint: true });
+        [one.mean, one.variance, many.mean.len(), h.lengthscales.len(), h.signal_std, h.noise_std,
+         s.len(), g.log_likelihood(), g.len(), g.is_sparse(), `${g}`]
+        "#,
+    )
+    .cast::<rhai::Array>();
+    let f = |i: usize| v[i].as_float().unwrap();
+    assert!((f(0) - 1.5f64.sin()).abs() < 1e-3, "{}", f(0));
+    assert!(f(1) >= 0.0 && f(1) < 1e-4);
+    assert_eq!(v[2].as_int().unwrap(), 7);
+    assert_eq!(v[3].as_int().unwrap(), 1);
+    assert!(f(4) > 0.0 && f(5) > 0.0);
+    assert_eq!(v[6].as_int().unwrap(), 3);
+    assert!(f(7).is_finite());
+    assert_eq!(v[8].as_int().unwrap(), 40);
+    assert!(!v[9].as_bool().unwrap());
+    assert_eq!(v[10].clone().into_string().unwrap(), "GP(40 points, 1 inputs → 1 output, exact)");
+}
+
+#[test]
+fn scripts_with_several_outputs_and_fixed_hyper_parameters_match_rust() {
+    let (x, y) = small_data();
+    let t = Matrix::from_columns(&[y.clone(), y.map(|v| v * 0.5)]);
+    let hs = [hyper(&[0.8, 2.5], 2.0, 0.3), hyper(&[1.0, 1.0], 1.0, 0.2)];
+    let gp = Gp::with_hyper(&x, &t, &hs, &GpOptions::default()).unwrap();
+    let xs = Matrix::from_row_slice(2, 2, &[0.1, 0.2, 1.0, -1.0]);
+    let (mean, var) = gp.predict(&xs).unwrap();
+    let mut rt = Runtime::new();
+    rt.scope_mut().push("x", x.clone());
+    rt.scope_mut().push("t", t.clone());
+    let r = rt
+        .eval(
+            r#"
+            let hs = [#{ lengthscales: [0.8, 2.5], signal_std: 2.0, noise_std: 0.3 },
+                      #{ lengthscales: [1, 1], signal_std: 1, noise_std: 0.2 }];
+            let g = gp_fit(x, t, #{ hyper: hs });
+            let one = g.predict([0.1, 0.2]);
+            let many = g.predict([[0.1, 0.2], [1.0, -1.0]]);
+            [one.mean, many.mean, many.variance, g.hyper()]
+            "#,
+        )
+        .unwrap()
+        .cast::<rhai::Array>();
+    let one = r[0].clone().cast::<Vector>();
+    assert_eq!(one, mean.row(0).transpose());
+    assert_eq!(r[1].clone().cast::<Matrix>(), mean);
+    assert_eq!(r[2].clone().cast::<Matrix>(), var);
+    let hyper_maps = r[3].clone().cast::<rhai::Array>();
+    assert_eq!(hyper_maps.len(), 2);
+}
+
+#[test]
+fn script_errors_say_what_was_expected_with_the_position() {
+    let cases = [
+        ("\n  gp_fit([[0.0 / 0.0, 1.0], [1.0, 2.0], [2.0, 0.0]], [1, 2, 3])", "input row 0, column 0 is NaN"),
+        ("\n  gp_fit([[0.0, 1.0], [1.0, 2.0]], [1, 2, 3])", "2 input rows and 3 target rows"),
+        ("\n  gp_fit([[0, 1, 2, 3], [1, 2, 3, 4]], [1, 2])", "at least as many points as input dimensions"),
+        ("\n  gp_fit([0, 1, 2], [1, 2, 3], #{ kernel: \"matern\" })", "must be one of \"ard_se\", got \"matern\""),
+        ("\n  gp_fit([0, 1, 2], [1, 2, 3], #{ kernal: \"ard_se\" })", "accepted options are"),
+        ("\n  gp_fit([0, 1, 2], [1, 2, 3], #{ sparse: \"yes\" })", "true, false or \"auto\""),
+        ("\n  gp_fit([0, 1, 1], [1, 2, 3], #{ hyper: #{ lengthscales: [1], signal_std: 1, noise_std: 0 } })", "same inputs and different targets"),
+        ("\n  gp_fit([0, 1, 2], [1, 2, 3], #{ hyper: #{ lengthscales: [1], signal_std: 1 } })", "`noise_std` is required"),
+        ("\n  gp_fit([0, 1, 2], [1, 2, 3]).predict([[1.0, 2.0]])", "expected points with 1 input dimensions"),
+        ("\n  gp_fit([[0, 1], [1, 0], [2, 2]], [1, 2, 3]).predict([1.0, 2.0, 3.0])", "a point of this GP has 2 numbers, got 3"),
+        ("\n  gp_fit([0, 1, 2], [1, 2, 3]).sample(1.0, #{ joint: 1 })", "must be true or false"),
+        ("\n  gp_fit(\"a\", [1, 2, 3])", "gp_fit: inputs must be a Matrix, an array of rows or an array of numbers"),
+    ];
+    for (src, want) in cases {
+        let e = Runtime::new().eval(src).expect_err(src);
+        assert!(e.message.contains(want), "{src}: {}", e.message);
+        assert_eq!(e.line, Some(2), "{src}: {}", e.message);
+        assert!(e.message.contains(":2:"), "{src}: {}", e.message);
+    }
+}
+
+#[test]
+fn a_gp_saves_and_loads() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("gp.json");
+    let src = format!(
+        r#"
+        let g = gp_fit([[0.0, 1.0], [1.0, 0.5], [2.0, 2.0], [3.0, 1.0]], [1.0, 2.0, 0.5, 0.0], #{{ seed: 1 }});
+        save(g, "{p}");
+        let h = load("{p}");
+        [g.predict([1.5, 1.0]).mean, h.predict([1.5, 1.0]).mean]
+        "#,
+        p = path.display()
+    );
+    let r = eval(&src).cast::<rhai::Array>();
+    assert_eq!(r[0].as_float().unwrap(), r[1].as_float().unwrap());
 }

@@ -11,6 +11,7 @@
 mod check;
 pub mod core;
 pub mod dmp;
+pub mod gp;
 mod imports;
 pub mod io;
 pub mod kinds;
@@ -475,6 +476,7 @@ fn register_all(r: &mut Registrar) {
     learn::register(r);
     tasks::register(r);
     sweep::register(r);
+    gp::register(r);
 }
 
 fn pos_text(file: &str, pos: Position) -> String {

@@ -396,6 +396,22 @@ impl Gp {
         })
     }
 
+    /// Check that the parts agree in size and hold finite numbers (what
+    /// `load` runs on a GP read from a file; predict and sample check the
+    /// sizes again before use).
+    pub fn validate(&self) -> Result<()> {
+        self.check_self()?;
+        let finite = self.x_mean.iter().chain(self.x_scale.iter()).chain(self.y_mean.iter()).chain(self.y_scale.iter()).all(|v| v.is_finite())
+            && self.x_scale.iter().chain(self.y_scale.iter()).all(|v| *v > 0.0)
+            && self.basis.iter().all(|v| v.is_finite())
+            && self.outputs.iter().all(|o| o.theta.is_finite() && o.nll.is_finite() && o.post.alpha.iter().all(|v| v.is_finite()));
+        if finite && self.n > 0 {
+            Ok(())
+        } else {
+            Err(Error::invalid("GP: the model holds non-finite or non-positive scales or parameters"))
+        }
+    }
+
     /// Sizes agree (a value read from a file could say otherwise).
     fn check_self(&self) -> Result<()> {
         let d = self.x_mean.len();
