@@ -468,3 +468,14 @@ fn a_gp_saves_and_loads() {
     let r = eval(&src).cast::<rhai::Array>();
     assert_eq!(r[0].as_float().unwrap(), r[1].as_float().unwrap());
 }
+
+#[test]
+fn the_readme_example_runs() {
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    let section = &readme[readme.find("## Gaussian processes").expect("the README has the GP section")..];
+    let start = section.find("```rhai\n").unwrap() + 8;
+    let end = start + section[start..].find("```").unwrap();
+    Runtime::new()
+        .eval(&section[start..end])
+        .unwrap_or_else(|e| panic!("the README's GP example fails: {e}"));
+}

@@ -435,6 +435,11 @@ pub fn type_snippets(ty: &str) -> &'static [&'static str] {
         "LqChain" => &["lq_chain()", "lq_chain(#{ dim: 2, horizon: 2 })"],
         "PerStep" => &["per_step(linear_gaussian(#{ mean: [0.0], context_dim: 1 }), 3)"],
         "SharedStep" => &["shared_step(linear_gaussian(#{ mean: [0.0], context_dim: 2 }), 3)"],
+        "GP" => &[
+            "gp_fit([0.0, 1.0, 2.0, 3.0], [0.5, 1.0, 0.0, -1.0], #{ seed: 1, restarts: 0, max_iterations: 5 })",
+            "gp_fit([[0.0, 1.0], [1.0, 0.0], [2.0, 2.0]], [[1.0, 0.0], [2.0, 1.0], [0.0, 3.0]], #{ hyper: [#{ lengthscales: [1.0, 1.0], signal_std: 1.0, noise_std: 0.1 }, #{ lengthscales: [2.0, 0.5], signal_std: 2.0, noise_std: 0.0 }] })",
+            "gp_fit([0.0, 1.0, 2.0, 3.0, 4.0], [1.0, 2.0, 1.0, 0.0, 1.0], #{ sparse: true, inducing: 2, restarts: 0, max_iterations: 5, seed: 2 })",
+        ],
         "float" => &["2.0 / 3.0", "0.0 / 0.0", "1e308", "-0.0"],
         "int" => &["7", "0", "-1", "9223372036854775807"],
         _ => &[],
@@ -468,6 +473,7 @@ pub const TYPES: &[&str] = &[
     "LqChain",
     "PerStep",
     "SharedStep",
+    "GP",
     "float",
     "int",
 ];
@@ -499,6 +505,7 @@ pub fn candidate_types(letter: &str, pinned: Option<&str>) -> Vec<String> {
         "a" | "b" => &["Vector", "Matrix", "Activation"],
         "s" => &["Activation", "Samples", "Vector", "float"],
         "f" => &["Features"],
+        "g" => &["GP"],
         "x" => &["float", "Samples"],
         "l" | "learner" => &["Learner"],
         "t" => &[
@@ -530,6 +537,9 @@ pub fn valid_args(func: &str, param: &str) -> &'static [&'static str] {
             return &["[0.1, 0.2, 0.3, 0.1, 0.2, 0.3, 0.1]"]
         }
         ("ik", "target") => return &["[0.5, 0.5]", "[0.3, 0.2, 0.5]"],
+        ("gp_fit", "inputs") => return &["[0.0, 1.0, 2.0, 3.0]", "[[0.0, 1.0], [1.0, 0.0], [2.0, 2.0], [3.0, 1.0]]"],
+        ("gp_fit", "targets") => return &["[0.5, 1.0, 0.0, -1.0]", "[[1.0, 0.0], [2.0, 1.0], [0.0, 3.0], [1.0, 1.0]]"],
+        ("predict" | "sample", "x" | "xs") => return &["1.5", "[[0.5, 1.0], [2.0, 2.0]]", "linspace(0.0, 3.0, 4)"],
         ("ik", "q0") => return &["[0.1, 0.2, 0.3, 0.1, 0.2, 0.3, 0.1]"],
         ("condition", "y") => return &["vec([0.2, 0.3])"],
         ("rbf_features", "width") => return &["0.5"],
@@ -628,6 +638,8 @@ pub fn valid_options(func: &str) -> Option<&'static str> {
         "sweep" => Some("#{ grid: #{ a: [1, 2] }, repetitions: 2, out: \"store\" }"),
         // The default 60 frames take about 6 s of valid work in the dev build.
         "animate" => Some("#{ frames: 3 }"),
+        // Few optimiser steps: the fuzzer's cases have a wall-clock limit.
+        "gp_fit" => Some("#{ restarts: 0, max_iterations: 5, seed: 1 }"),
         _ => None,
     }
 }
@@ -690,6 +702,12 @@ pub fn valid_option(key: &str) -> &'static [&'static str] {
         "context_dim" | "param_dim" | "dim" => &["2"],
         "frames" => &["3"],
         "delay" => &["50"],
+        "sparse" => &["\"auto\"", "true"],
+        "inducing" | "sparse_above" | "hyper_subset" => &["3"],
+        "restarts" => &["0"],
+        "noise_floor" => &["0.01"],
+        "joint" => &["true", "false"],
+        "hyper" => &["#{ lengthscales: [1.0], signal_std: 1.0, noise_std: 0.1 }"],
         _ => &[],
     }
 }
