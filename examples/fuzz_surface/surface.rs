@@ -418,7 +418,17 @@ pub fn type_snippets(ty: &str) -> &'static [&'static str] {
             "samples([[0.1, 0.2], [0.3, 0.1]], [1.0, 2.0])",
             "samples([[0.1, 0.2]], [0.0 / 0.0])",
         ],
-        "Learner" => &["reps()", "crkr()", "rwr()", "cmaes()"],
+        "Learner" => &[
+            "reps()",
+            "crkr()",
+            "rwr()",
+            "cmaes()",
+            "gpreps(#{ initial_rollouts: 4, virtual_samples: 10, model_rollouts: 2, restarts: 0 })",
+            "gp_direct(#{ initial_rollouts: 4, virtual_samples: 10, restarts: 0 })",
+        ],
+        "TaskModel" => &[
+            "contextual_plant(#{ context_dim: 1, param_dim: 2 }).model(#{ contexts: [[0.1], [0.5], [-0.3], [0.8]], params: [[0.0, 0.0], [1.0, 0.5], [0.5, -0.5], [-1.0, 0.2]], restarts: 0 })",
+        ],
         "Run" => &[
             "learn(sphere(#{ dim: 2 }), linear_gaussian(#{ mean: [0.0, 0.0] }), cmaes(), #{ iterations: 2, episodes: 4 })",
             "learn(contextual_quadratic(#{ context_dim: 2, param_dim: 2 }), linear_gaussian(#{ mean: [0.0, 0.0], context_dim: 2 }), reps(), #{ iterations: 2, episodes: 6, trials: 2 })",
@@ -475,6 +485,7 @@ pub const TYPES: &[&str] = &[
     "PerStep",
     "SharedStep",
     "GP",
+    "TaskModel",
     "float",
     "int",
 ];
@@ -491,7 +502,7 @@ pub fn candidate_types(letter: &str, pinned: Option<&str>) -> Vec<String> {
     }
     let known: &[&str] = match letter {
         "v" | "w" => &["Vector"],
-        "m" => &["Matrix", "Mixture"],
+        "m" => &["Matrix", "Mixture", "TaskModel"],
         "M" | "N" => &["Matrix"],
         "tr" => &["Trajectory"],
         "d" => &["DMP", "TrajDist"],
@@ -642,6 +653,9 @@ pub fn valid_options(func: &str) -> Option<&'static str> {
         "animate" => Some("#{ frames: 3 }"),
         // Few optimiser steps: the fuzzer's cases have a wall-clock limit.
         "gp_fit" => Some("#{ restarts: 0, max_iterations: 5, seed: 1 }"),
+        "model" => Some("#{ contexts: [[0.1], [0.5], [-0.3]], params: [[0.0, 0.0], [1.0, 0.5], [0.5, -0.5]], restarts: 0 }"),
+        "gpreps" => Some("#{ initial_rollouts: 4, virtual_samples: 10, model_rollouts: 2, restarts: 0 }"),
+        "gp_direct" => Some("#{ initial_rollouts: 4, virtual_samples: 10, restarts: 0 }"),
         _ => None,
     }
 }

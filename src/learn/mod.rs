@@ -1,5 +1,6 @@
 //! Policy-search learners behind one [`Learner`] trait: contextual REPS, HiREPS
-//! (mixture policies) and the baselines (CrKR, RWR, CMA-ES); [`policy_kinds`] names the policy kinds they
+//! (mixture policies), sequential REPS, GPREPS (model-based) and the
+//! baselines (GP direct, CrKR, RWR, CMA-ES); [`policy_kinds`] names the policy kinds they
 //! produce.
 //!
 //! An update maps the policy that produced a [`Batch`] of rollouts to a new
@@ -13,6 +14,7 @@
 pub mod batch;
 pub mod cmaes;
 pub mod crkr;
+pub mod gpreps;
 pub mod hireps;
 pub mod reps;
 pub mod rwr;

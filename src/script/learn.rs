@@ -4,6 +4,7 @@
 //! `evaluate` and the `Run` value are in the [`run`] submodule; the tasks
 //! they take are in `script::tasks`.
 
+mod gpreps;
 mod mixture;
 mod run;
 mod sequential;
@@ -210,6 +211,7 @@ pub fn register(r: &mut Registrar) {
     register_policy(r);
     register_learners(r);
     mixture::register(r);
+    gpreps::register(r);
     run::register(r);
     sequential::register(r);
 }

@@ -1,0 +1,299 @@
+//! Issue 14, model-based policy search: GPREPS learns the plant benchmark's
+//! optimum from far fewer real rollouts than model-free REPS; GP direct runs
+//! the same loop; the curve's x counts real rollouts only; a run is
+//! bit-identical at any thread count; bad input is a clear error.
+
+use modpol::experiment::runner::{learn, LearnOptions};
+use modpol::learn::gpreps::{Gpreps, GprepsOptions, ModelKind};
+use modpol::learn::reps::Reps;
+use modpol::math::features::Features;
+use modpol::math::{Matrix, Vector};
+use modpol::policy::linear_gaussian::{LinearGaussian, WeightedMl};
+use modpol::task::benchmarks::Benchmark;
+
+/// The plant benchmark the tests learn: 1-D context, 2-D θ, no noise.
+fn plant() -> Benchmark {
+    Benchmark::contextual_plant(2, 4, 3, 0.0).unwrap()
+}
+
+fn start() -> LinearGaussian {
+    LinearGaussian::from_mean(
+        Vector::zeros(4),
+        Matrix::identity(4, 4) * 0.5,
+        2,
+        Features::Linear,
+    )
+    .unwrap()
+}
+
+fn gpreps_options() -> GprepsOptions {
+    GprepsOptions {
+        epsilon: 1.0,
+        virtual_samples: 300,
+        model_rollouts: 5,
+        ..GprepsOptions::default()
+    }
+}
+
+/// The first x at which the curve's mean return reaches `threshold`.
+fn interactions_to(x: &[f64], mean: &[f64], threshold: f64) -> Option<f64> {
+    x.iter()
+        .zip(mean)
+        .find(|(_, m)| **m >= threshold)
+        .map(|(x, _)| *x)
+}
+
+/// The plant benchmark with a 2-D context and 4-D θ, from N(0, 0.5 I): the
+/// interactions each learner needs until its mean greedy return (50
+/// evaluation contexts, 2 trials) reaches −1e-3 (from −17.9). Measured:
+/// GPREPS 30 real rollouts (20, then 1 per update; M = 300, L = 5), REPS
+/// (ε = 0.5, 100 episodes per update) 1200: a factor of 40; the test asks
+/// for 20. REPS with ε = 1 and 60 episodes stalled at −0.017. GPREPS
+/// plateaus near −3e-4: its GPs keep a noise floor of 1e-2 × the targets'
+/// std, which bounds how exactly the model's optimum matches the plant's.
+#[test]
+fn gpreps_reaches_the_plant_optimum_with_far_fewer_real_rollouts_than_reps() {
+    let task = plant();
+    let p0 = start();
+    let gp = Gpreps::new(ModelKind::Stages, gpreps_options()).unwrap();
+    let run = learn(
+        &task,
+        &p0,
+        &gp,
+        &LearnOptions {
+            iterations: 30,
+            trials: 2,
+            seed: 1,
+            eval_episodes: 50,
+            ..LearnOptions::default()
+        },
+    )
+    .unwrap();
+    let c = &run.curve;
+    // x counts real rollouts only: 20 before the first update, 1 after.
+    assert_eq!(c.x[0], 0.0);
+    assert_eq!(c.x[1], 20.0);
+    assert_eq!(c.x[30], 49.0);
+    let threshold = -1e-3;
+    let gp_at = interactions_to(&c.x, &c.mean, threshold)
+        .unwrap_or_else(|| panic!("GPREPS never reached {threshold}: {:?}", c.mean));
+
+    let reps = Reps::new(0.5, None, WeightedMl::default()).unwrap();
+    let run = learn(
+        &task,
+        &p0,
+        &reps,
+        &LearnOptions {
+            iterations: 100,
+            episodes: Some(100),
+            trials: 2,
+            seed: 1,
+            eval_episodes: 50,
+            ..LearnOptions::default()
+        },
+    )
+    .unwrap();
+    let c = &run.curve;
+    let reps_at = interactions_to(&c.x, &c.mean, threshold).unwrap_or(f64::INFINITY);
+    println!("to reach {threshold}: GPREPS {gp_at} real rollouts, REPS {reps_at}");
+    assert!(
+        reps_at >= 20.0 * gp_at,
+        "GPREPS {gp_at}, REPS {reps_at}: expected a factor of 20 or more"
+    );
+}
+
+fn small_options(iterations: usize) -> LearnOptions {
+    LearnOptions {
+        iterations,
+        trials: 2,
+        seed: 4,
+        eval_episodes: 10,
+        ..LearnOptions::default()
+    }
+}
+
+fn small_gpreps(kind: ModelKind) -> Gpreps {
+    Gpreps::new(
+        kind,
+        GprepsOptions {
+            initial_rollouts: 12,
+            rollouts_per_iteration: 2,
+            virtual_samples: 60,
+            model_rollouts: 3,
+            ..GprepsOptions::default()
+        },
+    )
+    .unwrap()
+}
+
+/// GP direct runs the same loop (x counts its real rollouts) and improves on
+/// the initial policy (slowly: the paper found it fast but poor); the run records how many real rollouts each update
+/// had used.
+#[test]
+fn gp_direct_learns_through_the_same_loop() {
+    let task = plant();
+    let run = learn(
+        &task,
+        &start(),
+        &small_gpreps(ModelKind::Direct),
+        &small_options(6),
+    )
+    .unwrap();
+    assert_eq!(run.curve.x, vec![0.0, 12.0, 14.0, 16.0, 18.0, 20.0, 22.0]);
+    // From 22 real rollouts of a 6-D input ([s, θ]) the return model is
+    // rough: measured −15.5 → −10.0; it must gain at least a quarter.
+    let last = *run.curve.mean.last().unwrap();
+    assert!(
+        last > 0.75 * run.curve.mean[0],
+        "GP direct: {:?}",
+        run.curve.mean
+    );
+    let used: Vec<f64> = run.stats[0]
+        .iter()
+        .map(|st| st.iter().find(|(k, _)| k == "real_rollouts").unwrap().1)
+        .collect();
+    assert_eq!(used, vec![12.0, 14.0, 16.0, 18.0, 20.0, 22.0]);
+}
+
+/// Same seed at 1 and 2 threads: the same curve and policies, bit for bit;
+/// and a run resumed from its checkpoint (the learner's real data included)
+/// ends where an uninterrupted run ends.
+#[test]
+fn gpreps_runs_are_bit_identical_and_resume_from_checkpoints() {
+    let task = plant();
+    let learner = small_gpreps(ModelKind::Stages);
+    let run_in = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| learn(&task, &start(), &learner, &small_options(4)).unwrap())
+    };
+    let a = run_in(1);
+    let b = run_in(2);
+    assert_eq!(a.curve, b.curve);
+    assert_eq!(a.policies, b.policies);
+
+    let dir = tempfile::tempdir().unwrap();
+    let mut o = small_options(2);
+    o.checkpoint = Some(dir.path().join("gpreps.json"));
+    learn(&task, &start(), &learner, &o).unwrap();
+    o.iterations = 4;
+    let resumed = learn(&task, &start(), &learner, &o).unwrap();
+    assert_eq!(resumed.resumed_from, Some(2));
+    assert_eq!(resumed.curve, a.curve);
+    assert_eq!(resumed.policies, a.policies);
+}
+
+/// A task without a task model is a clear error for GPREPS (GP direct needs
+/// none), and bad options are refused.
+#[test]
+fn gpreps_without_a_task_model_or_with_bad_options_is_a_clear_error() {
+    let task = Benchmark::contextual_quadratic(2, 4, 1, 0.0).unwrap();
+    let e = learn(
+        &task,
+        &start(),
+        &small_gpreps(ModelKind::Stages),
+        &small_options(1),
+    )
+    .err()
+    .expect("gpreps on a task without a model must fail")
+    .to_string();
+    assert!(e.contains("needs a task with a task model"), "{e}");
+    learn(
+        &task,
+        &start(),
+        &small_gpreps(ModelKind::Direct),
+        &small_options(1),
+    )
+    .unwrap();
+    for bad in [
+        GprepsOptions {
+            virtual_samples: 1,
+            ..GprepsOptions::default()
+        },
+        GprepsOptions {
+            initial_rollouts: 0,
+            ..GprepsOptions::default()
+        },
+        GprepsOptions {
+            epsilon: -1.0,
+            ..GprepsOptions::default()
+        },
+    ] {
+        assert!(Gpreps::new(ModelKind::Stages, bad).is_err());
+    }
+}
+
+/// The script layer: gpreps and gp_direct learn through `learn`, t.model
+/// fits the plant's model from real rollouts and predicts the simulated
+/// reward; bad input arrives with its position in the script.
+#[test]
+fn scripts_learn_with_gpreps_and_query_a_task_model() {
+    let mut rt = modpol::Runtime::new();
+    let v = rt
+        .eval(
+            r#"
+            let t = contextual_plant(#{ context_dim: 1, param_dim: 2, seed: 3 });
+            let p = linear_gaussian(#{ mean: [0.0, 0.0], std: 0.7, context_dim: 1 });
+            let run = learn(t, p, gpreps(#{ initial_rollouts: 10, virtual_samples: 50, model_rollouts: 2 }),
+                            #{ iterations: 3, trials: 1, seed: 2, eval_episodes: 5 });
+            let d = learn(t, p, gp_direct(#{ initial_rollouts: 10, virtual_samples: 50 }),
+                          #{ iterations: 2, trials: 1, seed: 2, eval_episodes: 5 });
+            // 40 real rollouts on a grid of θ, then the model's prediction at
+            // a θ between them against the simulator's reward.
+            let ths = []; let ss = [];
+            for i in 0..40 { ths.push([(i % 8) * 0.5 - 2.0, (i / 8) * 0.8 - 2.0]); ss.push([0.3]); }
+            let m = t.model(#{ contexts: ss, params: ths, seed: 1 });
+            let pr = m.predict([0.3], [0.1, -0.3], #{ samples: 50, seed: 1 });
+            let sim = t.reward([0.3], [0.1, -0.3]);
+            [run.curve.x, d.curve.x, m.rollouts(), m.stages()[0].points, pr.reward, sim, pr.reward_std]
+            "#,
+        )
+        .unwrap();
+    let a: rhai::Array = v.cast();
+    let xs = |d: &rhai::Dynamic| -> Vec<f64> {
+        d.clone()
+            .cast::<rhai::Array>()
+            .iter()
+            .map(|x| x.as_float().unwrap())
+            .collect()
+    };
+    assert_eq!(xs(&a[0]), vec![0.0, 10.0, 11.0, 12.0]);
+    assert_eq!(xs(&a[1]), vec![0.0, 10.0, 11.0]);
+    assert_eq!(a[2].as_int().unwrap(), 40);
+    assert_eq!(a[3].as_int().unwrap(), 40);
+    let (pred, sim, spread) = (
+        a[4].as_float().unwrap(),
+        a[5].as_float().unwrap(),
+        a[6].as_float().unwrap(),
+    );
+    println!("model {pred} ± {spread}, simulator {sim}");
+    assert!(
+        (pred - sim).abs() < 0.05 * sim.abs().max(0.1),
+        "model {pred}, simulator {sim}"
+    );
+
+    for (src, want) in [
+        ("gpreps(#{ virtual_samples: 0 })", "virtual_samples must lie in"),
+        ("gpreps(#{ virtual: 10 })", "virtual"),
+        (
+            "let t = task(#{ param_dim: 2, reward: |s, th| 0.0 }); t.model(#{ params: [[0.0, 0.0]] })",
+            "has no task model",
+        ),
+        (
+            "contextual_plant(#{ context_dim: 1, param_dim: 2 }).model(#{ params: [[0.0, 0.0]], contexts: [] })",
+            "contexts for 1",
+        ),
+        (
+            "learn(contextual_quadratic(), linear_gaussian(#{ mean: zeros(10), context_dim: 3 }), gpreps(), #{ iterations: 1 })",
+            "needs a task with a task model",
+        ),
+    ] {
+        let e = modpol::Runtime::new()
+            .eval(&format!("\n{src}"))
+            .expect_err(src);
+        assert!(e.message.contains(want), "{src}: {}", e.message);
+        assert_eq!(e.line, Some(2), "{src}: the error has the script's position");
+    }
+}
