@@ -4,7 +4,11 @@
 //! and the per-episode cost of a script-defined reward against the same task
 //! built in (1000 evaluation episodes per measurement, single-threaded); one
 //! HiREPS update (E-step, dual, M-step, pruning) of 15 options from N = 300
-//! tetherball rollouts of its 15-D θ (target: < 20 ms).
+//! tetherball rollouts of its 15-D θ (target: < 20 ms); one GPREPS update
+//! (refit the stage GPs, 500 virtual samples × 20 model rollouts, REPS) on
+//! the plant benchmark (4-D θ) after 100 real rollouts (target: < 2 s), and
+//! one model rollout of hockey target shooting through stage GPs fitted to
+//! 20 real rollouts (a GPREPS update on hockey makes 10 000 of them).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use modpol::experiment::runner::{learn, LearnOptions};
@@ -152,11 +156,68 @@ fn hireps_update(c: &mut Criterion) {
     });
 }
 
+/// One GPREPS update from a batch of `n` real rollouts of `policy` on `task`.
+fn bench_gpreps(c: &mut Criterion, name: &str, task: &dyn Task, policy: &LinearGaussian, n: usize) {
+    use modpol::learn::gpreps::{Gpreps, GprepsOptions, ModelKind};
+    use modpol::learn::{Learner, UpdateContext};
+    let batch = modpol::experiment::runner::sample_batch(task, policy, n, 3).unwrap();
+    let opts = GprepsOptions {
+        virtual_samples: 500,
+        model_rollouts: 20,
+        initial_rollouts: n,
+        ..GprepsOptions::default()
+    };
+    let mut g = c.benchmark_group("gpreps_update");
+    g.sample_size(10);
+    g.bench_function(name, |b| {
+        b.iter(|| {
+            let mut l = Gpreps::new(ModelKind::Stages, opts.clone()).unwrap();
+            let mut rng = from_seed(1);
+            let mut cx = UpdateContext {
+                rng: &mut rng,
+                task: Some(task),
+                trial: 0,
+                iteration: 0,
+            };
+            black_box(l.update(policy, &batch, &mut cx).unwrap())
+        })
+    });
+    g.finish();
+}
+
+fn gpreps_update(c: &mut Criterion) {
+    let plant = Benchmark::contextual_plant(2, 4, 3, 0.0).unwrap();
+    let p = LinearGaussian::from_mean(
+        Vector::zeros(4),
+        Matrix::identity(4, 4) * 0.5,
+        2,
+        Features::Linear,
+    )
+    .unwrap();
+    bench_gpreps(c, "plant_n100", &plant, &p, 100);
+    let hockey = modpol::task::hockey::HockeyTarget::new(Default::default()).unwrap();
+    let p = hockey.initial_policy(&[0.05]).unwrap();
+    let batch = modpol::experiment::runner::sample_batch(&hockey, &p, 20, 3).unwrap();
+    let model = hockey.model().unwrap();
+    let mut data = modpol::model::forward::StageDataset::for_model(model);
+    for o in &batch.outcomes {
+        data.add_rollout(&o.stages).unwrap();
+    }
+    let fm = modpol::model::forward::ForwardModel::fit(&data, &Default::default()).unwrap();
+    let s = hockey.mean_context();
+    let th = hockey.demo_theta();
+    let mut rng = from_seed(2);
+    c.bench_function("hockey_model_rollout_n20", |b| {
+        b.iter(|| black_box(fm.sample_outcome(model, &s, &th, &mut rng).unwrap()))
+    });
+}
+
 criterion_group!(
     benches,
     reps_update,
     learn_loop,
     script_reward,
-    hireps_update
+    hireps_update,
+    gpreps_update
 );
 criterion_main!(benches);

@@ -297,3 +297,28 @@ fn scripts_learn_with_gpreps_and_query_a_task_model() {
         assert_eq!(e.line, Some(2), "{src}: the error has the script's position");
     }
 }
+
+/// The README's GPREPS example runs and prints the real-rollout axis it
+/// promises.
+#[test]
+fn the_readme_gpreps_example_runs() {
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    let at = readme
+        .find("**Model-based policy search (GPREPS).**")
+        .expect("the README has a GPREPS section");
+    let start = at + readme[at..].find("```rhai\n").unwrap() + "```rhai\n".len();
+    let end = start + readme[start..].find("```").unwrap();
+    let src = readme[start..end].replace("print(run.curve.x);", "run.curve.x");
+    let x: Vec<f64> = modpol::Runtime::new()
+        .eval(&src)
+        .unwrap_or_else(|e| panic!("the README's GPREPS example fails: {e}"))
+        .cast::<rhai::Array>()
+        .iter()
+        .map(|v| v.as_float().unwrap())
+        .collect();
+    let want: Vec<f64> = std::iter::once(0.0)
+        .chain((20..30).map(f64::from))
+        .collect();
+    assert_eq!(x, want);
+}

@@ -8,7 +8,7 @@
 //! distribution N(μ(x), σ²_f(x) + σ²_n) — the paper's trajectory sampling
 //! through the chain; L such rollouts are averaged for one virtual sample.
 
-use super::gp::{Gp, GpOptions};
+use super::gp::{Gp, GpOptions, Hyper};
 use crate::error::{Error, Result};
 use crate::math::{Matrix, Vector};
 use crate::rng::Rng;
@@ -119,6 +119,35 @@ pub fn rows(v: &[Vector], cols: usize) -> Matrix {
     Matrix::from_fn(v.len(), cols, |i, j| v[i][j])
 }
 
+/// Hyper-parameters from the data's own scales, for a stage with too few
+/// points to fit them: every length-scale the spread (std) of its input —
+/// a point's influence reaches about as far as the data extends — σ_f the
+/// std of each output and σ_n the noise floor's fraction of it. A dimension
+/// without spread (or a single point) gets 1 in its units.
+fn scale_hyper(x: &Matrix, y: &Matrix, noise_floor: f64) -> Vec<Hyper> {
+    let std = |c: nalgebra::DVectorView<f64>| -> f64 {
+        let n = c.len() as f64;
+        let m = c.sum() / n;
+        let v = c.iter().map(|a| (a - m).powi(2)).sum::<f64>() / n;
+        if v.sqrt() > 1e-12 * (1.0 + m.abs()) {
+            v.sqrt()
+        } else {
+            1.0
+        }
+    };
+    let lengthscales = Vector::from_fn(x.ncols(), |j, _| std(x.column(j)));
+    (0..y.ncols())
+        .map(|o| {
+            let sf = std(y.column(o));
+            Hyper {
+                lengthscales: lengthscales.clone(),
+                signal_std: sf,
+                noise_std: (noise_floor * sf).max(1e-6 * sf),
+            }
+        })
+        .collect()
+}
+
 /// One GP per learnable stage, fitted from a [`StageDataset`].
 #[derive(Clone, Debug)]
 pub struct ForwardModel {
@@ -152,8 +181,16 @@ impl ForwardModel {
             }
             let x = rows(&d.inputs, spec.inputs.len());
             let y = rows(&d.outputs, spec.outputs.len());
-            let gp = Gp::fit(&x, &y, opts)
-                .map_err(|e| Error::invalid(format!("the model of stage `{}`: {e}", spec.name)))?;
+            // The marginal likelihood cannot tell d length-scales apart from
+            // fewer than d points (a stage few rollouts pass, such as
+            // hockey's puck contact early on): such a stage gets the data's
+            // own scales instead (see `scale_hyper`) until it has more.
+            let gp = if x.nrows() < x.ncols().max(2) {
+                Gp::with_hyper(&x, &y, &scale_hyper(&x, &y, opts.noise_floor), opts)
+            } else {
+                Gp::fit(&x, &y, opts)
+            }
+            .map_err(|e| Error::invalid(format!("the model of stage `{}`: {e}", spec.name)))?;
             gps.push(Some(gp));
         }
         Ok(ForwardModel {
@@ -265,5 +302,63 @@ impl ForwardModel {
             terms,
             rewards,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::from_seed;
+    use crate::task::benchmarks::Benchmark;
+    use crate::task::Task;
+
+    /// Fewer passes than input dimensions: the stage still gets a model (the
+    /// data's own scales), which reproduces its one point to within the
+    /// noise floor's share; a stage without data, an unknown stage and a
+    /// record of the wrong size are clear errors.
+    #[test]
+    fn a_stage_with_few_points_gets_a_model_and_bad_records_are_refused() {
+        let t = Benchmark::contextual_plant(1, 4, 2, 0.0).unwrap();
+        let model = t.model().unwrap();
+        let mut rng = from_seed(1);
+        let s = Vector::from_vec(vec![0.2]);
+        let th = Vector::from_vec(vec![0.3, -0.2, 0.5, 0.1]);
+        let mut data = StageDataset::for_model(model);
+        let empty = ForwardModel::fit(&data, &GpOptions::default()).unwrap();
+        let e = empty.predict_stage(0, &th).unwrap_err().to_string();
+        assert!(
+            e.contains("no real rollout has passed stage `plant`"),
+            "{e}"
+        );
+        let out = t.rollout(&s, &th, &mut rng).unwrap();
+        data.add_rollout(&out.stages).unwrap();
+        let th2 = Vector::from_vec(vec![-0.4, 0.6, 0.0, 0.2]);
+        data.add_rollout(&t.rollout(&s, &th2, &mut rng).unwrap().stages)
+            .unwrap();
+        assert_eq!(data.counts(), vec![2]);
+        let fm = ForwardModel::fit(&data, &GpOptions::default()).unwrap();
+        let (mean, _) = fm.predict_stage(0, &th).unwrap();
+        let y = &out.stages[0].output;
+        // σ_n = 1e-2 σ_f: the posterior mean at a data point is within a few
+        // per cent of the output's spread of the measured value.
+        let spread = (y - t.plant(&th2).unwrap()).amax();
+        assert!((&mean - y).amax() < 0.03 * spread, "{mean} vs {y}");
+        let bad = vec![StageRecord {
+            stage: "launch".into(),
+            input: th.clone(),
+            output: th.clone(),
+        }];
+        assert!(data
+            .add_rollout(&bad)
+            .unwrap_err()
+            .to_string()
+            .contains("does not name"));
+        let short = vec![StageRecord {
+            stage: "plant".into(),
+            input: th.clone(),
+            output: Vector::zeros(2),
+        }];
+        assert!(data.add_rollout(&short).is_err());
+        assert!(fm.predict_stage(0, &Vector::zeros(3)).is_err());
     }
 }
