@@ -11,13 +11,24 @@
 // seed 11: 8 wind anticlockwise, 3 clockwise, 4 miss). All trials start from
 // the same 15 options; they differ in their exploration.
 //
-// Measured in full mode (issue 15's closing note): HiREPS does NOT keep both
+// Measured in full mode (issue 15's closing notes): HiREPS does NOT keep both
 // sides yet. The demonstration's side starts with 8 of 15 options against 3
 // and improves faster; the KL-weighted M-step moves the priors towards it and
 // the clockwise options fall below 0.001 within 4-5 iterations (one trial:
 // 15 -> 13 -> 7 -> 4 -> 2 -> 1 options); every trial ends with one
 // anticlockwise option (4.1-5.5 rad/s after 50 iterations). REPS with one
 // Gaussian also ends anticlockwise in all 3 trials (5.1-5.7 rad/s).
+// Also tried (3 trials each): exploration 0.1 rad on j1 (options no longer straddle the sides),
+// epsilon 0.5, 0.25, 0.2 and 0.1, and 15 options as 8 draws around the
+// demonstration plus the exact mirror images (t.mirror) of 7 of them, so that
+// both sides start equally good: the responsibilities are hard from the
+// start (entropy 3e-5 nats, so kappa never binds), and whichever option pulls
+// ahead takes the prior mass — killing an option of mass m costs only
+// -log(1 - m) nats of the KL bound — and gets more of the samples, so it
+// improves faster still. With the twins and 0.1 rad on j1, one option per
+// side was alive after 6 iterations in every trial, and one side was gone by
+// iteration 21 in 9 of 9 trials (epsilon 0.5, 0.2, 0.1); with 0.3 rad on j1
+// and epsilon 0.5, one of 3 trials still had both at iteration 30, its end.
 //
 //   modpol run scripts/tetherball_hireps.rhai                 3 trials, 50 iterations of 150 episodes
 //   modpol run scripts/tetherball_hireps.rhai -- --quick      reduced mode (used by the tests)

@@ -3,6 +3,7 @@
 //! the same loop; the curve's x counts real rollouts only; a run is
 //! bit-identical at any thread count; bad input is a clear error.
 
+mod common;
 use modpol::experiment::runner::{learn, LearnOptions};
 use modpol::learn::gpreps::{Gpreps, GprepsOptions, ModelKind};
 use modpol::learn::reps::Reps;
@@ -321,4 +322,51 @@ fn the_readme_gpreps_example_runs() {
         .chain((20..30).map(f64::from))
         .collect();
     assert_eq!(x, want);
+}
+
+/// Issue 14's Fig. 2 script: REPS adapts a 10-basis DMP's weights to a 1-D
+/// context; the learned policy's mean movements pass their via-points
+/// (measured in the reduced mode: 1.9e-3 at worst over 11 contexts; the test
+/// allows 1e-2) and are drawn coloured by the context: the colour bar runs
+/// from viridis(0) to viridis(1), and the movements of both end contexts
+/// are in the picture in those colours.
+#[test]
+fn dmp_context_adaptation_draws_movements_coloured_by_context() {
+    let run = common::run_script("dmp_context_adaptation.rhai");
+    let miss: f64 = run
+        .stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("largest via-point miss over 11 contexts: "))
+        .expect("the script prints its largest miss")
+        .trim()
+        .parse()
+        .unwrap();
+    assert!(miss < 1e-2, "largest via-point miss {miss}");
+    let img = image::open(run.out.path().join("dmp_context_adaptation.png"))
+        .unwrap()
+        .to_rgb8();
+    assert_eq!(img.dimensions(), (900, 310));
+    let near = |p: &image::Rgb<u8>, c: [u8; 3]| p.0.iter().zip(c).all(|(a, b)| a.abs_diff(b) <= 12);
+    let (dark, yellow) = ([68u8, 1, 84], [253u8, 231, 37]);
+    // The bar: 225..675 px across, at 10..28 px from the top.
+    assert!(
+        near(img.get_pixel(227, 19), dark),
+        "{:?}",
+        img.get_pixel(227, 19)
+    );
+    assert!(
+        near(img.get_pixel(672, 19), yellow),
+        "{:?}",
+        img.get_pixel(672, 19)
+    );
+    let count = |c: [u8; 3]| {
+        img.enumerate_pixels()
+            .filter(|(_, y, p)| *y > 50 && near(p, c))
+            .count()
+    };
+    let (n_dark, n_yellow) = (count(dark), count(yellow));
+    assert!(
+        n_dark > 300 && n_yellow > 300,
+        "end-context lines: {n_dark} and {n_yellow} pixels"
+    );
 }

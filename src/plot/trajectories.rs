@@ -1,11 +1,15 @@
 //! Trajectory plots: one panel per degree of freedom (stacked), every
-//! trajectory drawn as a line of position over time in its own colour.
+//! trajectory drawn as a line of position over time in its own colour — or,
+//! with `values`, coloured by a number per trajectory (viridis: dark blue at
+//! the smallest, yellow at the largest) with a colour bar above the panels,
+//! e.g. the context each trajectory was generated for.
 
 use super::{draw_err, padded_range, palette, save_figure, tick_label, Figure};
 use crate::error::{Error, Result};
 use crate::primitives::trajectory::Trajectory;
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
 
 /// Options of [`plot_trajectories`].
@@ -19,7 +23,14 @@ pub struct TrajectoryPlot {
     pub width: u32,
     /// Height of one panel in pixels.
     pub panel_height: u32,
+    /// One number per trajectory that colours it (None: a palette colour each).
+    pub values: Option<Vec<f64>>,
+    /// What the values are, written beside the colour bar.
+    pub value_label: String,
 }
+
+/// Height of the colour bar strip, in pixels.
+const BAR_HEIGHT: u32 = 50;
 
 impl Default for TrajectoryPlot {
     fn default() -> Self {
@@ -28,6 +39,8 @@ impl Default for TrajectoryPlot {
             title: "Trajectories".into(),
             width: 900,
             panel_height: 220,
+            values: None,
+            value_label: "value".into(),
         }
     }
 }
@@ -36,6 +49,64 @@ struct TrajFigure<'a> {
     trajs: &'a [Trajectory],
     dofs: Vec<usize>,
     title: &'a str,
+    /// Per trajectory, its value and the values' range.
+    values: Option<(&'a [f64], f64, f64, &'a str)>,
+}
+
+/// Viridis at the value's place in [lo, hi] (the middle when lo = hi).
+fn viridis(v: f64, lo: f64, hi: f64) -> RGBColor {
+    use plotters::style::colors::colormaps::{ColorMap, ViridisRGB};
+    let u = if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
+    ViridisRGB.get_color(u.clamp(0.0, 1.0) as f32)
+}
+
+impl TrajFigure<'_> {
+    fn colour(&self, i: usize) -> RGBColor {
+        match self.values {
+            Some((v, lo, hi, _)) => viridis(v[i], lo, hi),
+            None => palette(i),
+        }
+    }
+
+    /// The colour bar: a gradient from lo to hi with both ends labelled.
+    fn bar<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+        lo: f64,
+        hi: f64,
+        label: &str,
+    ) -> std::result::Result<(), String> {
+        let (w, _) = area.dim_in_pixel();
+        let (x0, x1) = (w as i32 / 4, 3 * w as i32 / 4);
+        let steps = (x1 - x0).max(1);
+        for k in 0..steps {
+            let c = viridis(lo + (hi - lo) * k as f64 / steps as f64, lo, hi);
+            area.draw(&Rectangle::new(
+                [(x0 + k, 10), (x0 + k + 1, 28)],
+                c.filled(),
+            ))
+            .map_err(draw_err)?;
+        }
+        let font = ("sans-serif", 14).into_font();
+        let text = |s: String, x: i32, pos: Pos| -> std::result::Result<(), String> {
+            area.draw(&Text::new(
+                s,
+                (x, 19),
+                font.clone().into_text_style(area).pos(pos),
+            ))
+            .map_err(draw_err)
+        };
+        let centre = Pos::new(HPos::Center, VPos::Center);
+        text(tick_label(&lo), x0 - 8, Pos::new(HPos::Right, VPos::Center))?;
+        text(tick_label(&hi), x1 + 8, Pos::new(HPos::Left, VPos::Center))?;
+        area.draw(&Text::new(
+            label.to_string(),
+            ((x0 + x1) / 2, 40),
+            font.clone().into_text_style(area).pos(centre),
+        ))
+        .map_err(draw_err)?;
+        Ok(())
+    }
 }
 
 impl Figure for TrajFigure<'_> {
@@ -43,6 +114,14 @@ impl Figure for TrajFigure<'_> {
         &self,
         root: &DrawingArea<DB, Shift>,
     ) -> std::result::Result<(), String> {
+        let root = match self.values {
+            Some((_, lo, hi, label)) => {
+                let (bar, rest) = root.split_vertically(BAR_HEIGHT);
+                self.bar(&bar, lo, hi, label)?;
+                rest
+            }
+            None => root.clone(),
+        };
         let panels = root.split_evenly((self.dofs.len(), 1));
         let (t0, t1) = padded_range(
             self.trajs
@@ -82,7 +161,7 @@ impl Figure for TrajFigure<'_> {
                     .zip(t.positions().column(d).iter().copied())
                     .collect();
                 chart
-                    .draw_series(LineSeries::new(pts, palette(i).stroke_width(2)))
+                    .draw_series(LineSeries::new(pts, self.colour(i).stroke_width(2)))
                     .map_err(draw_err)?;
             }
         }
@@ -111,12 +190,34 @@ pub fn plot_trajectories(
             "plot_trajectories: degree of freedom {d} does not exist (the trajectories have {dof}, numbered from 0)"
         )));
     }
-    let height = opts.panel_height * dofs.len() as u32 + 40;
+    let values = match &opts.values {
+        None => None,
+        Some(v) => {
+            if v.len() != trajs.len() {
+                return Err(Error::invalid(format!(
+                    "plot_trajectories: `values` needs one number per trajectory: {} trajectories, {} values",
+                    trajs.len(),
+                    v.len()
+                )));
+            }
+            if let Some(x) = v.iter().find(|x| !x.is_finite()) {
+                return Err(Error::invalid(format!(
+                    "plot_trajectories: `values` must be finite numbers, got {x}"
+                )));
+            }
+            let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            Some((v.as_slice(), lo, hi, opts.value_label.as_str()))
+        }
+    };
+    let bar = if values.is_some() { BAR_HEIGHT } else { 0 };
+    let height = opts.panel_height * dofs.len() as u32 + 40 + bar;
     save_figure(
         &TrajFigure {
             trajs,
             dofs,
             title: &opts.title,
+            values,
         },
         path,
         (opts.width, height),

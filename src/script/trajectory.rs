@@ -139,7 +139,11 @@ pub fn register(r: &mut Registrar) {
     let env = r.env();
     let plot = move |trajs: &Dynamic, path: &str, map: &Map| -> RResult<()> {
         let file = env.gate("plot_trajectories", path, Access::Write)?;
-        let o = Opts::new(map, "plot_trajectories", &["dofs", "title"])?;
+        let o = Opts::new(
+            map,
+            "plot_trajectories",
+            &["dofs", "title", "values", "value_label"],
+        )?;
         let ts = trajectories(trajs, "plot_trajectories: trajs")?;
         let dofs = match o.get("dofs") {
             None => None,
@@ -165,13 +169,17 @@ pub fn register(r: &mut Registrar) {
         if let Some(t) = o.string_opt("title")? {
             opts.title = t;
         }
+        opts.values = o.floats_opt("values")?;
+        if let Some(l) = o.string_opt("value_label")? {
+            opts.value_label = l;
+        }
         Ok(plot_trajectories(&ts, &file, &opts)?)
     };
     let plot2 = plot.clone();
     r.func(
         "plot_trajectories",
-        "plot_trajectories(trajs, path, #{ dofs, title })",
-        "one panel per DOF with every trajectory's positions over time (PNG or SVG by extension)",
+        "plot_trajectories(trajs, path, #{ dofs, title, values, value_label })",
+        "one panel per DOF with every trajectory's positions over time (PNG or SVG by extension); `values` (one number per trajectory) colours them by viridis with a colour bar labelled `value_label`",
         move |t: Dynamic, p: ImmutableString, m: Map| -> RResult<()> {
             guard(|| plot(&t, p.as_str(), &m))
         },
