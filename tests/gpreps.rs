@@ -370,3 +370,58 @@ fn dmp_context_adaptation_draws_movements_coloured_by_context() {
         "end-context lines: {n_dark} and {n_yellow} pixels"
     );
 }
+
+/// The hockey comparison script runs in its reduced mode: four learners on
+/// one curve picture (decoded: not blank), each reporting its real
+/// interactions (GPREPS and GP direct: 10 initial + 1 per update), the task
+/// model's check against the simulator, and the scenes.
+#[test]
+fn hockey_target_gpreps_script_runs_in_reduced_mode() {
+    let run = common::run_script("hockey_target_gpreps.rhai");
+    for (name, interactions) in [
+        ("GPREPS", "11"),
+        ("GP direct", "11"),
+        ("REPS", "10"),
+        ("CrKR", "10"),
+    ] {
+        let line = run
+            .stdout
+            .lines()
+            .find(|l| l.starts_with(&format!("{name}: ")))
+            .unwrap_or_else(|| panic!("no line for {name}:\n{}", run.stdout));
+        assert!(
+            line.starts_with(&format!("{name}: {interactions} real interactions")),
+            "{line}"
+        );
+    }
+    assert!(
+        run.stdout.contains("task model from 20 rollouts"),
+        "{}",
+        run.stdout
+    );
+    for f in ["hockey_target_gpreps_curves.png", "hockey_target_model.png"] {
+        let img = image::open(run.out.path().join(f)).unwrap().to_rgb8();
+        let (w, h) = img.dimensions();
+        assert!(w >= 400 && h >= 300, "{f}: {w}×{h}");
+        let inked = img
+            .pixels()
+            .filter(|p| p.0.iter().any(|&c| c < 200))
+            .count();
+        assert!(
+            inked as f64 > 0.01 * (w * h) as f64,
+            "{f} is nearly blank ({inked} dark pixels)"
+        );
+    }
+    assert_eq!(
+        std::fs::read_dir(run.out.path())
+            .unwrap()
+            .filter(|e| e
+                .as_ref()
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .starts_with("hockey_target_gpreps_b"))
+            .count(),
+        2
+    );
+}

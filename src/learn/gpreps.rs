@@ -27,8 +27,8 @@ use super::{Batch, Learner, Stats, UpdateContext};
 use crate::error::{Error, Result};
 use crate::math::features::Features;
 use crate::math::{Matrix, Vector};
-use crate::model::forward::{rows, ForwardModel, StageDataset};
-use crate::model::gp::{Gp, GpOptions};
+use crate::model::forward::{fit_gp, rows, ForwardModel, StageDataset};
+use crate::model::gp::GpOptions;
 use crate::policy::linear_gaussian::{LinearGaussian, WeightedMl};
 use crate::policy::Policy;
 use crate::rng::stream;
@@ -262,7 +262,7 @@ impl Gpreps {
                 let x = rows(&self.direct_inputs, d);
                 let y =
                     Matrix::from_column_slice(self.direct_returns.len(), 1, &self.direct_returns);
-                let gp = Gp::fit(&x, &y, &self.o.gp)
+                let gp = fit_gp(&x, &y, &self.o.gp)
                     .map_err(|e| Error::invalid(format!("gp_direct: the return model: {e}")))?;
                 let xs = Matrix::from_fn(pairs.len(), d, |i, j| {
                     let (s, th) = &pairs[i];

@@ -119,12 +119,26 @@ pub fn rows(v: &[Vector], cols: usize) -> Matrix {
     Matrix::from_fn(v.len(), cols, |i, j| v[i][j])
 }
 
+/// A GP fitted to (x, y) by marginal likelihood — or, with fewer points than
+/// input dimensions, from the data's own scales. The marginal likelihood
+/// cannot tell d length-scales apart from fewer than d points (a stage few
+/// rollouts pass, such as hockey's puck contact early on, or GP direct's
+/// [s, θ] after the first rollouts): such a model uses [`scale_hyper`] until
+/// it has more data.
+pub fn fit_gp(x: &Matrix, y: &Matrix, opts: &GpOptions) -> Result<Gp> {
+    if x.nrows() < x.ncols().max(2) {
+        Gp::with_hyper(x, y, &scale_hyper(x, y, opts.noise_floor), opts)
+    } else {
+        Gp::fit(x, y, opts)
+    }
+}
+
 /// Hyper-parameters from the data's own scales, for a stage with too few
 /// points to fit them: every length-scale the spread (std) of its input —
 /// a point's influence reaches about as far as the data extends — σ_f the
 /// std of each output and σ_n the noise floor's fraction of it. A dimension
 /// without spread (or a single point) gets 1 in its units.
-fn scale_hyper(x: &Matrix, y: &Matrix, noise_floor: f64) -> Vec<Hyper> {
+pub fn scale_hyper(x: &Matrix, y: &Matrix, noise_floor: f64) -> Vec<Hyper> {
     let std = |c: nalgebra::DVectorView<f64>| -> f64 {
         let n = c.len() as f64;
         let m = c.sum() / n;
@@ -181,16 +195,8 @@ impl ForwardModel {
             }
             let x = rows(&d.inputs, spec.inputs.len());
             let y = rows(&d.outputs, spec.outputs.len());
-            // The marginal likelihood cannot tell d length-scales apart from
-            // fewer than d points (a stage few rollouts pass, such as
-            // hockey's puck contact early on): such a stage gets the data's
-            // own scales instead (see `scale_hyper`) until it has more.
-            let gp = if x.nrows() < x.ncols().max(2) {
-                Gp::with_hyper(&x, &y, &scale_hyper(&x, &y, opts.noise_floor), opts)
-            } else {
-                Gp::fit(&x, &y, opts)
-            }
-            .map_err(|e| Error::invalid(format!("the model of stage `{}`: {e}", spec.name)))?;
+            let gp = fit_gp(&x, &y, opts)
+                .map_err(|e| Error::invalid(format!("the model of stage `{}`: {e}", spec.name)))?;
             gps.push(Some(gp));
         }
         Ok(ForwardModel {

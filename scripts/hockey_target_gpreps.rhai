@@ -1,0 +1,101 @@
+// Robot hockey, target shooting, learned four ways (Kupcsik et al.; tasks.md
+// "Robot hockey: target shooting"): GPREPS (GP models of the strike, the
+// free slide and the puck contact, composed with the known geometry), GP
+// direct (one GP from [s, θ] to the return), model-free REPS and CrKR, each
+// from the demonstrated strike. One picture has every learner's curve
+// against real interactions on a log axis; the script prints each learner's
+// final mean displacement error |d_T − d*| and the interactions it used,
+// draws the predicted against the simulated target-puck displacement of a
+// task model fitted to 20 rollouts, and the scene of a learned strike for
+// two contexts.
+//
+// Paper (AIJ 2017): GPREPS learned within ~120 interactions, with a
+// displacement error of at most 5 cm after 100; REPS needed ~10 000; CrKR
+// did worse than REPS; GP direct converged fast to a poor policy.
+//
+// The slide stage's GP is sparse (FITC with 80 inducing points) above 300
+// points: on 20 rollouts' 588 slide steps it predicts the same rewards to 3
+// digits as the exact GP, and a model rollout takes 2 ms instead of 32 ms.
+// A full GPREPS update (500 virtual samples × 15 model rollouts) then takes
+// about 10 s on 2 cores, so the full mode runs for hours; it has not been run
+// to its end yet (issue 14's closing notes).
+//
+//   modpol run scripts/hockey_target_gpreps.rhai              full mode: 3 trials, 100 updates each
+//   modpol run scripts/hockey_target_gpreps.rhai -- --quick   reduced mode (used by the tests)
+//   ... -- --out=DIR                                          where the pictures go (default results/)
+
+let quick = ARGS.contains("--quick");
+let out = "results";
+for a in ARGS {
+    if a.starts_with("--out=") { out = a.sub_string(6); }
+}
+let trials = if quick { 1 } else { 3 };
+let updates = if quick { 2 } else { 100 };
+let virtual_samples = if quick { 20 } else { 500 };
+let model_rollouts = if quick { 2 } else { 15 };
+let reps_episodes = if quick { 5 } else { 100 };
+let initial = if quick { 10 } else { 20 };
+let eval_episodes = if quick { 3 } else { 20 };
+
+let task = hockey_target();
+let start = task.initial_policy(#{ std: 0.05 });
+let gp = #{ sparse_above: 300, inducing: 80 };
+
+let learners = [
+    ["GPREPS", gpreps(#{ initial_rollouts: initial, virtual_samples: virtual_samples, model_rollouts: model_rollouts,
+                          sparse_above: gp.sparse_above, inducing: gp.inducing }), 0],
+    ["GP direct", gp_direct(#{ initial_rollouts: initial, virtual_samples: virtual_samples,
+                                sparse_above: gp.sparse_above, inducing: gp.inducing }), 0],
+    ["REPS", reps(#{ epsilon: 1.0 }), reps_episodes],
+    ["CrKR", crkr(), reps_episodes],
+];
+let curves = [];
+let finals = [];
+for l in learners {
+    let o = #{ iterations: updates, trials: trials, seed: 7, eval_episodes: eval_episodes, label: l[0] };
+    if l[2] > 0 { o.episodes = l[2]; }
+    let run = learn(task, start, l[1], o);
+    curves.push(run.curve);
+    // The final greedy strikes' mean displacement error over fixed contexts.
+    let err = 0.0;
+    let n = 0;
+    for p in run.policies {
+        for k in 0..eval_episodes {
+            let s = task.sample_context(#{ seed: 100 + k });
+            err += task.rollout(s, p.mean(s)).displacement_error;
+            n += 1;
+        }
+    }
+    let x = run.curve.x;
+    print(`${l[0]}: ${x[x.len() - 1].to_int()} real interactions, final return ${fmt(run.curve.mean[x.len() - 1], 4)}, mean displacement error ${fmt(err / n, 3)} m`);
+    finals.push([l[0], run.policy]);
+}
+plot_curves(curves, `${out}/hockey_target_gpreps_curves.png`,
+            #{ title: "Hockey target shooting", xlabel: "real interactions", ylabel: "return", log_x: true });
+
+// The task model against the simulator: fitted to 20 rollouts of the
+// initial policy, then asked for 20 new (s, θ).
+let ss = []; let ths = [];
+for i in 0..20 { let s = task.sample_context(#{ seed: 200 + i }); ss.push(s); ths.push(start.sample(s)); }
+let m = task.model(#{ contexts: ss, params: ths, seed: 1, sparse_above: gp.sparse_above, inducing: gp.inducing });
+let pts = [];
+let gap = 0.0;
+let checks = if quick { 4 } else { 20 };
+for j in 0..checks {
+    let s = task.sample_context(#{ seed: 300 + j });
+    let th = start.sample(s);
+    let pr = m.predict(s, th, #{ samples: 10, seed: j });
+    let o = task.rollout(s, th);
+    pts.push([o.target_displacement, pr.terms.target_displacement]);
+    gap += abs(pr.reward - o.reward);
+}
+print(`task model from ${m.rollouts()} rollouts (${m.stages().map(|x| x.name + " " + x.points)}): mean |predicted − simulated| return ${fmt(gap / checks, 3)} over ${checks} new strikes`);
+plot_points([pts], `${out}/hockey_target_model.png`,
+            #{ labels: ["20-rollout model"], xlabel: "simulated target displacement d_T (m)", ylabel: "predicted d_T (m)" });
+
+// The scene of GPREPS's learned strike for two contexts.
+let p = finals[0][1];
+for s in [[1.8, 0.6, 0.3], [2.3, 0.9, 0.8]] {
+    task.render(task.rollout(s, p.mean(s)), `${out}/hockey_target_gpreps_b${s[0]}_${s[1]}.png`);
+}
+print(`figures written to ${out}/`);
