@@ -475,7 +475,7 @@ fn the_readme_example_runs() {
     let section = &readme[readme.find("## Gaussian processes").expect("the README has the GP section")..];
     let start = section.find("```rhai\n").unwrap() + 8;
     let end = start + section[start..].find("```").unwrap();
-    Runtime::new()
-        .eval(&section[start..end])
-        .unwrap_or_else(|e| panic!("the README's GP example fails: {e}"));
+    if let Err(e) = Runtime::new().eval(&section[start..end]) {
+        panic!("the README's GP example fails: {e}");
+    }
 }

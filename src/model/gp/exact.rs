@@ -72,24 +72,36 @@ pub(crate) fn nll(
         return Ok((value, None));
     }
     let kinv = lower_gram_of_lower(&lower_inverse(&l));
-    let mut g = vec![0.0; d + 2];
+    // M = (K⁻¹ − ααᵀ) ∘ K_f off the diagonal, made whole from the lower
+    // triangle. Then ½ Σ_ij M_ij (x_it − x_jt)² = Σ_i x_it² r_i − x_tᵀ M x_t
+    // with r = M 1: every length-scale's term from one product M X instead
+    // of a loop over n² pairs and d dimensions.
+    let mut m = Matrix::zeros(n, n);
     let mut g_sf = 0.0;
     let mut trace_w = 0.0;
     for j in 0..n {
-        let xj = &xs[j * d..(j + 1) * d];
         let aj = alpha[j];
         let w_jj = kinv[(j, j)] - aj * aj;
         g_sf += w_jj * kf[(j, j)];
         trace_w += w_jj;
         for i in j + 1..n {
-            let m = (kinv[(i, j)] - alpha[i] * aj) * kf[(i, j)];
-            g_sf += 2.0 * m;
-            let xi = &xs[i * d..(i + 1) * d];
-            for t in 0..d {
-                let diff = xi[t] - xj[t];
-                g[t] += m * diff * diff;
-            }
+            let v = (kinv[(i, j)] - alpha[i] * aj) * kf[(i, j)];
+            m[(i, j)] = v;
+            m[(j, i)] = v;
         }
+    }
+    g_sf += m.sum();
+    let xm = Matrix::from_fn(n, d, |i, t| xs[i * d + t]);
+    let mx = &m * &xm;
+    let r = m.column_sum();
+    let mut g = vec![0.0; d + 2];
+    for (t, gt) in g.iter_mut().take(d).enumerate() {
+        let mut s = 0.0;
+        for i in 0..n {
+            let xi = xm[(i, t)];
+            s += xi * (xi * r[i] - mx[(i, t)]);
+        }
+        *gt = s;
     }
     g[d] = g_sf;
     g[d + 1] = sn2 * trace_w;
@@ -166,3 +178,4 @@ mod tests {
         }
     }
 }
+

@@ -136,6 +136,9 @@ fn run(
             last: Mutex::new(None),
         };
         // The likelihood is a sum over n points: tolerances scale with n.
+        // Moré–Thuente rather than plain backtracking: L-BFGS's first step
+        // is the raw gradient, hundreds long here, and backtracking from it
+        // walked far outside the bounds.
         let solver = LBFGS::new(MoreThuenteLineSearch::new(), 10)
             .with_tolerance_grad(1e-5 * n)
             .and_then(|s| s.with_tolerance_cost(1e-9 * n))
@@ -152,12 +155,19 @@ fn run(
     Ok((value, best))
 }
 
-/// The maximum-likelihood θ of one output's standardised data: run 0 starts
-/// at [`start`], runs 1..=restarts at random points drawn from
-/// `crate::rng::stream(seed, stream, run)` (log ℓ within ±2 of the start,
-/// σ_f in [0.3, 3], σ_n between the floor and 0.5). The runs are independent,
-/// so running them in parallel gives the same result as in turn; the best
-/// likelihood wins, ties to the lower run.
+/// L-BFGS iterations every start gets before the starts are compared.
+pub(crate) const SCREEN_ITERATIONS: usize = 10;
+
+/// The maximum-likelihood θ of one output's standardised data.
+///
+/// Start 0 is [`start`], starts 1..=restarts are random points drawn from
+/// `crate::rng::stream(seed, stream, start)` (log ℓ within ±2 of the data-driven
+/// start, σ_f in [0.3, 3], σ_n between the floor and 0.5). Every start gets
+/// [`SCREEN_ITERATIONS`] L-BFGS iterations (in parallel); the best of them
+/// (ties to the lower start) continues for the rest of `max_iterations`.
+/// A poor basin shows within a few steps, and a restart then costs a tenth
+/// of a full run. The starts are independent, so running them in parallel
+/// gives the same result as in turn.
 pub(crate) fn optimise(
     x: &Matrix,
     y: &Vector,
@@ -183,9 +193,10 @@ pub(crate) fn optimise(
             v
         })
         .collect();
+    let screen = SCREEN_ITERATIONS.min(max_iterations);
     let results: Vec<Result<(f64, Vec<f64>)>> = inits
         .into_par_iter()
-        .map(|init| run(x, y, init, &lo, &hi, max_iterations))
+        .map(|init| run(x, y, init, &lo, &hi, screen))
         .collect();
     let mut best: Option<(f64, Vec<f64>)> = None;
     let mut first_err = None;
@@ -203,7 +214,19 @@ pub(crate) fn optimise(
         }
     }
     match best {
-        Some((_, p)) => Ok(Theta::from_slice(&p)),
+        Some((v, p)) => {
+            if max_iterations > screen {
+                // The continuation may fail where the screening run did not
+                // (a step into a region where K is singular): keep the best
+                // point found then.
+                if let Ok((w, q)) = run(x, y, p.clone(), &lo, &hi, max_iterations - screen) {
+                    if w.is_finite() && w <= v {
+                        return Ok(Theta::from_slice(&q));
+                    }
+                }
+            }
+            Ok(Theta::from_slice(&p))
+        }
         None => Err(first_err.unwrap_or_else(|| {
             Error::numerical("GP fit: no start of the optimiser reached a finite likelihood")
         })),

@@ -57,8 +57,9 @@ pub enum Sparse {
 /// hundred inducing inputs beyond a thousand points.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GpOptions {
-    /// Random restarts of the optimiser beyond the first run from the
-    /// data-driven start (default 1, i.e. two runs; they run in parallel).
+    /// Random starts of the optimiser besides the data-driven one (default
+    /// 1). Every start gets 10 L-BFGS iterations, in parallel; the best one
+    /// continues to `max_iterations`.
     pub restarts: usize,
     /// With [`Sparse::Auto`], the number of points above which FITC is used
     /// (default 1000).
@@ -69,8 +70,9 @@ pub struct GpOptions {
     /// seeded random subset when there are more (default 500); the model
     /// itself is then built on all points with them.
     pub hyper_subset: usize,
-    /// L-BFGS iterations per run (default 100; the paper's optimiser took
-    /// 50–150 steps).
+    /// L-BFGS iterations of the best start, its first 10 included (default
+    /// 50; the paper's optimiser took 50–150 steps, and on 500 points of 18
+    /// inputs the likelihood gains less than 0.2% of its value after 50).
     pub max_iterations: usize,
     /// Seed of the restarts and of the hyper-parameter subset (default 0).
     pub seed: u64,
@@ -89,7 +91,7 @@ impl Default for GpOptions {
             sparse_above: 1000,
             inducing: 200,
             hyper_subset: 500,
-            max_iterations: 100,
+            max_iterations: 50,
             seed: 0,
             noise_floor: 1e-2,
             sparse: Sparse::Auto,
