@@ -32,7 +32,9 @@ fn closed_form(x: &Matrix, y: &Vector, h: &Hyper, xs: &Matrix) -> (Vector, Matri
     let mu = y.mean();
     let yc = y.map(|v| v - mu);
     let ks = Matrix::from_fn(xs.nrows(), n, |i, j| k(&row(xs, i), &row(x, j), h));
-    let kss = Matrix::from_fn(xs.nrows(), xs.nrows(), |i, j| k(&row(xs, i), &row(xs, j), h));
+    let kss = Matrix::from_fn(xs.nrows(), xs.nrows(), |i, j| {
+        k(&row(xs, i), &row(xs, j), h)
+    });
     let mean = (&ks * &inv * &yc).map(|v| v + mu);
     let cov = kss - &ks * &inv * ks.transpose();
     let ll = -0.5 * yc.dot(&(&inv * &yc))
@@ -42,7 +44,9 @@ fn closed_form(x: &Matrix, y: &Vector, h: &Hyper, xs: &Matrix) -> (Vector, Matri
 }
 
 fn small_data() -> (Matrix, Vector) {
-    let x = Matrix::from_fn(12, 2, |i, j| ((i * 5 + j * 3) % 12) as f64 * 0.4 - 2.0 + 0.1 * j as f64);
+    let x = Matrix::from_fn(12, 2, |i, j| {
+        ((i * 5 + j * 3) % 12) as f64 * 0.4 - 2.0 + 0.1 * j as f64
+    });
     let y = Vector::from_fn(12, |i, _| (x[(i, 0)]).sin() * 3.0 + 0.5 * x[(i, 1)] + 10.0);
     (x, y)
 }
@@ -63,19 +67,35 @@ fn hyper(ls: &[f64], sf: f64, sn: f64) -> Hyper {
 fn predictions_equal_the_closed_form() {
     let (x, y) = small_data();
     let h = hyper(&[0.8, 2.5], 2.0, 0.3);
-    let gp = Gp::with_hyper(&x, &col(&y), &[h.clone()], &GpOptions::default()).unwrap();
+    let gp = Gp::with_hyper(
+        &x,
+        &col(&y),
+        std::slice::from_ref(&h),
+        &GpOptions::default(),
+    )
+    .unwrap();
     let xs = Matrix::from_fn(7, 2, |i, j| i as f64 * 0.6 - 2.1 + j as f64 * 0.2);
     let (mean, var) = gp.predict(&xs).unwrap();
     let (m, c, ll) = closed_form(&x, &y, &h, &xs);
     for i in 0..7 {
         assert!((mean[(i, 0)] - m[i]).abs() < 1e-10 * m.amax(), "mean {i}");
-        assert!((var[(i, 0)] - c[(i, i)]).abs() < 1e-10 * 4.0, "variance {i}");
+        assert!(
+            (var[(i, 0)] - c[(i, i)]).abs() < 1e-10 * 4.0,
+            "variance {i}"
+        );
     }
-    assert!((gp.log_likelihood() - ll).abs() < 1e-10 * ll.abs(), "{} vs {ll}", gp.log_likelihood());
+    assert!(
+        (gp.log_likelihood() - ll).abs() < 1e-10 * ll.abs(),
+        "{} vs {ll}",
+        gp.log_likelihood()
+    );
     assert!((gp.noise_variance()[0] - 0.09).abs() < 1e-15);
     let back = &gp.hyper()[0];
     assert!((back.lengthscales[0] - 0.8).abs() < 1e-12 && (back.signal_std - 2.0).abs() < 1e-12);
-    assert_eq!((gp.len(), gp.input_dim(), gp.output_dim(), gp.is_sparse()), (12, 2, 1, false));
+    assert_eq!(
+        (gp.len(), gp.input_dim(), gp.output_dim(), gp.is_sparse()),
+        (12, 2, 1, false)
+    );
 }
 
 #[test]
@@ -111,7 +131,13 @@ fn predictions_agree_with_friedrich() {
     use friedrich::prior::ConstantPrior;
     let (x, y) = small_data();
     let (ell, sf, sn) = (1.3, 1.7, 1.1);
-    let gp = Gp::with_hyper(&x, &col(&y), &[hyper(&[ell, ell], sf, sn)], &GpOptions::default()).unwrap();
+    let gp = Gp::with_hyper(
+        &x,
+        &col(&y),
+        &[hyper(&[ell, ell], sf, sn)],
+        &GpOptions::default(),
+    )
+    .unwrap();
     let rows: Vec<Vec<f64>> = (0..x.nrows()).map(|i| row(&x, i)).collect();
     let theirs = GaussianProcess::builder(rows, y.iter().copied().collect::<Vec<f64>>())
         .set_prior(ConstantPrior::new(y.mean()))
@@ -123,8 +149,18 @@ fn predictions_agree_with_friedrich() {
     let qs: Vec<Vec<f64>> = (0..xs.nrows()).map(|i| row(&xs, i)).collect();
     let (m2, v2) = theirs.predict_mean_variance(&qs);
     for i in 0..9 {
-        assert!((mean[(i, 0)] - m2[i]).abs() < 1e-10 * 12.0, "mean {i}: {} vs {}", mean[(i, 0)], m2[i]);
-        assert!((var[(i, 0)] - v2[i]).abs() < 1e-10 * sf * sf, "variance {i}: {} vs {}", var[(i, 0)], v2[i]);
+        assert!(
+            (mean[(i, 0)] - m2[i]).abs() < 1e-10 * 12.0,
+            "mean {i}: {} vs {}",
+            mean[(i, 0)],
+            m2[i]
+        );
+        assert!(
+            (var[(i, 0)] - v2[i]).abs() < 1e-10 * sf * sf,
+            "variance {i}: {} vs {}",
+            var[(i, 0)],
+            v2[i]
+        );
     }
 }
 
@@ -140,7 +176,9 @@ fn draw_from_gp(n: usize, h: &Hyper, seed: u64) -> (Matrix, Vector) {
     let l = kxx.cholesky().unwrap().l();
     let z = Vector::from_fn(n, |_, _| StandardNormal.sample(&mut g));
     let f = l * z;
-    let y = Vector::from_fn(n, |i, _| f[i] + h.noise_std * <StandardNormal as Distribution<f64>>::sample(&StandardNormal, &mut g));
+    let y = Vector::from_fn(n, |i, _| {
+        f[i] + h.noise_std * <StandardNormal as Distribution<f64>>::sample(&StandardNormal, &mut g)
+    });
     (x, y)
 }
 
@@ -153,9 +191,21 @@ fn fitting_recovers_known_lengthscales_and_flags_an_irrelevant_input() {
     let h = &gp.hyper()[0];
     eprintln!("recovered: {h:?}");
     let ratio = |a: f64, b: f64| (a / b).max(b / a);
-    assert!(ratio(h.lengthscales[0], 0.5) < 1.3, "ℓ0 = {}", h.lengthscales[0]);
-    assert!(ratio(h.lengthscales[1], 1.5) < 1.3, "ℓ1 = {}", h.lengthscales[1]);
-    assert!(h.lengthscales[2] > 10.0 * h.lengthscales[1], "ℓ2 = {}", h.lengthscales[2]);
+    assert!(
+        ratio(h.lengthscales[0], 0.5) < 1.3,
+        "ℓ0 = {}",
+        h.lengthscales[0]
+    );
+    assert!(
+        ratio(h.lengthscales[1], 1.5) < 1.3,
+        "ℓ1 = {}",
+        h.lengthscales[1]
+    );
+    assert!(
+        h.lengthscales[2] > 10.0 * h.lengthscales[1],
+        "ℓ2 = {}",
+        h.lengthscales[2]
+    );
     assert!(ratio(h.noise_std, 0.05) < 1.3, "σn = {}", h.noise_std);
     assert!(ratio(h.signal_std, 1.0) < 2.0, "σf = {}", h.signal_std);
 }
@@ -165,8 +215,16 @@ fn fitting_is_deterministic_and_independent_of_the_thread_count() {
     let truth = hyper(&[0.7, 2.0], 1.0, 0.1);
     let (x, y) = draw_from_gp(120, &truth, 3);
     let t = Matrix::from_columns(&[y.clone(), y.map(|v| v * v)]);
-    let opts = GpOptions { restarts: 2, ..GpOptions::default() };
-    let pool = |n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap();
+    let opts = GpOptions {
+        restarts: 2,
+        ..GpOptions::default()
+    };
+    let pool = |n| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .unwrap()
+    };
     let fit = |n| pool(n).install(|| Gp::fit(&x, &t, &opts).unwrap());
     let (a, b) = (fit(1), fit(2));
     let xs = Matrix::from_fn(50, 2, |i, j| (i as f64 * 0.08) + j as f64);
@@ -181,12 +239,25 @@ fn fitting_is_deterministic_and_independent_of_the_thread_count() {
 fn fitc_with_every_point_inducing_equals_the_exact_gp() {
     let (x, y) = small_data();
     let h = [hyper(&[0.8, 2.5], 2.0, 0.3)];
-    let exact = Gp::with_hyper(&x, &col(&y), &h, &GpOptions { sparse: Sparse::Never, ..Default::default() }).unwrap();
+    let exact = Gp::with_hyper(
+        &x,
+        &col(&y),
+        &h,
+        &GpOptions {
+            sparse: Sparse::Never,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let fitc = Gp::with_hyper(
         &x,
         &col(&y),
         &h,
-        &GpOptions { sparse: Sparse::Always, inducing: 100, ..Default::default() },
+        &GpOptions {
+            sparse: Sparse::Always,
+            inducing: 100,
+            ..Default::default()
+        },
     )
     .unwrap();
     assert!(fitc.is_sparse() && !exact.is_sparse());
@@ -203,14 +274,29 @@ fn fitc_with_every_point_inducing_equals_the_exact_gp() {
 fn fitc_with_fewer_inducing_points_is_close_to_exact_on_smooth_data() {
     let n = 600;
     let x = Matrix::from_fn(n, 1, |i, _| i as f64 * 10.0 / n as f64);
-    let y = Vector::from_fn(n, |i, _| (x[(i, 0)]).sin() + 0.1 * ((i * 7919) % 13) as f64 / 13.0);
+    let y = Vector::from_fn(n, |i, _| {
+        (x[(i, 0)]).sin() + 0.1 * ((i * 7919) % 13) as f64 / 13.0
+    });
     let h = [hyper(&[1.0], 1.0, 0.1)];
-    let exact = Gp::with_hyper(&x, &col(&y), &h, &GpOptions { sparse: Sparse::Never, ..Default::default() }).unwrap();
+    let exact = Gp::with_hyper(
+        &x,
+        &col(&y),
+        &h,
+        &GpOptions {
+            sparse: Sparse::Never,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let fitc = Gp::with_hyper(
         &x,
         &col(&y),
         &h,
-        &GpOptions { sparse: Sparse::Always, inducing: 40, ..Default::default() },
+        &GpOptions {
+            sparse: Sparse::Always,
+            inducing: 40,
+            ..Default::default()
+        },
     )
     .unwrap();
     let xs = Matrix::from_fn(200, 1, |i, _| i as f64 * 0.05);
@@ -218,7 +304,9 @@ fn fitc_with_fewer_inducing_points_is_close_to_exact_on_smooth_data() {
     let (m2, v2) = fitc.predict(&xs).unwrap();
     let (dm, dv) = ((&m1 - &m2).amax(), (&v1 - &v2).amax());
     let (l1, l2) = (exact.log_likelihood(), fitc.log_likelihood());
-    eprintln!("FITC m = 40 of n = 600: |Δmean| {dm:.2e}, |Δvar| {dv:.2e}, log-lik {l1:.4} vs {l2:.4}");
+    eprintln!(
+        "FITC m = 40 of n = 600: |Δmean| {dm:.2e}, |Δvar| {dv:.2e}, log-lik {l1:.4} vs {l2:.4}"
+    );
     // 40 inducing inputs 0.25 apart against a length-scale of 1: the
     // Nyström approximation of the kernel leaves differences of ~5e-9 here
     // (measured); the bounds are 20 times that.
@@ -232,20 +320,39 @@ fn automatic_sparsity_starts_above_the_threshold() {
     let n = 300;
     let x = Matrix::from_fn(n, 2, |i, j| ((i * (j + 2) * 131) % 97) as f64 / 20.0);
     let y = Vector::from_fn(n, |i, _| (x[(i, 0)]).sin() * (x[(i, 1)] * 0.5).cos());
-    let opts = GpOptions { sparse_above: 200, inducing: 60, hyper_subset: 100, ..Default::default() };
+    let opts = GpOptions {
+        sparse_above: 200,
+        inducing: 60,
+        hyper_subset: 100,
+        ..Default::default()
+    };
     let gp = Gp::fit(&x, &col(&y), &opts).unwrap();
     assert!(gp.is_sparse());
     assert_eq!(gp.inducing_inputs().unwrap().shape(), (60, 2));
     let (m, _) = gp.predict(&x.rows(0, 20).into_owned()).unwrap();
     assert!((m.column(0) - y.rows(0, 20)).amax() < 0.1);
-    let exact = Gp::fit(&x, &col(&y), &GpOptions { sparse_above: 300, ..opts.clone() }).unwrap();
+    let exact = Gp::fit(
+        &x,
+        &col(&y),
+        &GpOptions {
+            sparse_above: 300,
+            ..opts.clone()
+        },
+    )
+    .unwrap();
     assert!(!exact.is_sparse());
 }
 
 #[test]
 fn per_point_samples_match_the_predictive_moments() {
     let (x, y) = small_data();
-    let gp = Gp::with_hyper(&x, &col(&y), &[hyper(&[0.8, 2.5], 2.0, 0.3)], &GpOptions::default()).unwrap();
+    let gp = Gp::with_hyper(
+        &x,
+        &col(&y),
+        &[hyper(&[0.8, 2.5], 2.0, 0.3)],
+        &GpOptions::default(),
+    )
+    .unwrap();
     let xs = Matrix::from_row_slice(3, 2, &[0.1, 0.2, -1.0, 3.0, 5.0, 5.0]);
     let (mean, var) = gp.predict(&xs).unwrap();
     let mut rng = modpol::rng::from_seed(11);
@@ -266,8 +373,16 @@ fn per_point_samples_match_the_predictive_moments() {
         // 4.5 standard errors: a false alarm once in ~10⁵ runs of a fixed seed.
         let se_m = (var[(i, 0)] / n).sqrt();
         let se_v = var[(i, 0)] * (2.0 / (n - 1.0)).sqrt();
-        assert!((m - mean[(i, 0)]).abs() < 4.5 * se_m, "mean {i}: {m} vs {}", mean[(i, 0)]);
-        assert!((v - var[(i, 0)]).abs() < 4.5 * se_v, "variance {i}: {v} vs {}", var[(i, 0)]);
+        assert!(
+            (m - mean[(i, 0)]).abs() < 4.5 * se_m,
+            "mean {i}: {m} vs {}",
+            mean[(i, 0)]
+        );
+        assert!(
+            (v - var[(i, 0)]).abs() < 4.5 * se_v,
+            "variance {i}: {v} vs {}",
+            var[(i, 0)]
+        );
     }
 }
 
@@ -275,24 +390,42 @@ fn per_point_samples_match_the_predictive_moments() {
 fn joint_samples_have_the_posterior_covariance() {
     let (x, y) = small_data();
     let h = hyper(&[0.8, 2.5], 2.0, 0.3);
-    let gp = Gp::with_hyper(&x, &col(&y), &[h.clone()], &GpOptions::default()).unwrap();
+    let gp = Gp::with_hyper(
+        &x,
+        &col(&y),
+        std::slice::from_ref(&h),
+        &GpOptions::default(),
+    )
+    .unwrap();
     let xs = Matrix::from_row_slice(3, 2, &[0.1, 0.2, 0.5, 0.4, 4.0, 1.0]);
     let (m, c, _) = closed_form(&x, &y, &h, &xs);
     let mut rng = modpol::rng::from_seed(5);
     let draws = 20_000;
     let mut s = Vec::with_capacity(draws);
     for _ in 0..draws {
-        s.push(gp.sample(&xs, true, &mut rng).unwrap().column(0).into_owned());
+        s.push(
+            gp.sample(&xs, true, &mut rng)
+                .unwrap()
+                .column(0)
+                .into_owned(),
+        );
     }
     let n = draws as f64;
     let mean = s.iter().fold(Vector::zeros(3), |a, v| a + v) / n;
-    let cov = s.iter().fold(Matrix::zeros(3, 3), |a, v| a + (v - &mean) * (v - &mean).transpose()) / (n - 1.0);
+    let cov = s.iter().fold(Matrix::zeros(3, 3), |a, v| {
+        a + (v - &mean) * (v - &mean).transpose()
+    }) / (n - 1.0);
     for i in 0..3 {
         assert!((mean[i] - m[i]).abs() < 4.5 * (c[(i, i)] / n).sqrt());
         for j in 0..3 {
             // The standard error of a sample covariance of Gaussians.
             let se = ((c[(i, i)] * c[(j, j)] + c[(i, j)].powi(2)) / n).sqrt();
-            assert!((cov[(i, j)] - c[(i, j)]).abs() < 4.5 * se, "cov[{i},{j}] {} vs {}", cov[(i, j)], c[(i, j)]);
+            assert!(
+                (cov[(i, j)] - c[(i, j)]).abs() < 4.5 * se,
+                "cov[{i},{j}] {} vs {}",
+                cov[(i, j)],
+                c[(i, j)]
+            );
         }
     }
     // Points 0 and 1 are close: their draws are strongly correlated.
@@ -318,17 +451,44 @@ fn bad_input_is_a_clear_error() {
     assert!(e.contains("at least one data point"), "{e}");
     let wide = Matrix::from_fn(4, 6, |i, j| (i + j) as f64);
     let e = msg(Gp::fit(&wide, &Matrix::from_element(4, 1, 1.0), &opts));
-    assert!(e.contains("at least as many points as input dimensions") && e.contains("got 4 points of 6 dimensions"), "{e}");
-    let e = msg(Gp::with_hyper(&x, &col(&y), &[hyper(&[1.0], 1.0, 0.1)], &opts));
+    assert!(
+        e.contains("at least as many points as input dimensions")
+            && e.contains("got 4 points of 6 dimensions"),
+        "{e}"
+    );
+    let e = msg(Gp::with_hyper(
+        &x,
+        &col(&y),
+        &[hyper(&[1.0], 1.0, 0.1)],
+        &opts,
+    ));
     assert!(e.contains("1 length-scales for 2 input dimensions"), "{e}");
-    let e = msg(Gp::with_hyper(&x, &col(&y), &[hyper(&[1.0, -1.0], 1.0, 0.1)], &opts));
+    let e = msg(Gp::with_hyper(
+        &x,
+        &col(&y),
+        &[hyper(&[1.0, -1.0], 1.0, 0.1)],
+        &opts,
+    ));
     assert!(e.contains("must be finite and positive"), "{e}");
-    let e = msg(Gp::fit(&x, &col(&y), &GpOptions { noise_floor: f64::NAN, ..opts.clone() }));
+    let e = msg(Gp::fit(
+        &x,
+        &col(&y),
+        &GpOptions {
+            noise_floor: f64::NAN,
+            ..opts.clone()
+        },
+    ));
     assert!(e.contains("noise_floor"), "{e}");
     let gp = Gp::with_hyper(&x, &col(&y), &[hyper(&[1.0, 1.0], 1.0, 0.1)], &opts).unwrap();
     let e = gp.predict(&Matrix::zeros(3, 5)).unwrap_err().to_string();
-    assert!(e.contains("expected points with 2 input dimensions") && e.contains("got 5 columns"), "{e}");
-    let e = gp.predict(&Matrix::from_element(1, 2, f64::NAN)).unwrap_err().to_string();
+    assert!(
+        e.contains("expected points with 2 input dimensions") && e.contains("got 5 columns"),
+        "{e}"
+    );
+    let e = gp
+        .predict(&Matrix::from_element(1, 2, f64::NAN))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("point 0, coordinate 0 is NaN"), "{e}");
     let (m, v) = gp.predict(&Matrix::zeros(0, 2)).unwrap();
     assert_eq!((m.shape(), v.shape()), ((0, 1), (0, 1)));
@@ -343,17 +503,31 @@ fn duplicated_points_without_noise_do_not_panic() {
     let x = Matrix::from_row_slice(4, 1, &[0.0, 1.0, 1.0, 2.0]);
     let differ = Matrix::from_row_slice(4, 1, &[0.0, 1.0, 2.0, 0.0]);
     let h = [hyper(&[1.0], 1.0, 0.0)];
-    let e = Gp::with_hyper(&x, &differ, &h, &GpOptions::default()).unwrap_err().to_string();
-    assert!(e.contains("rows 1 and 2 have the same inputs and different targets"), "{e}");
+    let e = Gp::with_hyper(&x, &differ, &h, &GpOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("rows 1 and 2 have the same inputs and different targets"),
+        "{e}"
+    );
     let same = Matrix::from_row_slice(4, 1, &[0.0, 1.0, 1.0, 0.0]);
     let gp = Gp::with_hyper(&x, &same, &h, &GpOptions::default()).unwrap();
     let (m, _) = gp.predict(&Matrix::from_row_slice(1, 1, &[1.0])).unwrap();
     assert!((m[(0, 0)] - 1.0).abs() < 1e-4, "{}", m[(0, 0)]);
     let fitted = Gp::fit(&x, &differ, &GpOptions::default()).unwrap();
-    assert!(fitted.hyper()[0].noise_std >= 1e-2 * differ.column(0).variance().sqrt() * (1.0 - 1e-12));
+    assert!(
+        fitted.hyper()[0].noise_std >= 1e-2 * differ.column(0).variance().sqrt() * (1.0 - 1e-12)
+    );
     // Every point the same: constant inputs and targets (scale 1, no division by 0).
-    let flat = Gp::fit(&Matrix::from_element(5, 2, 3.0), &Matrix::from_element(5, 1, 2.0), &GpOptions::default()).unwrap();
-    let (m, v) = flat.predict(&Matrix::from_row_slice(1, 2, &[3.0, 3.0])).unwrap();
+    let flat = Gp::fit(
+        &Matrix::from_element(5, 2, 3.0),
+        &Matrix::from_element(5, 1, 2.0),
+        &GpOptions::default(),
+    )
+    .unwrap();
+    let (m, v) = flat
+        .predict(&Matrix::from_row_slice(1, 2, &[3.0, 3.0]))
+        .unwrap();
     assert!((m[(0, 0)] - 2.0).abs() < 1e-9 && v[(0, 0)].is_finite());
 }
 
@@ -362,7 +536,9 @@ fn duplicated_points_without_noise_do_not_panic() {
 use modpol::Runtime;
 
 fn eval(src: &str) -> rhai::Dynamic {
-    Runtime::new().eval(src).unwrap_or_else(|e| panic!("{src}: {e}"))
+    Runtime::new()
+        .eval(src)
+        .unwrap_or_else(|e| panic!("{src}: {e}"))
 }
 
 #[test]
@@ -393,7 +569,10 @@ fn scripts_fit_predict_sample_and_read_hyper_parameters() {
     assert!(f(7).is_finite());
     assert_eq!(v[8].as_int().unwrap(), 40);
     assert!(!v[9].as_bool().unwrap());
-    assert_eq!(v[10].clone().into_string().unwrap(), "GP(40 points, 1 inputs → 1 output, exact)");
+    assert_eq!(
+        v[10].clone().into_string().unwrap(),
+        "GP(40 points, 1 inputs → 1 output, exact)"
+    );
 }
 
 #[test]
@@ -471,8 +650,11 @@ fn a_gp_saves_and_loads() {
 
 #[test]
 fn the_readme_example_runs() {
-    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
-    let section = &readme[readme.find("## Gaussian processes").expect("the README has the GP section")..];
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    let section = &readme[readme
+        .find("## Gaussian processes")
+        .expect("the README has the GP section")..];
     let start = section.find("```rhai\n").unwrap() + 8;
     let end = start + section[start..].find("```").unwrap();
     if let Err(e) = Runtime::new().eval(&section[start..end]) {

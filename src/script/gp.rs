@@ -38,7 +38,10 @@ fn numbers(d: &Dynamic) -> Option<Vector> {
     }
     Some(Vector::from_iterator(
         a.len(),
-        a.iter().map(|x| x.as_float().unwrap_or_else(|_| x.as_int().unwrap_or(0) as f64)),
+        a.iter().map(|x| {
+            x.as_float()
+                .unwrap_or_else(|_| x.as_int().unwrap_or(0) as f64)
+        }),
     ))
 }
 
@@ -57,14 +60,18 @@ fn rows_arg(d: &Dynamic, what: &str) -> RResult<Matrix> {
 }
 
 fn hyper_arg(d: &Dynamic, what: &str) -> RResult<Hyper> {
-    let m = d
-        .read_lock::<Map>()
-        .map(|m| m.clone())
-        .ok_or_else(|| err(format!("{what} must be a map #{{ lengthscales, signal_std, noise_std }}, got {}", type_name(d))))?;
+    let m = d.read_lock::<Map>().map(|m| m.clone()).ok_or_else(|| {
+        err(format!(
+            "{what} must be a map #{{ lengthscales, signal_std, noise_std }}, got {}",
+            type_name(d)
+        ))
+    })?;
     let o = Opts::new(&m, what, &["lengthscales", "signal_std", "noise_std"])?;
     let need = |k: &str| err(format!("{what}: `{k}` is required"));
     Ok(Hyper {
-        lengthscales: o.vector_opt("lengthscales")?.ok_or_else(|| need("lengthscales"))?,
+        lengthscales: o
+            .vector_opt("lengthscales")?
+            .ok_or_else(|| need("lengthscales"))?,
         signal_std: o.f64_opt("signal_std")?.ok_or_else(|| need("signal_std"))?,
         noise_std: o.f64_opt("noise_std")?.ok_or_else(|| need("noise_std"))?,
     })
@@ -242,7 +249,9 @@ pub(super) fn register(r: &mut Registrar) {
         "sample",
         "g.sample(xs) -> Vector",
         "per-point draws of the latent function at xs from the runtime generator",
-        move |g: &mut Gp, x: Dynamic| -> RResult<Dynamic> { guard(|| sample(&env, g, &x, &Map::new())) },
+        move |g: &mut Gp, x: Dynamic| -> RResult<Dynamic> {
+            guard(|| sample(&env, g, &x, &Map::new()))
+        },
     );
     r.func(
         "log_likelihood",

@@ -26,7 +26,11 @@ pub(crate) fn factor_with_jitter(k: &Matrix, floor: f64, what: &str) -> Result<(
             "{what}: the kernel matrix has non-finite entries (hyper-parameters out of range)"
         )));
     }
-    let mean_diag = if n == 0 { 1.0 } else { k.diagonal().mean().abs().max(floor).max(f64::MIN_POSITIVE) };
+    let mean_diag = if n == 0 {
+        1.0
+    } else {
+        k.diagonal().mean().abs().max(floor).max(f64::MIN_POSITIVE)
+    };
     for rel in JITTERS {
         let mut l = k.clone();
         let add = rel * mean_diag;
@@ -112,7 +116,11 @@ pub(crate) fn nll(
 /// log marginal likelihood.
 pub(crate) fn posterior(x: &Matrix, y: &Vector, theta: &Theta) -> Result<(f64, Posterior)> {
     let (n, d) = x.shape();
-    crate::memory::check("a GP fit (the n × n kernel matrix, several copies)", &[n, n, 4], 8)?;
+    crate::memory::check(
+        "a GP fit (the n × n kernel matrix, several copies)",
+        &[n, n, 4],
+        8,
+    )?;
     let xs = scaled_rows(x, &theta.inv_ell());
     let mut k = gram(&xs, n, d, theta.sf2());
     let sn2 = theta.sn2();
@@ -150,11 +158,23 @@ mod tests {
     #[test]
     fn the_gradient_matches_central_differences() {
         let n = 40;
-        let x = Matrix::from_fn(n, 3, |i, j| ((i * (j + 3) * 7919) % 101) as f64 / 50.0 - 1.0);
-        let y = Vector::from_fn(n, |i, _| (2.0 * x[(i, 0)]).sin() + 0.3 * x[(i, 1)] + 0.05 * ((i * 31) % 7) as f64);
+        let x = Matrix::from_fn(n, 3, |i, j| {
+            ((i * (j + 3) * 7919) % 101) as f64 / 50.0 - 1.0
+        });
+        let y = Vector::from_fn(n, |i, _| {
+            (2.0 * x[(i, 0)]).sin() + 0.3 * x[(i, 1)] + 0.05 * ((i * 31) % 7) as f64
+        });
         for theta in [
-            Theta { log_ell: vec![-0.3, 0.4, 1.5], log_sf: 0.2, log_sn: -1.5 },
-            Theta { log_ell: vec![0.0, -1.0, 2.0], log_sf: -0.5, log_sn: -3.0 },
+            Theta {
+                log_ell: vec![-0.3, 0.4, 1.5],
+                log_sf: 0.2,
+                log_sn: -1.5,
+            },
+            Theta {
+                log_ell: vec![0.0, -1.0, 2.0],
+                log_sf: -0.5,
+                log_sn: -3.0,
+            },
         ] {
             let (_, g) = nll(&x, &y, &theta, true).unwrap();
             let g = g.unwrap();
@@ -178,4 +198,3 @@ mod tests {
         }
     }
 }
-

@@ -59,10 +59,19 @@ fn argbest(v: &[f64], better: impl Fn(f64, f64) -> bool) -> usize {
 /// The FITC posterior of standardised data at fixed θ with inducing inputs
 /// `z` (m × d, standardised), and the negative log of FITC's approximate
 /// marginal likelihood.
-pub(crate) fn posterior(x: &Matrix, y: &Vector, z: &Matrix, theta: &Theta) -> Result<(f64, Posterior)> {
+pub(crate) fn posterior(
+    x: &Matrix,
+    y: &Vector,
+    z: &Matrix,
+    theta: &Theta,
+) -> Result<(f64, Posterior)> {
     let n = x.nrows();
     let (m, d) = z.shape();
-    crate::memory::check("a sparse GP fit (the m × n cross-kernel, twice)", &[m, n, 2], 8)?;
+    crate::memory::check(
+        "a sparse GP fit (the m × n cross-kernel, twice)",
+        &[m, n, 2],
+        8,
+    )?;
     let inv = theta.inv_ell();
     let sf2 = theta.sf2();
     let sn2 = theta.sn2();

@@ -144,7 +144,10 @@ fn run(
             .and_then(|s| s.with_tolerance_cost(1e-9 * n))
             .map_err(|e| Error::numerical(format!("GP fit: optimiser set-up: {e}")))?;
         let result = Executor::new(problem, solver)
-            .configure(|s| s.param(Vector::from_vec(init)).max_iters(max_iterations as u64))
+            .configure(|s| {
+                s.param(Vector::from_vec(init))
+                    .max_iters(max_iterations as u64)
+            })
             .run()
             .map_err(|e| Error::numerical(format!("GP fit: the optimiser failed: {e}")))?;
         if let Some(p) = result.state().get_best_param() {

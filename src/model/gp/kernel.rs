@@ -113,10 +113,10 @@ pub(crate) fn cross(basis: &Matrix, queries: &Matrix, inv_ell: &[f64], sf2: f64)
     let qn: Vec<f64> = (0..nq).map(|i| qt.column(i).norm_squared()).collect();
     let mut k = Matrix::zeros(nb, nq);
     k.gemm(-2.0, &b, &qt, 0.0);
-    for c in 0..nq {
+    for (c, q) in qn.iter().enumerate() {
         let col = k.column_mut(c);
         for (r, v) in col.into_iter().enumerate() {
-            let s = (*v + bn[r] + qn[c]).max(0.0);
+            let s = (*v + bn[r] + q).max(0.0);
             *v = sf2 * (-0.5 * s).exp();
         }
     }

@@ -108,7 +108,9 @@ impl GpOptions {
             )));
         }
         if self.inducing == 0 {
-            return Err(Error::invalid("GP options: inducing must be at least 1, got 0"));
+            return Err(Error::invalid(
+                "GP options: inducing must be at least 1, got 0",
+            ));
         }
         if self.hyper_subset < 2 {
             return Err(Error::invalid(format!(
@@ -162,7 +164,13 @@ fn standardiser(m: &Matrix) -> (Vector, Vector) {
     let n = m.nrows() as f64;
     let mean = Vector::from_fn(m.ncols(), |j, _| m.column(j).sum() / n);
     let scale = Vector::from_fn(m.ncols(), |j, _| {
-        let s = (m.column(j).iter().map(|v| (v - mean[j]).powi(2)).sum::<f64>() / n).sqrt();
+        let s = (m
+            .column(j)
+            .iter()
+            .map(|v| (v - mean[j]).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt();
         if s > 1e-12 * mean[j].abs().max(f64::MIN_POSITIVE) && s.is_finite() {
             s
         } else {
@@ -173,16 +181,22 @@ fn standardiser(m: &Matrix) -> (Vector, Vector) {
 }
 
 fn apply(m: &Matrix, mean: &Vector, scale: &Vector) -> Matrix {
-    Matrix::from_fn(m.nrows(), m.ncols(), |i, j| (m[(i, j)] - mean[j]) / scale[j])
+    Matrix::from_fn(m.nrows(), m.ncols(), |i, j| {
+        (m[(i, j)] - mean[j]) / scale[j]
+    })
 }
 
 fn check_data(inputs: &Matrix, targets: &Matrix) -> Result<()> {
     let (n, d) = inputs.shape();
     if n == 0 {
-        return Err(Error::invalid("GP fit: needs at least one data point, got 0 rows"));
+        return Err(Error::invalid(
+            "GP fit: needs at least one data point, got 0 rows",
+        ));
     }
     if d == 0 {
-        return Err(Error::invalid("GP fit: the inputs need at least one column, got 0"));
+        return Err(Error::invalid(
+            "GP fit: the inputs need at least one column, got 0",
+        ));
     }
     if targets.nrows() != n {
         return Err(Error::invalid(format!(
@@ -191,7 +205,9 @@ fn check_data(inputs: &Matrix, targets: &Matrix) -> Result<()> {
         )));
     }
     if targets.ncols() == 0 {
-        return Err(Error::invalid("GP fit: the targets need at least one column, got 0"));
+        return Err(Error::invalid(
+            "GP fit: the targets need at least one column, got 0",
+        ));
     }
     if let Some(k) = inputs.iter().position(|v| !v.is_finite()) {
         return Err(Error::invalid(format!(
@@ -240,12 +256,24 @@ impl Gp {
             (x.clone(), y.clone())
         };
         let m = xh.nrows();
-        crate::memory::check("a GP hyper-parameter fit (the n × n kernel matrix, several copies)", &[m, m, 6], 8)?;
+        crate::memory::check(
+            "a GP hyper-parameter fit (the n × n kernel matrix, several copies)",
+            &[m, m, 6],
+            8,
+        )?;
         let thetas: Vec<Result<Theta>> = (0..targets.ncols())
             .into_par_iter()
             .map(|o| {
                 let yo = yh.column(o).into_owned();
-                hyper::optimise(&xh, &yo, opts.restarts, opts.max_iterations, opts.noise_floor, opts.seed, o as u64)
+                hyper::optimise(
+                    &xh,
+                    &yo,
+                    opts.restarts,
+                    opts.max_iterations,
+                    opts.noise_floor,
+                    opts.seed,
+                    o as u64,
+                )
             })
             .collect();
         let thetas = thetas.into_iter().collect::<Result<Vec<_>>>()?;
@@ -257,7 +285,12 @@ impl Gp {
     /// earlier hyper-parameters. The noise floor does not apply here; a
     /// `noise_std` of 0 gives a noise-free GP (repeated inputs with different
     /// targets are then an error).
-    pub fn with_hyper(inputs: &Matrix, targets: &Matrix, hyper: &[Hyper], opts: &GpOptions) -> Result<Gp> {
+    pub fn with_hyper(
+        inputs: &Matrix,
+        targets: &Matrix,
+        hyper: &[Hyper],
+        opts: &GpOptions,
+    ) -> Result<Gp> {
         opts.check()?;
         check_data(inputs, targets)?;
         let d = inputs.ncols();
@@ -292,14 +325,18 @@ impl Gp {
                 )));
             }
             if h.noise_std == 0.0 {
-                if let Some((i, j)) = contradicting_duplicates(inputs, &targets.column(o).into_owned()) {
+                if let Some((i, j)) =
+                    contradicting_duplicates(inputs, &targets.column(o).into_owned())
+                {
                     return Err(Error::invalid(format!(
                         "GP with_hyper: output {o} has noise_std 0, but rows {i} and {j} have the same inputs and different targets, which a noise-free GP cannot fit; give noise_std > 0"
                     )));
                 }
             }
             let theta = Theta {
-                log_ell: (0..d).map(|t| (h.lengthscales[t] / x_scale[t]).ln()).collect(),
+                log_ell: (0..d)
+                    .map(|t| (h.lengthscales[t] / x_scale[t]).ln())
+                    .collect(),
                 log_sf: (h.signal_std / y_scale[o]).ln(),
                 // A noise-free GP keeps a finite logarithm whose exp is 0.
                 log_sn: (h.noise_std / y_scale[o]).ln().max(LOG_ZERO),
@@ -403,14 +440,30 @@ impl Gp {
     /// sizes again before use).
     pub fn validate(&self) -> Result<()> {
         self.check_self()?;
-        let finite = self.x_mean.iter().chain(self.x_scale.iter()).chain(self.y_mean.iter()).chain(self.y_scale.iter()).all(|v| v.is_finite())
-            && self.x_scale.iter().chain(self.y_scale.iter()).all(|v| *v > 0.0)
+        let finite = self
+            .x_mean
+            .iter()
+            .chain(self.x_scale.iter())
+            .chain(self.y_mean.iter())
+            .chain(self.y_scale.iter())
+            .all(|v| v.is_finite())
+            && self
+                .x_scale
+                .iter()
+                .chain(self.y_scale.iter())
+                .all(|v| *v > 0.0)
             && self.basis.iter().all(|v| v.is_finite())
-            && self.outputs.iter().all(|o| o.theta.is_finite() && o.nll.is_finite() && o.post.alpha.iter().all(|v| v.is_finite()));
+            && self.outputs.iter().all(|o| {
+                o.theta.is_finite()
+                    && o.nll.is_finite()
+                    && o.post.alpha.iter().all(|v| v.is_finite())
+            });
         if finite && self.n > 0 {
             Ok(())
         } else {
-            Err(Error::invalid("GP: the model holds non-finite or non-positive scales or parameters"))
+            Err(Error::invalid(
+                "GP: the model holds non-finite or non-positive scales or parameters",
+            ))
         }
     }
 
@@ -462,7 +515,11 @@ impl Gp {
         let q = self.queries(xs, "predict")?;
         let nq = q.nrows();
         let p = self.output_dim();
-        crate::memory::check("GP predict (the query kernel)", &[nq.max(1), self.basis.nrows().max(1), 3], 8)?;
+        crate::memory::check(
+            "GP predict (the query kernel)",
+            &[nq.max(1), self.basis.nrows().max(1), 3],
+            8,
+        )?;
         let parts: Vec<(Vector, Vector)> = self
             .outputs
             .par_iter()

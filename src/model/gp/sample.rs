@@ -32,10 +32,18 @@ impl Gp {
             }
             return Ok(out);
         }
-        crate::memory::check("a joint GP sample (the n* × n* covariance, twice)", &[nq, nq, 2], 8)?;
+        crate::memory::check(
+            "a joint GP sample (the n* × n* covariance, twice)",
+            &[nq, nq, 2],
+            8,
+        )?;
         for (o, output) in self.outputs.iter().enumerate() {
             let (mean, cov) = output.post.joint(&self.basis, &q, &output.theta);
-            let (l, _) = factor_with_jitter(&cov, output.theta.sf2(), "GP sample (joint covariance of the points)")?;
+            let (l, _) = factor_with_jitter(
+                &cov,
+                output.theta.sf2(),
+                "GP sample (joint covariance of the points)",
+            )?;
             let z = Vector::from_fn(nq, |_, _| StandardNormal.sample(rng));
             let f = mean + l * z;
             let (mu, s) = (self.y_mean[o], self.y_scale[o]);
