@@ -73,21 +73,21 @@ pub(crate) fn scaled_rows(x: &Matrix, inv_ell: &[f64]) -> Vec<f64> {
 }
 
 /// The kernel matrix of the points in `xs` (scaled rows, see
-/// [`scaled_rows`]) with themselves, without noise. Distances are summed
-/// from differences, not from ‖a‖² + ‖b‖² − 2aᵀb, so that close points keep
-/// all their digits (the training matrix's conditioning depends on them).
+/// [`scaled_rows`]) with themselves, without noise. The squared distances
+/// come from one product, ‖a‖² + ‖b‖² − 2aᵀb (clamped at 0, the diagonal
+/// set exactly): the loop over pairs is then one exponential each, which
+/// matters inside the optimiser, where this runs at every step. The
+/// round-off is relative to ‖a‖² (≈ d after standardisation), far below
+/// the noise floor's effect on K.
 pub(crate) fn gram(xs: &[f64], n: usize, d: usize, sf2: f64) -> Matrix {
+    let x = Matrix::from_row_slice(n, d, xs);
+    let norms: Vec<f64> = (0..n).map(|i| x.row(i).norm_squared()).collect();
     let mut k = Matrix::zeros(n, n);
+    k.gemm(-2.0, &x, &x.transpose(), 0.0);
     for j in 0..n {
-        let xj = &xs[j * d..(j + 1) * d];
         k[(j, j)] = sf2;
         for i in j + 1..n {
-            let xi = &xs[i * d..(i + 1) * d];
-            let mut s = 0.0;
-            for t in 0..d {
-                let diff = xi[t] - xj[t];
-                s += diff * diff;
-            }
+            let s = (k[(i, j)] + norms[i] + norms[j]).max(0.0);
             let v = sf2 * (-0.5 * s).exp();
             k[(i, j)] = v;
             k[(j, i)] = v;
