@@ -1,6 +1,7 @@
 //! Gaussian-process costs on 18-D inputs (the size of GPREPS's hockey
 //! models), one output, ARD kernel: the fit with hyper-parameters (default
-//! options: two L-BFGS runs of at most 100 iterations) for n = 500 (exact;
+//! options: two starts screened for 10 L-BFGS iterations, the best continued
+//! to 50) for n = 500 (exact;
 //! target < 1 s) and n = 2000 (FITC with m = 200 inducing inputs,
 //! hyper-parameters on a 500-point subset; target < 2 s), and 10 000
 //! predictions with their variance from each model. For scale,

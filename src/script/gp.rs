@@ -221,7 +221,7 @@ pub(super) fn register(r: &mut Registrar) {
     r.func(
         "gp_fit",
         "gp_fit(inputs, targets, #{ kernel, sparse, inducing, sparse_above, restarts, hyper_subset, max_iterations, noise_floor, seed, hyper }) -> GP",
-        "GP regression, one GP per target column: inputs a Matrix or array of rows (numbers: one input), targets a Vector/array (one output) or Matrix/array of rows; kernel \"ard_se\" (σ_f² exp(−½ Σ (x_d − x'_d)²/ℓ_d²), the only one); hyper-parameters by marginal likelihood (L-BFGS, 1 + restarts runs (restarts 1), max_iterations 100, σ_n ≥ noise_floor (1e-2) × the target's std, on a seeded subset of hyper_subset (500) points), or fixed by hyper: #{ lengthscales, signal_std, noise_std } (an array of them for several outputs); sparse true | false | \"auto\" (FITC above sparse_above = 1000 points with inducing = 200 farthest-point inducing inputs)",
+        "GP regression, one GP per target column: inputs a Matrix or array of rows (numbers: one input), targets a Vector/array (one output) or Matrix/array of rows; kernel \"ard_se\" (σ_f² exp(−½ Σ (x_d − x'_d)²/ℓ_d²), the only one); hyper-parameters by marginal likelihood (L-BFGS from the data-driven start and restarts (1) random ones, each for 10 iterations, the best continued to max_iterations (50); σ_n ≥ noise_floor (1e-2) × the target's std, on a seeded subset of hyper_subset (500) points), or fixed by hyper: #{ lengthscales, signal_std, noise_std } (an array of them for several outputs); sparse true | false | \"auto\" (FITC above sparse_above = 1000 points with inducing = 200 farthest-point inducing inputs)",
         move |x: Dynamic, y: Dynamic, m: Map| -> RResult<Gp> { guard(|| fit(&env, &x, &y, &m)) },
     );
     let env = r.env();
