@@ -67,7 +67,13 @@ fn hyper(ls: &[f64], sf: f64, sn: f64) -> Hyper {
 fn predictions_equal_the_closed_form() {
     let (x, y) = small_data();
     let h = hyper(&[0.8, 2.5], 2.0, 0.3);
-    let gp = Gp::with_hyper(&x, &col(&y), &[h.clone()], &GpOptions::default()).unwrap();
+    let gp = Gp::with_hyper(
+        &x,
+        &col(&y),
+        std::slice::from_ref(&h),
+        &GpOptions::default(),
+    )
+    .unwrap();
     let xs = Matrix::from_fn(7, 2, |i, j| i as f64 * 0.6 - 2.1 + j as f64 * 0.2);
     let (mean, var) = gp.predict(&xs).unwrap();
     let (m, c, ll) = closed_form(&x, &y, &h, &xs);
@@ -384,7 +390,13 @@ fn per_point_samples_match_the_predictive_moments() {
 fn joint_samples_have_the_posterior_covariance() {
     let (x, y) = small_data();
     let h = hyper(&[0.8, 2.5], 2.0, 0.3);
-    let gp = Gp::with_hyper(&x, &col(&y), &[h.clone()], &GpOptions::default()).unwrap();
+    let gp = Gp::with_hyper(
+        &x,
+        &col(&y),
+        std::slice::from_ref(&h),
+        &GpOptions::default(),
+    )
+    .unwrap();
     let xs = Matrix::from_row_slice(3, 2, &[0.1, 0.2, 0.5, 0.4, 4.0, 1.0]);
     let (m, c, _) = closed_form(&x, &y, &h, &xs);
     let mut rng = modpol::rng::from_seed(5);
@@ -645,7 +657,7 @@ fn the_readme_example_runs() {
         .expect("the README has the GP section")..];
     let start = section.find("```rhai\n").unwrap() + 8;
     let end = start + section[start..].find("```").unwrap();
-    Runtime::new()
-        .eval(&section[start..end])
-        .unwrap_or_else(|e| panic!("the README's GP example fails: {e}"));
+    if let Err(e) = Runtime::new().eval(&section[start..end]) {
+        panic!("the README's GP example fails: {e}");
+    }
 }
