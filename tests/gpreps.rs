@@ -191,15 +191,15 @@ fn gpreps_runs_are_bit_identical_and_resume_from_checkpoints() {
 #[test]
 fn gpreps_without_a_task_model_or_with_bad_options_is_a_clear_error() {
     let task = Benchmark::contextual_quadratic(2, 4, 1, 0.0).unwrap();
-    let e = learn(
+    let e = match learn(
         &task,
         &start(),
         &small_gpreps(ModelKind::Stages),
         &small_options(1),
-    )
-    .err()
-    .expect("gpreps on a task without a model must fail")
-    .to_string();
+    ) {
+        Ok(_) => panic!("gpreps on a task without a model must fail"),
+        Err(e) => e.to_string(),
+    };
     assert!(e.contains("needs a task with a task model"), "{e}");
     learn(
         &task,
