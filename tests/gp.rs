@@ -236,6 +236,41 @@ fn fitting_is_deterministic_and_independent_of_the_thread_count() {
 }
 
 #[test]
+fn sparse_fits_are_identical_at_one_and_two_threads() {
+    let truth = hyper(&[0.7, 2.0], 1.0, 0.1);
+    let (x, y) = draw_from_gp(300, &truth, 4);
+    let t = Matrix::from_columns(&[y.clone(), y.map(|v| v.sin())]);
+    let opts = GpOptions {
+        sparse: Sparse::Always,
+        inducing: 40,
+        hyper_subset: 100,
+        ..GpOptions::default()
+    };
+    let pool = |n| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .unwrap()
+    };
+    let xs = Matrix::from_fn(700, 2, |i, j| (i as f64 * 0.006) + j as f64);
+    let run = |n| {
+        pool(n).install(|| {
+            let g = Gp::fit(&x, &t, &opts).unwrap();
+            let p = g.predict(&xs).unwrap();
+            let s = g
+                .sample(
+                    &xs.rows(0, 30).into_owned(),
+                    true,
+                    &mut modpol::rng::from_seed(9),
+                )
+                .unwrap();
+            (g.hyper(), p, s, g.log_likelihood().to_bits())
+        })
+    };
+    assert_eq!(run(1), run(2));
+}
+
+#[test]
 fn fitc_with_every_point_inducing_equals_the_exact_gp() {
     let (x, y) = small_data();
     let h = [hyper(&[0.8, 2.5], 2.0, 0.3)];
