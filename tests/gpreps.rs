@@ -208,6 +208,17 @@ fn gpreps_without_a_task_model_or_with_bad_options_is_a_clear_error() {
         &small_options(1),
     )
     .unwrap();
+    // `episodes` does not apply to a learner with its own schedule.
+    let mut o = small_options(1);
+    o.episodes = Some(50);
+    let e = match learn(&plant(), &start(), &small_gpreps(ModelKind::Stages), &o) {
+        Ok(_) => panic!("gpreps with `episodes` must fail"),
+        Err(e) => e.to_string(),
+    };
+    assert!(
+        e.contains("chooses its own numbers of real rollouts per update (12 first, then 2)"),
+        "{e}"
+    );
     for bad in [
         GprepsOptions {
             virtual_samples: 1,

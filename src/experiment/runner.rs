@@ -491,6 +491,18 @@ pub fn learn(
         save(o, &fingerprint, 0, &states)?;
     }
 
+    // A learner with its own schedule (GPREPS) would silently ignore an
+    // `episodes` the caller gave: refuse it instead.
+    if let Some(e) = o.episodes {
+        if learner.episodes_at(0, e) != e || learner.episodes_at(1, e) != e {
+            return Err(Error::invalid(format!(
+                "{} chooses its own numbers of real rollouts per update ({} first, then {}); leave out `episodes`",
+                learner.name(),
+                learner.episodes_at(0, e),
+                learner.episodes_at(1, e)
+            )));
+        }
+    }
     // Real interactions after i updates: the sum of the learner's schedule.
     let schedule: Vec<usize> = (0..o.iterations.max(done))
         .map(|it| learner.episodes_at(it, episodes))

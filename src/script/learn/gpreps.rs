@@ -210,7 +210,7 @@ pub(super) fn register(r: &mut Registrar) {
     r.func(
         "gpreps",
         "gpreps(#{ epsilon, features, initial_rollouts, rollouts_per_iteration, virtual_samples, model_rollouts, restarts, sparse, sparse_above, inducing, hyper_subset, ridge, min_eig, shrink }) -> Learner",
-        "GPREPS (Kupcsik et al.): GP forward models of the task model's stages from all real rollouts (initial_rollouts 20 before the first update, then rollouts_per_iteration 1; learn's `episodes` does not apply), virtual_samples 500 pairs (s, θ) from μ(s) and the policy, each scored by the mean reward of model_rollouts 15 rollouts sampled through the models, REPS with KL bound epsilon (1) on them; GPs sparse (FITC) above sparse_above 1000 points; the curve's x counts real rollouts",
+        "GPREPS (Kupcsik et al.): GP forward models of the task model's stages from all real rollouts (initial_rollouts 20 before the first update, then rollouts_per_iteration 1; giving learn an `episodes` is an error), virtual_samples 500 pairs (s, θ) from μ(s) and the policy, each scored by the mean reward of model_rollouts 15 rollouts sampled through the models, REPS with KL bound epsilon (1) on them; GPs sparse (FITC) above sparse_above 1000 points; the curve's x counts real rollouts",
         |m: Map| -> RResult<LearnerValue> { guard(|| make_gpreps(&m, ModelKind::Stages)) },
     );
     r.func(
