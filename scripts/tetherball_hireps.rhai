@@ -19,7 +19,7 @@
 // anticlockwise option (4.1-5.5 rad/s after 50 iterations). REPS with one
 // Gaussian also ends anticlockwise in all 3 trials (5.1-5.7 rad/s).
 // Also tried (3 trials each): exploration 0.1 rad on j1 (options no longer straddle the sides),
-// epsilon 0.5, 0.25, 0.2 and 0.1, and 15 options as 8 draws around the
+// epsilon 0.5, 0.2 and 0.1, and 15 options as 8 draws around the
 // demonstration plus the exact mirror images (t.mirror) of 7 of them, so that
 // both sides start equally good: the responsibilities are hard from the
 // start (entropy 3e-5 nats, so kappa never binds), and whichever option pulls
