@@ -139,9 +139,10 @@ fn strokes_from_either_side_wind_opposite_ways() {
 /// resting ball and base lie on it), so `mirror(θ)` — the goals of the joints
 /// whose axes lie in the plane negated — is the same stroke from the other
 /// side: for the demonstration and perturbed strokes, the ball winds the
-/// other way at the same speed. Measured: the largest relative difference
-/// is 1.1e-7 (the physics solver meets the contacts in another order); the
-/// test allows 1e-5. Mirroring twice gives θ back exactly.
+/// other way at the same speed. Measured: the six strokes here earn exactly
+/// equal rewards; other strokes differed by up to 1.1e-7 relative (the
+/// physics solver can meet the contacts in another order), so the test
+/// allows 1e-5. Mirroring twice gives θ back exactly.
 #[test]
 fn mirrored_strokes_wind_the_other_way_at_the_same_speed() {
     let task = Tetherball::new(TetherOptions::default()).unwrap();
