@@ -14,11 +14,12 @@
 // did worse than REPS; GP direct converged fast to a poor policy.
 //
 // The slide stage's GP is sparse (FITC with 80 inducing points) above 300
-// points: on 20 rollouts' 588 slide steps it predicts the same rewards to 3
-// digits as the exact GP, and a model rollout takes 2 ms instead of 32 ms.
-// A full GPREPS update (500 virtual samples × 15 model rollouts) then takes
-// about 10 s on 2 cores, so the full mode runs for hours; it has not been run
-// to its end yet (issue 14's closing notes).
+// points: on 20 rollouts' 588 slide steps its predicted returns equal the
+// exact GP's to 3 digits on 7 of 8 test strikes (0.002 apart on the eighth),
+// and a model rollout takes about 2 ms instead of 32 ms. A full GPREPS
+// update (500 virtual samples × 15 model rollouts) is then estimated at
+// 7.5-15 s, so the full mode runs for hours; it has not been run to its end
+// yet (issue 14's closing notes).
 //
 //   modpol run scripts/hockey_target_gpreps.rhai              full mode: 3 trials, 100 updates each
 //   modpol run scripts/hockey_target_gpreps.rhai -- --quick   reduced mode (used by the tests)
