@@ -46,6 +46,44 @@ pub(crate) fn factor_with_jitter(k: &Matrix, floor: f64, what: &str) -> Result<(
     )))
 }
 
+/// What the likelihood and the posterior both start from.
+struct Factored {
+    /// The inputs scaled by 1/ℓ, row-major.
+    xs: Vec<f64>,
+    /// The noise-free kernel matrix K_f.
+    kf: Matrix,
+    /// The Cholesky factor of K_f + σ_n²I (with jitter if needed).
+    l: Matrix,
+    /// α = (K_f + σ_n²I)⁻¹ y.
+    alpha: Vector,
+    /// −log p(y | X, θ).
+    value: f64,
+}
+
+/// Factor K_f + σ_n²I at θ and evaluate −log p(y | X, θ) =
+/// ½ yᵀα + Σ log L_ii + (n/2) log 2π.
+fn factor(x: &Matrix, y: &Vector, theta: &Theta) -> Result<Factored> {
+    let (n, d) = x.shape();
+    let xs = scaled_rows(x, &theta.inv_ell());
+    let kf = gram(&xs, n, d, theta.sf2());
+    let mut k = kf.clone();
+    let sn2 = theta.sn2();
+    for i in 0..n {
+        k[(i, i)] += sn2;
+    }
+    let (l, _) = factor_with_jitter(&k, 0.0, "GP fit")?;
+    let alpha = cholesky_solve(&l, y);
+    let log_det: f64 = (0..n).map(|i| l[(i, i)].ln()).sum();
+    let value = 0.5 * y.dot(&alpha) + log_det + 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln();
+    Ok(Factored {
+        xs,
+        kf,
+        l,
+        alpha,
+        value,
+    })
+}
+
 /// The negative log marginal likelihood −log p(y | X, θ) of standardised
 /// data, and its gradient with respect to [log ℓ, log σ_f, log σ_n] when
 /// `want_grad`.
@@ -61,17 +99,14 @@ pub(crate) fn nll(
     want_grad: bool,
 ) -> Result<(f64, Option<Vec<f64>>)> {
     let (n, d) = x.shape();
-    let xs = scaled_rows(x, &theta.inv_ell());
-    let kf = gram(&xs, n, d, theta.sf2());
-    let mut k = kf.clone();
+    let Factored {
+        xs,
+        kf,
+        l,
+        alpha,
+        value,
+    } = factor(x, y, theta)?;
     let sn2 = theta.sn2();
-    for i in 0..n {
-        k[(i, i)] += sn2;
-    }
-    let (l, _) = factor_with_jitter(&k, 0.0, "GP fit")?;
-    let alpha = cholesky_solve(&l, y);
-    let log_det: f64 = (0..n).map(|i| l[(i, i)].ln()).sum();
-    let value = 0.5 * y.dot(&alpha) + log_det + 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln();
     if !want_grad {
         return Ok((value, None));
     }
@@ -115,22 +150,15 @@ pub(crate) fn nll(
 /// The exact posterior of standardised data at fixed θ, and its negative
 /// log marginal likelihood.
 pub(crate) fn posterior(x: &Matrix, y: &Vector, theta: &Theta) -> Result<(f64, Posterior)> {
-    let (n, d) = x.shape();
+    let n = x.nrows();
     crate::memory::check(
         "a GP fit (the n × n kernel matrix, several copies)",
         &[n, n, 4],
         8,
     )?;
-    let xs = scaled_rows(x, &theta.inv_ell());
-    let mut k = gram(&xs, n, d, theta.sf2());
-    let sn2 = theta.sn2();
-    for i in 0..n {
-        k[(i, i)] += sn2;
-    }
-    let (l, _) = factor_with_jitter(&k, 0.0, "GP fit")?;
-    let alpha = cholesky_solve(&l, y);
-    let log_det: f64 = (0..n).map(|i| l[(i, i)].ln()).sum();
-    let value = 0.5 * y.dot(&alpha) + log_det + 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln();
+    let Factored {
+        l, alpha, value, ..
+    } = factor(x, y, theta)?;
     if !value.is_finite() || alpha.iter().any(|a| !a.is_finite()) {
         return Err(Error::numerical(
             "GP fit: the marginal likelihood is not finite (the data are singular for this model)",
