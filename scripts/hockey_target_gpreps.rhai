@@ -15,12 +15,12 @@
 //
 // The slide stage's GP is sparse (FITC with 80 inducing points) above 300
 // points: on 20 rollouts' 588 slide steps its predicted returns equal the
-// exact GP's to 3 digits on 7 of 8 test strikes (0.002 apart on the eighth),
-// and a model rollout takes about 2 ms instead of 32 ms. A full GPREPS
-// update (500 virtual samples × 15 model rollouts) is then estimated at
-// 7.5-15 s, so the full mode runs for hours; it has not been run to its end
-// yet (issue 14's closing notes).
-//
+// exact GP's to 3 digits on 7 of 8 test strikes (0.002 apart on the eighth).
+// Its hyper-parameters are fitted on 300 of the slide steps (a 4-D smooth
+// map; 500 cost 5 times as much per refit), and every refit starts from the
+// previous update's (gpreps's warm_start). A full GPREPS update (500
+// virtual samples × 15 model rollouts) then takes about 2-2.5 s here.
+
 //   modpol run scripts/hockey_target_gpreps.rhai              full mode: 3 trials, 100 updates each
 //   modpol run scripts/hockey_target_gpreps.rhai -- --quick   reduced mode (used by the tests)
 //   ... -- --out=DIR                                          where the pictures go (default results/)
@@ -40,11 +40,11 @@ let eval_episodes = if quick { 3 } else { 20 };
 
 let task = hockey_target();
 let start = task.initial_policy(#{ std: 0.05 });
-let gp = #{ sparse_above: 300, inducing: 80 };
+let gp = #{ sparse_above: 300, inducing: 80, hyper_subset: 300 };
 
 let learners = [
     ["GPREPS", gpreps(#{ initial_rollouts: initial, virtual_samples: virtual_samples, model_rollouts: model_rollouts,
-                          sparse_above: gp.sparse_above, inducing: gp.inducing }), 0],
+                          sparse_above: gp.sparse_above, inducing: gp.inducing, hyper_subset: gp.hyper_subset }), 0],
     ["GP direct", gp_direct(#{ initial_rollouts: initial, virtual_samples: virtual_samples,
                                 sparse_above: gp.sparse_above, inducing: gp.inducing }), 0],
     ["REPS", reps(#{ epsilon: 1.0 }), reps_episodes],

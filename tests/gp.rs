@@ -119,6 +119,56 @@ fn several_outputs_are_independent_gps() {
     assert!((gp.log_likelihood() - ll).abs() < 1e-10 * ll.abs());
 }
 
+/// The single-point path (what model rollouts use) gives what a batch
+/// prediction gives for the same point, exact and FITC, every output: the
+/// same sums in a different order, so to 1e-12 of the output's scale.
+#[test]
+fn one_point_predictions_equal_batch_predictions() {
+    let n = 120;
+    let x = Matrix::from_fn(n, 3, |i, j| ((i * (j + 2) * 7919) % 97) as f64 / 30.0 - 1.5);
+    let t = Matrix::from_fn(n, 2, |i, o| {
+        (x[(i, 0)] * (o + 1) as f64).sin() + 0.5 * x[(i, 1)] - 0.2 * x[(i, 2)] * o as f64
+    });
+    let hs = [
+        hyper(&[0.8, 1.5, 3.0], 1.2, 0.05),
+        hyper(&[0.5, 2.0, 1.0], 0.7, 0.1),
+    ];
+    let xs = Matrix::from_fn(9, 3, |i, j| i as f64 * 0.4 - 1.8 + j as f64 * 0.15);
+    for sparse in [Sparse::Never, Sparse::Always] {
+        let opts = GpOptions {
+            sparse,
+            inducing: 30,
+            ..Default::default()
+        };
+        let gp = Gp::with_hyper(&x, &t, &hs, &opts).unwrap();
+        let (mean, var) = gp.predict(&xs).unwrap();
+        for i in 0..xs.nrows() {
+            let (m, v) = gp.predict_point(&row(&xs, i)).unwrap();
+            for o in 0..2 {
+                let scale = hs[o].signal_std.powi(2);
+                assert!(
+                    (m[o] - mean[(i, o)]).abs() < 1e-12 * scale,
+                    "{sparse:?} mean {i} {o}"
+                );
+                assert!(
+                    (v[o] - var[(i, o)]).abs() < 1e-12 * scale,
+                    "{sparse:?} variance {i} {o}"
+                );
+            }
+        }
+        let e = gp
+            .predict_point(&[0.0, f64::NAN, 1.0])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("coordinate 1 of the point is NaN"), "{e}");
+        let e = gp.predict_point(&[0.0, 1.0]).unwrap_err().to_string();
+        assert!(
+            e.contains("expected a point with 3 input dimensions, got 2"),
+            "{e}"
+        );
+    }
+}
+
 /// friedrich 0.6 has an isotropic squared-exponential kernel (amplitude =
 /// σ_f²) and a constant prior mean: with fixed hyper-parameters and the
 /// same constant (the targets' mean) both compute the same posterior.
@@ -208,6 +258,47 @@ fn fitting_recovers_known_lengthscales_and_flags_an_irrelevant_input() {
     );
     assert!(ratio(h.noise_std, 0.05) < 1.3, "σn = {}", h.noise_std);
     assert!(ratio(h.signal_std, 1.0) < 2.0, "σf = {}", h.signal_std);
+}
+
+/// A refit from the previous fit's hyper-parameters (what GPREPS does after
+/// every rollout) ends where a fit from scratch ends, in the same basin, and
+/// a refit from the optimum of the same data stays there. Wrong-sized start
+/// values are a clear error.
+#[test]
+fn a_refit_from_earlier_hyper_parameters_reaches_the_fresh_fits_optimum() {
+    let truth = hyper(&[0.6, 1.8], 1.0, 0.05);
+    let (x, y) = draw_from_gp(300, &truth, 11);
+    let opts = GpOptions {
+        max_iterations: 200,
+        ..Default::default()
+    };
+    let head = |m: usize| (x.rows(0, m).into_owned(), col(&y.rows(0, m).into_owned()));
+    let (x250, y250) = head(250);
+    let before = Gp::fit(&x250, &y250, &opts).unwrap();
+    let (x300, y300) = head(300);
+    let fresh = Gp::fit(&x300, &y300, &opts).unwrap();
+    let warm = Gp::fit_from(&x300, &y300, &opts, &before.hyper()).unwrap();
+    let again = Gp::fit_from(&x300, &y300, &opts, &fresh.hyper()).unwrap();
+    let (lf, lw, la) = (fresh.log_likelihood(), warm.log_likelihood(), again.log_likelihood());
+    eprintln!("log-likelihood: fresh {lf:.9}, warm {lw:.9}, again {la:.9}");
+    for (h, g) in [(&warm.hyper()[0], "warm"), (&again.hyper()[0], "again")] {
+        let f = &fresh.hyper()[0];
+        for t in 0..2 {
+            let r = (h.lengthscales[t] / f.lengthscales[t]).ln().abs();
+            // Measured 8e-6: the likelihood is flat near its optimum, so
+            // ℓ is known to about the square root of the cost tolerance.
+            assert!(r < 1e-4, "{g}: ℓ{t} {} vs {}", h.lengthscales[t], f.lengthscales[t]);
+        }
+    }
+    // L-BFGS stops when the likelihood changes by less than 1e-9 n per
+    // step: both fits are that close to the optimum.
+    assert!((lw - lf).abs() < 1e-9 * 300.0, "warm {lw} vs fresh {lf}");
+    assert!(la >= lf - 1e-9 * lf.abs(), "again {la} vs fresh {lf}");
+    let e = Gp::fit_from(&x300, &y300, &opts, &[]).unwrap_err().to_string();
+    assert!(e.contains("one set of hyper-parameters per output: 1 outputs, got 0"), "{e}");
+    let short = hyper(&[0.6], 1.0, 0.05);
+    let e = Gp::fit_from(&x300, &y300, &opts, &[short]).unwrap_err().to_string();
+    assert!(e.contains("1 length-scales for 2 input dimensions"), "{e}");
 }
 
 #[test]

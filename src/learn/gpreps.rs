@@ -27,8 +27,8 @@ use super::{Batch, Learner, Stats, UpdateContext};
 use crate::error::{Error, Result};
 use crate::math::features::Features;
 use crate::math::{Matrix, Vector};
-use crate::model::forward::{fit_gp, rows, ForwardModel, StageDataset};
-use crate::model::gp::GpOptions;
+use crate::model::forward::{fit_gp, fits_hyper, rows, ForwardModel, StageDataset};
+use crate::model::gp::{GpOptions, Hyper};
 use crate::policy::linear_gaussian::{LinearGaussian, WeightedMl};
 use crate::policy::Policy;
 use crate::rng::stream;
@@ -74,6 +74,17 @@ pub struct GprepsOptions {
     pub gp: GpOptions,
     /// The weighted-ML options of the policy fit.
     pub ml: WeightedMl,
+    /// Refit every update's GPs from the previous update's hyper-parameters
+    /// (one L-BFGS run from there, [`crate::model::Gp::fit_from`]) rather
+    /// than from scratch with restarts (default true; the first fit is
+    /// always from scratch). One rollout more moves the likelihood's optimum
+    /// a little, and the refit is then a few iterations instead of a search.
+    #[serde(default = "warm_start_default")]
+    pub warm_start: bool,
+}
+
+fn warm_start_default() -> bool {
+    true
 }
 
 impl Default for GprepsOptions {
@@ -87,6 +98,7 @@ impl Default for GprepsOptions {
             model_rollouts: DEFAULT_MODEL_ROLLOUTS,
             gp: GpOptions::default(),
             ml: WeightedMl::default(),
+            warm_start: true,
         }
     }
 }
@@ -102,6 +114,12 @@ pub struct Gpreps {
     direct_inputs: Vec<Vector>,
     direct_returns: Vec<f64>,
     real_rollouts: usize,
+    /// The last fit's hyper-parameters, where the next refit starts when
+    /// `warm_start` (GPREPS: per stage; GP direct: the return model's).
+    #[serde(default)]
+    stage_start: Vec<Option<Vec<Hyper>>>,
+    #[serde(default)]
+    direct_start: Option<Vec<Hyper>>,
     reps: Reps,
     last: Stats,
 }
@@ -139,6 +157,8 @@ impl Gpreps {
             direct_inputs: Vec::new(),
             direct_returns: Vec::new(),
             real_rollouts: 0,
+            stage_start: Vec::new(),
+            direct_start: None,
             reps,
             last: Vec::new(),
         })
@@ -220,7 +240,7 @@ impl Gpreps {
     /// The virtual returns of the pairs under the refitted models, and a few
     /// statistics of the models.
     fn virtual_returns(
-        &self,
+        &mut self,
         task: &dyn Task,
         pairs: &[(Vector, Vector)],
         seed: u64,
@@ -234,7 +254,10 @@ impl Gpreps {
                 let data = self.stages.as_ref().ok_or_else(|| {
                     Error::invalid("gpreps: no real data yet (the first update adds it)")
                 })?;
-                let fm = ForwardModel::fit(data, &self.o.gp)?;
+                let fm = ForwardModel::fit_from(data, &self.o.gp, &self.stage_start)?;
+                if self.o.warm_start {
+                    self.stage_start = fm.refit_start();
+                }
                 let l = self.o.model_rollouts;
                 let preds: Vec<Result<f64>> = pairs
                     .par_iter()
@@ -262,8 +285,11 @@ impl Gpreps {
                 let x = rows(&self.direct_inputs, d);
                 let y =
                     Matrix::from_column_slice(self.direct_returns.len(), 1, &self.direct_returns);
-                let gp = fit_gp(&x, &y, &self.o.gp)
+                let gp = fit_gp(&x, &y, &self.o.gp, self.direct_start.as_deref())
                     .map_err(|e| Error::invalid(format!("gp_direct: the return model: {e}")))?;
+                if self.o.warm_start && fits_hyper(&x) {
+                    self.direct_start = Some(gp.hyper());
+                }
                 let xs = Matrix::from_fn(pairs.len(), d, |i, j| {
                     let (s, th) = &pairs[i];
                     if j < s.len() {

@@ -125,12 +125,23 @@ pub fn rows(v: &[Vector], cols: usize) -> Matrix {
 /// rollouts pass, such as hockey's puck contact early on, or GP direct's
 /// [s, θ] after the first rollouts): such a model uses [`scale_hyper`] until
 /// it has more data.
-pub fn fit_gp(x: &Matrix, y: &Matrix, opts: &GpOptions) -> Result<Gp> {
-    if x.nrows() < x.ncols().max(2) {
+///
+/// `start`: the hyper-parameters of an earlier fit by marginal likelihood
+/// to refit from ([`Gp::fit_from`]); `None` fits from scratch.
+pub fn fit_gp(x: &Matrix, y: &Matrix, opts: &GpOptions, start: Option<&[Hyper]>) -> Result<Gp> {
+    if !fits_hyper(x) {
         Gp::with_hyper(x, y, &scale_hyper(x, y, opts.noise_floor), opts)
+    } else if let Some(h) = start {
+        Gp::fit_from(x, y, opts, h)
     } else {
         Gp::fit(x, y, opts)
     }
+}
+
+/// True when [`fit_gp`] fits the hyper-parameters of inputs `x` by marginal
+/// likelihood (at least max(d, 2) points) rather than from the data's scales.
+pub fn fits_hyper(x: &Matrix) -> bool {
+    x.nrows() >= x.ncols().max(2)
 }
 
 /// Hyper-parameters from the data's own scales, for a stage with too few
@@ -167,6 +178,9 @@ pub fn scale_hyper(x: &Matrix, y: &Matrix, noise_floor: f64) -> Vec<Hyper> {
 pub struct ForwardModel {
     specs: Vec<StageSpec>,
     gps: Vec<Option<Gp>>,
+    /// Per stage, whether its hyper-parameters maximise the marginal
+    /// likelihood (rather than coming from the data's scales).
+    fitted: Vec<bool>,
 }
 
 /// The predicted outcome of (s, θ): mean and standard deviation of the
@@ -187,22 +201,50 @@ impl ForwardModel {
     /// Fit a GP to every stage that has data. A stage nobody passed yet has no
     /// model; a predicted rollout that reaches it is an error naming it.
     pub fn fit(data: &StageDataset, opts: &GpOptions) -> Result<Self> {
+        Self::fit_from(data, opts, &[])
+    }
+
+    /// [`ForwardModel::fit`], with every stage that has an entry in `start`
+    /// (as [`ForwardModel::refit_start`] gives them) refitted from those
+    /// hyper-parameters ([`Gp::fit_from`]) instead of from scratch.
+    pub fn fit_from(
+        data: &StageDataset,
+        opts: &GpOptions,
+        start: &[Option<Vec<Hyper>>],
+    ) -> Result<Self> {
         let mut gps = Vec::with_capacity(data.specs.len());
-        for (spec, d) in data.specs.iter().zip(&data.data) {
+        let mut fitted = Vec::with_capacity(data.specs.len());
+        for (i, (spec, d)) in data.specs.iter().zip(&data.data).enumerate() {
             if d.inputs.is_empty() {
                 gps.push(None);
+                fitted.push(false);
                 continue;
             }
             let x = rows(&d.inputs, spec.inputs.len());
             let y = rows(&d.outputs, spec.outputs.len());
-            let gp = fit_gp(&x, &y, opts)
+            let from = start.get(i).and_then(|h| h.as_deref());
+            let gp = fit_gp(&x, &y, opts, from)
                 .map_err(|e| Error::invalid(format!("the model of stage `{}`: {e}", spec.name)))?;
             gps.push(Some(gp));
+            fitted.push(fits_hyper(&x));
         }
         Ok(ForwardModel {
             specs: data.specs.clone(),
             gps,
+            fitted,
         })
+    }
+
+    /// Per stage, the hyper-parameters a refit with more data starts from:
+    /// those of every stage fitted by marginal likelihood, `None` for the
+    /// others (no data yet, or too few points, whose scales say nothing
+    /// about the optimum).
+    pub fn refit_start(&self) -> Vec<Option<Vec<Hyper>>> {
+        self.gps
+            .iter()
+            .zip(&self.fitted)
+            .map(|(g, &f)| g.as_ref().filter(|_| f).map(Gp::hyper))
+            .collect()
     }
 
     /// The GP of stage `i`, if it has one.
@@ -247,9 +289,7 @@ impl ForwardModel {
                 input.len()
             )));
         }
-        let x = Matrix::from_row_slice(1, input.len(), input.as_slice());
-        let (m, v) = gp.predict(&x)?;
-        Ok((m.row(0).transpose(), v.row(0).transpose()))
+        gp.predict_point(input.as_slice())
     }
 
     /// One rollout of `model` from (s, θ) with every stage drawn from its GP.

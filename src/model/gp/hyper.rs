@@ -163,6 +163,8 @@ pub(crate) const SCREEN_ITERATIONS: usize = 10;
 
 /// The maximum-likelihood θ of one output's standardised data.
 ///
+/// With `warm` (a refit, [`super::Gp::fit_from`]), L-BFGS runs from there
+/// alone for `max_iterations`. Otherwise:
 /// Start 0 is [`start`], starts 1..=restarts are random points drawn from
 /// `crate::rng::stream(seed, stream, start)` (log ℓ within ±2 of the data-driven
 /// start, σ_f in [0.3, 3], σ_n between the floor and 0.5). Every start gets
@@ -179,9 +181,22 @@ pub(crate) fn optimise(
     noise_floor: f64,
     seed: u64,
     stream: u64,
+    warm: Option<&[f64]>,
 ) -> Result<Theta> {
     let d = x.ncols();
     let (lo, hi) = bounds(d, noise_floor);
+    if let Some(w) = warm {
+        // A warm start runs alone for all its iterations (see Gp::fit_from).
+        // `run` clamps it into the bounds: a noise level below this fit's
+        // floor, say, starts at the floor.
+        let (value, p) = run(x, y, w.to_vec(), &lo, &hi, max_iterations)?;
+        if !value.is_finite() {
+            return Err(Error::numerical(
+                "GP fit: the warm start did not reach a finite likelihood",
+            ));
+        }
+        return Ok(Theta::from_slice(&p));
+    }
     let inits: Vec<Vec<f64>> = (0..=restarts)
         .map(|r| {
             let mut v = start(d);

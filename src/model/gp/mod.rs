@@ -32,7 +32,6 @@ use self::kernel::Theta;
 use self::posterior::Posterior;
 use crate::error::{Error, Result};
 use crate::math::{Matrix, Vector};
-use rand::seq::index::sample as sample_indices;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -67,7 +66,8 @@ pub struct GpOptions {
     /// FITC's number of inducing inputs m (default 200).
     pub inducing: usize,
     /// The hyper-parameters are fitted on at most this many points, a
-    /// seeded random subset when there are more (default 500); the model
+    /// seeded random subset when there are more, which keeps its points as
+    /// data are added (default 500); the model
     /// itself is then built on all points with them.
     pub hyper_subset: usize,
     /// L-BFGS iterations of the best start, its first 10 included (default
@@ -233,6 +233,31 @@ impl Gp {
     /// `inputs` has one point per row (n × d), `targets` one row per point
     /// (n × p, one GP per column). Needs at least max(d, 2) points.
     pub fn fit(inputs: &Matrix, targets: &Matrix, opts: &GpOptions) -> Result<Gp> {
+        Self::fit_inner(inputs, targets, opts, None)
+    }
+
+    /// A refit from earlier hyper-parameters (one [`Hyper`] per output, in
+    /// data units, e.g. [`Gp::hyper`] of the previous fit to most of the same
+    /// data): L-BFGS starts there alone, without the data-driven start and
+    /// the random restarts. The previous fit already chose among the
+    /// likelihood's basins, and a few more points move its optimum a
+    /// little, so the run converges within a few iterations — what a learner
+    /// that refits its models after every rollout wants (GPREPS).
+    pub fn fit_from(
+        inputs: &Matrix,
+        targets: &Matrix,
+        opts: &GpOptions,
+        start: &[Hyper],
+    ) -> Result<Gp> {
+        Self::fit_inner(inputs, targets, opts, Some(start))
+    }
+
+    fn fit_inner(
+        inputs: &Matrix,
+        targets: &Matrix,
+        opts: &GpOptions,
+        start: Option<&[Hyper]>,
+    ) -> Result<Gp> {
         opts.check()?;
         check_data(inputs, targets)?;
         let (n, d) = inputs.shape();
@@ -243,14 +268,22 @@ impl Gp {
         }
         let (x_mean, x_scale) = standardiser(inputs);
         let (y_mean, y_scale) = standardiser(targets);
+        let starts: Option<Vec<Vec<f64>>> = match start {
+            None => None,
+            Some(hs) => Some(
+                check_hyper(hs, d, targets.ncols(), "GP fit_from")?
+                    .iter()
+                    .enumerate()
+                    .map(|(o, h)| standardised_theta(h, &x_scale, y_scale[o]).to_vec())
+                    .collect(),
+            ),
+        };
         let x = apply(inputs, &x_mean, &x_scale);
         let y = apply(targets, &y_mean, &y_scale);
-        // The subset the hyper-parameters are fitted on: seeded, the same
-        // for every output, in the data's order.
+        // The subset the hyper-parameters are fitted on: the same for every
+        // output, in the data's order (see `hyper_subset_rows`).
         let (xh, yh) = if n > opts.hyper_subset {
-            let mut g = crate::rng::stream(opts.seed, u64::MAX, 0);
-            let mut idx = sample_indices(&mut g, n, opts.hyper_subset).into_vec();
-            idx.sort_unstable();
+            let idx = hyper_subset_rows(n, opts.hyper_subset, opts.seed);
             (x.select_rows(idx.iter()), y.select_rows(idx.iter()))
         } else {
             (x.clone(), y.clone())
@@ -273,6 +306,7 @@ impl Gp {
                     opts.noise_floor,
                     opts.seed,
                     o as u64,
+                    starts.as_ref().map(|w| w[o].as_slice()),
                 )
             })
             .collect();
@@ -294,36 +328,11 @@ impl Gp {
         opts.check()?;
         check_data(inputs, targets)?;
         let d = inputs.ncols();
-        let p = targets.ncols();
-        if hyper.len() != p {
-            return Err(Error::invalid(format!(
-                "GP with_hyper: needs one set of hyper-parameters per output: {p} outputs, got {}",
-                hyper.len()
-            )));
-        }
+        let hyper = check_hyper(hyper, d, targets.ncols(), "GP with_hyper")?;
         let (x_mean, x_scale) = standardiser(inputs);
         let (y_mean, y_scale) = standardiser(targets);
-        let mut thetas = Vec::with_capacity(p);
+        let mut thetas = Vec::with_capacity(hyper.len());
         for (o, h) in hyper.iter().enumerate() {
-            if h.lengthscales.len() != d {
-                return Err(Error::invalid(format!(
-                    "GP with_hyper: output {o} has {} length-scales for {d} input dimensions",
-                    h.lengthscales.len()
-                )));
-            }
-            let ok = h.lengthscales.iter().all(|l| l.is_finite() && *l > 0.0)
-                && h.signal_std.is_finite()
-                && h.signal_std > 0.0
-                && h.noise_std.is_finite()
-                && h.noise_std >= 0.0;
-            if !ok {
-                return Err(Error::invalid(format!(
-                    "GP with_hyper: output {o}: length-scales and signal_std must be finite and positive, noise_std finite and ≥ 0; got lengthscales {:?}, signal_std {}, noise_std {}",
-                    h.lengthscales.as_slice(),
-                    h.signal_std,
-                    h.noise_std
-                )));
-            }
             if h.noise_std == 0.0 {
                 if let Some((i, j)) =
                     contradicting_duplicates(inputs, &targets.column(o).into_owned())
@@ -333,14 +342,7 @@ impl Gp {
                     )));
                 }
             }
-            let theta = Theta {
-                log_ell: (0..d)
-                    .map(|t| (h.lengthscales[t] / x_scale[t]).ln())
-                    .collect(),
-                log_sf: (h.signal_std / y_scale[o]).ln(),
-                // A noise-free GP keeps a finite logarithm whose exp is 0.
-                log_sn: (h.noise_std / y_scale[o]).ln().max(LOG_ZERO),
-            };
+            let theta = standardised_theta(h, &x_scale, y_scale[o]);
             if !theta.is_finite() {
                 return Err(Error::invalid(format!(
                     "GP with_hyper: output {o}: the hyper-parameters are out of range for these data"
@@ -457,6 +459,7 @@ impl Gp {
                 o.theta.is_finite()
                     && o.nll.is_finite()
                     && o.post.alpha.iter().all(|v| v.is_finite())
+                    && o.post.triangular()
             });
         if finite && self.n > 0 {
             Ok(())
@@ -535,6 +538,41 @@ impl Gp {
         Ok((mean, var))
     }
 
+    /// The predictive mean and latent variance at one point `x` (d numbers),
+    /// one entry per output, in data units: what [`Gp::predict`] gives for a
+    /// one-row matrix, by the single-point path (no matrix products, no
+    /// threads; see `Posterior::predict_point`), for callers that ask one
+    /// point at a time, such as a model rollout.
+    pub fn predict_point(&self, x: &[f64]) -> Result<(Vector, Vector)> {
+        self.check_self()?;
+        let d = self.input_dim();
+        if x.len() != d {
+            return Err(Error::invalid(format!(
+                "GP predict: expected a point with {d} input dimensions, got {}",
+                x.len()
+            )));
+        }
+        if let Some(k) = x.iter().position(|v| !v.is_finite()) {
+            return Err(Error::invalid(format!(
+                "GP predict: coordinate {k} of the point is {}; points must be finite",
+                x[k]
+            )));
+        }
+        let q: Vec<f64> = (0..d)
+            .map(|t| (x[t] - self.x_mean[t]) / self.x_scale[t])
+            .collect();
+        let p = self.output_dim();
+        let mut mean = Vector::zeros(p);
+        let mut var = Vector::zeros(p);
+        for (o, out) in self.outputs.iter().enumerate() {
+            let (m, v) = out.post.predict_point(&self.basis, &q, &out.theta);
+            let s = self.y_scale[o];
+            mean[o] = self.y_mean[o] + s * m;
+            var[o] = s * s * v;
+        }
+        Ok((mean, var))
+    }
+
     /// σ_n² per output, in data units: the variance to add to
     /// [`Gp::predict`]'s latent variance for a noisy observation y*.
     pub fn noise_variance(&self) -> Vector {
@@ -570,6 +608,71 @@ impl Gp {
     }
 }
 
+/// The `m` of `n` rows the hyper-parameters are fitted on, in increasing
+/// order: the rows with the `m` smallest seeded random keys, row i's key
+/// drawn from its own stream (seed, u64::MAX, i). A row keeps its key as
+/// data are added, so the subset of n + 1 rows is that of n with at most
+/// one row exchanged for the new one: a refit from the previous
+/// hyper-parameters ([`Gp::fit_from`]) then meets nearly the same
+/// likelihood, not a fresh sample of it.
+fn hyper_subset_rows(n: usize, m: usize, seed: u64) -> Vec<usize> {
+    use rand::RngCore as _;
+    let mut keyed: Vec<(u64, usize)> = (0..n)
+        .map(|i| (crate::rng::stream(seed, u64::MAX, i as u64).next_u64(), i))
+        .collect();
+    keyed.select_nth_unstable(m - 1);
+    let mut idx: Vec<usize> = keyed[..m].iter().map(|&(_, i)| i).collect();
+    idx.sort_unstable();
+    idx
+}
+
+/// `hyper` after checking that it has one entry per output (`p`), d
+/// length-scales each, finite positive length-scales and σ_f, and a finite
+/// σ_n ≥ 0.
+fn check_hyper<'a>(hyper: &'a [Hyper], d: usize, p: usize, who: &str) -> Result<&'a [Hyper]> {
+    if hyper.len() != p {
+        return Err(Error::invalid(format!(
+            "{who}: needs one set of hyper-parameters per output: {p} outputs, got {}",
+            hyper.len()
+        )));
+    }
+    for (o, h) in hyper.iter().enumerate() {
+        if h.lengthscales.len() != d {
+            return Err(Error::invalid(format!(
+                "{who}: output {o} has {} length-scales for {d} input dimensions",
+                h.lengthscales.len()
+            )));
+        }
+        let ok = h.lengthscales.iter().all(|l| l.is_finite() && *l > 0.0)
+            && h.signal_std.is_finite()
+            && h.signal_std > 0.0
+            && h.noise_std.is_finite()
+            && h.noise_std >= 0.0;
+        if !ok {
+            return Err(Error::invalid(format!(
+                "{who}: output {o}: length-scales and signal_std must be finite and positive, noise_std finite and ≥ 0; got lengthscales {:?}, signal_std {}, noise_std {}",
+                h.lengthscales.as_slice(),
+                h.signal_std,
+                h.noise_std
+            )));
+        }
+    }
+    Ok(hyper)
+}
+
+/// θ in standardised units of the hyper-parameters `h` in data units, for
+/// inputs scaled by `x_scale` and an output scaled by `y_scale`.
+fn standardised_theta(h: &Hyper, x_scale: &Vector, y_scale: f64) -> Theta {
+    Theta {
+        log_ell: (0..x_scale.len())
+            .map(|t| (h.lengthscales[t] / x_scale[t]).ln())
+            .collect(),
+        log_sf: (h.signal_std / y_scale).ln(),
+        // A noise-free GP keeps a finite logarithm whose exp is 0.
+        log_sn: (h.noise_std / y_scale).ln().max(LOG_ZERO),
+    }
+}
+
 /// The first pair of rows with equal inputs and different targets.
 fn contradicting_duplicates(x: &Matrix, y: &Vector) -> Option<(usize, usize)> {
     let n = x.nrows();
@@ -584,4 +687,33 @@ fn contradicting_duplicates(x: &Matrix, y: &Vector) -> Option<(usize, usize)> {
     order.windows(2).find_map(|w| {
         (row(w[0]) == row(w[1]) && y[w[0]] != y[w[1]]).then(|| (w[0].min(w[1]), w[0].max(w[1])))
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The hyper-parameter subset has m distinct rows in increasing order,
+    /// depends on the seed, and grows by exchange: one row more data changes
+    /// at most one of its rows, and every row it drops had not been chosen
+    /// before or is given up for the new row.
+    #[test]
+    fn the_hyper_parameter_subset_changes_by_at_most_one_row_per_added_row() {
+        let m = 50;
+        let mut prev = hyper_subset_rows(120, m, 4);
+        assert_eq!(prev.len(), m);
+        assert!(prev.windows(2).all(|w| w[0] < w[1]) && prev[m - 1] < 120);
+        assert_ne!(prev, hyper_subset_rows(120, m, 5));
+        for n in 121..400 {
+            let next = hyper_subset_rows(n, m, 4);
+            let dropped = prev.iter().filter(|i| !next.contains(i)).count();
+            assert!(dropped <= 1, "n = {n}: {dropped} rows dropped");
+            if dropped == 1 {
+                assert_eq!(next[m - 1], n - 1, "n = {n}: a row left for the new one");
+            } else {
+                assert_eq!(next, prev);
+            }
+            prev = next;
+        }
+    }
 }

@@ -34,6 +34,48 @@ impl Posterior {
             && self.plus.as_ref().is_none_or(|c| c.shape() == (nb, nb))
     }
 
+    /// True when A and C are lower triangular, as
+    /// [`Posterior::predict_point`] assumes (checked once, when a GP is
+    /// loaded: O(nb²), too much for every prediction).
+    pub fn triangular(&self) -> bool {
+        let lower = |a: &Matrix| {
+            let n = a.nrows();
+            (0..a.ncols()).all(|j| (0..j.min(n)).all(|i| a[(i, j)] == 0.0))
+        };
+        lower(&self.minus) && self.plus.as_ref().is_none_or(lower)
+    }
+
+    /// Mean and latent variance at one standardised point `q`, without a
+    /// matrix product. A model rollout asks its stages one point at a time,
+    /// hundreds of thousands of times per GPREPS update, and there the
+    /// dense path's set-up (scaling the basis, a product for the distances,
+    /// dense A k*) costs more than the arithmetic: here k* comes straight
+    /// from the distances and A k*, C k* are lower-triangular products (A
+    /// and C are L⁻¹, Lm⁻¹ and La⁻¹Lm⁻¹), half a dense product's work.
+    pub fn predict_point(&self, basis: &Matrix, q: &[f64], theta: &Theta) -> (f64, f64) {
+        let (nb, d) = basis.shape();
+        let sf2 = theta.sf2();
+        let inv = theta.inv_ell();
+        let mut dist = vec![0.0; nb];
+        for (t, (&qt, &it)) in q.iter().zip(&inv).enumerate().take(d) {
+            for (s, &b) in dist.iter_mut().zip(basis.column(t).iter()) {
+                let z = (b - qt) * it;
+                *s += z * z;
+            }
+        }
+        let ks: Vec<f64> = dist.iter().map(|s| sf2 * (-0.5 * s).exp()).collect();
+        let mean = ks.iter().zip(self.alpha.iter()).map(|(k, a)| k * a).sum();
+        let mut var = sf2
+            - lower_times(&self.minus, &ks)
+                .iter()
+                .map(|u| u * u)
+                .sum::<f64>();
+        if let Some(c) = &self.plus {
+            var += lower_times(c, &ks).iter().map(|w| w * w).sum::<f64>();
+        }
+        (mean, var.max(0.0))
+    }
+
     /// Mean and latent variance at every row of `queries` (standardised).
     pub fn predict(&self, basis: &Matrix, queries: &Matrix, theta: &Theta) -> (Vector, Vector) {
         let nq = queries.nrows();
@@ -89,4 +131,71 @@ impl Posterior {
         crate::math::linalg::symmetrize_in_place(&mut cov);
         (mean, cov)
     }
+}
+
+/// L x for a lower-triangular L (column-major, its upper part zero): column
+/// by column, each from its diagonal down (an axpy per column).
+///
+/// The build targets baseline x86-64 (SSE2, two f64 per instruction); this
+/// loop is a quarter of a GPREPS update, so it is compiled a second time for
+/// AVX-512 and for AVX2 and the widest one the CPU has is chosen at run
+/// time, as matrixmultiply does for its kernels. Every variant performs the
+/// same element-wise multiply-adds in the same order (Rust does not fuse
+/// them), so all give the same bits.
+fn lower_times(l: &Matrix, x: &[f64]) -> Vec<f64> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F, which is all this variant uses.
+            return unsafe { lower_times_avx512(l, x) };
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, which is all this variant uses.
+            return unsafe { lower_times_avx2(l, x) };
+        }
+    }
+    lower_times_portable(l, x)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn lower_times_avx512(l: &Matrix, x: &[f64]) -> Vec<f64> {
+    lower_times_portable(l, x)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn lower_times_avx2(l: &Matrix, x: &[f64]) -> Vec<f64> {
+    lower_times_portable(l, x)
+}
+
+#[inline(always)]
+fn lower_times_portable(l: &Matrix, x: &[f64]) -> Vec<f64> {
+    let n = x.len();
+    let mut out = vec![0.0; n];
+    let data = l.as_slice();
+    let col = |j: usize| &data[j * n..(j + 1) * n];
+    // Four columns per pass below their diagonal block: one load and store
+    // of `out` per four multiply-adds instead of per one (the loop is
+    // bound by memory traffic, not arithmetic).
+    let mut j = 0;
+    while j + 4 <= n {
+        let (c0, c1, c2, c3) = (col(j), col(j + 1), col(j + 2), col(j + 3));
+        let (x0, x1, x2, x3) = (x[j], x[j + 1], x[j + 2], x[j + 3]);
+        for i in j..j + 4 {
+            for (t, &xt) in x.iter().enumerate().take(i + 1).skip(j) {
+                out[i] += data[t * n + i] * xt;
+            }
+        }
+        for i in j + 4..n {
+            out[i] += c0[i] * x0 + c1[i] * x1 + c2[i] * x2 + c3[i] * x3;
+        }
+        j += 4;
+    }
+    for (t, &xt) in x.iter().enumerate().skip(j) {
+        for (o, &a) in out[t..].iter_mut().zip(&col(t)[t..]) {
+            *o += a * xt;
+        }
+    }
+    out
 }

@@ -69,6 +69,7 @@ fn make_gpreps(m: &Map, kind: ModelKind) -> RResult<LearnerValue> {
         "ridge",
         "min_eig",
         "shrink",
+        "warm_start",
     ];
     if kind == ModelKind::Stages {
         keys.push("model_rollouts");
@@ -89,6 +90,7 @@ fn make_gpreps(m: &Map, kind: ModelKind) -> RResult<LearnerValue> {
         model_rollouts: o.usize("model_rollouts", d.model_rollouts)?,
         gp: gp_options(&o, 0)?,
         ml: ml_opts(&o)?,
+        warm_start: o.bool("warm_start", d.warm_start)?,
     };
     Ok(LearnerValue(Box::new(Gpreps::new(kind, opts)?)))
 }
@@ -209,8 +211,8 @@ fn predict(tm: &TaskModelValue, s: &Dynamic, th: &Dynamic, m: &Map) -> RResult<M
 pub(super) fn register(r: &mut Registrar) {
     r.func(
         "gpreps",
-        "gpreps(#{ epsilon, features, initial_rollouts, rollouts_per_iteration, virtual_samples, model_rollouts, restarts, sparse, sparse_above, inducing, hyper_subset, ridge, min_eig, shrink }) -> Learner",
-        "GPREPS (Kupcsik et al.): GP forward models of the task model's stages from all real rollouts (initial_rollouts 20 before the first update, then rollouts_per_iteration 1; giving learn an `episodes` is an error), virtual_samples 500 pairs (s, θ) from μ(s) and the policy, each scored by the mean reward of model_rollouts 15 rollouts sampled through the models, REPS with KL bound epsilon (1) on them; GPs sparse (FITC) above sparse_above 1000 points; the curve's x counts real rollouts",
+        "gpreps(#{ epsilon, features, initial_rollouts, rollouts_per_iteration, virtual_samples, model_rollouts, restarts, sparse, sparse_above, inducing, hyper_subset, warm_start, ridge, min_eig, shrink }) -> Learner",
+        "GPREPS (Kupcsik et al.): GP forward models of the task model's stages from all real rollouts (initial_rollouts 20 before the first update, then rollouts_per_iteration 1; giving learn an `episodes` is an error), virtual_samples 500 pairs (s, θ) from μ(s) and the policy, each scored by the mean reward of model_rollouts 15 rollouts sampled through the models, REPS with KL bound epsilon (1) on them; GPs sparse (FITC) above sparse_above 1000 points; after the first update each GP is refitted from the previous update's hyper-parameters (warm_start true) rather than from scratch; the curve's x counts real rollouts",
         |m: Map| -> RResult<LearnerValue> { guard(|| make_gpreps(&m, ModelKind::Stages)) },
     );
     r.func(
