@@ -733,6 +733,37 @@ fn scripts_with_several_outputs_and_fixed_hyper_parameters_match_rust() {
     assert_eq!(hyper_maps.len(), 2);
 }
 
+/// `start` refits from an earlier fit's `g.hyper()`: on 10 more points of
+/// the same function the refit's log-likelihood equals a fresh fit's (the
+/// same basin, both converged to L-BFGS's cost tolerance, 1e-9 n); `start`
+/// with `hyper` is refused.
+#[test]
+fn scripts_refit_from_an_earlier_fit() {
+    let v = eval(
+        r#"
+        let xs = linspace(0.0, 6.0, 50);
+        let ys = [];
+        for i in 0..xs.len() { ys.push(sin(xs[i]) + 0.05 * cos(37.0 * xs[i])); }
+        let head = |v, n| { let out = []; for i in 0..n { out.push(v[i]); } out };
+        let first = gp_fit(head.call(xs, 40), head.call(ys, 40), #{ max_iterations: 200 });
+        let warm = gp_fit(xs, ys, #{ start: first.hyper(), max_iterations: 200 });
+        let fresh = gp_fit(xs, ys, #{ max_iterations: 200 });
+        [warm.log_likelihood(), fresh.log_likelihood(), warm.hyper().lengthscales[0], fresh.hyper().lengthscales[0]]
+        "#,
+    )
+    .cast::<rhai::Array>();
+    let f = |i: usize| v[i].as_float().unwrap();
+    assert!((f(0) - f(1)).abs() < 1e-9 * 50.0, "{} vs {}", f(0), f(1));
+    assert!((f(2) / f(3)).ln().abs() < 1e-4, "{} vs {}", f(2), f(3));
+    let e = Runtime::new()
+        .eval(
+            "let g = gp_fit([0.0, 1.0, 2.0], [0.0, 1.0, 0.5]); gp_fit([0.0, 1.0, 2.0], [0.0, 1.0, 0.5], #{ hyper: g.hyper(), start: g.hyper() })",
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("give `hyper` (fixed hyper-parameters) or `start`"), "{e}");
+}
+
 #[test]
 fn script_errors_say_what_was_expected_with_the_position() {
     let cases = [

@@ -24,6 +24,7 @@ const FIT_KEYS: &[&str] = &[
     "noise_floor",
     "seed",
     "hyper",
+    "start",
 ];
 
 /// Numbers (an array or a Vector) as a column: n points of one input, or
@@ -118,19 +119,27 @@ fn fit(env: &ScriptEnv, x: &Dynamic, y: &Dynamic, m: &Map) -> RResult<Gp> {
     }
     let inputs = rows_arg(x, "gp_fit: inputs")?;
     let targets = rows_arg(y, "gp_fit: targets")?;
-    match o.get("hyper") {
-        None => Ok(Gp::fit(&inputs, &targets, &opts)?),
-        Some(h) => {
-            let hs = if let Some(a) = h.read_lock::<Array>() {
-                a.iter()
-                    .enumerate()
-                    .map(|(i, h)| hyper_arg(h, &format!("gp_fit: option `hyper`[{i}]")))
-                    .collect::<RResult<Vec<_>>>()?
-            } else {
-                vec![hyper_arg(h, "gp_fit: option `hyper`")?]
-            };
-            Ok(Gp::with_hyper(&inputs, &targets, &hs, &opts)?)
-        }
+    let hypers = |key: &str| -> RResult<Option<Vec<Hyper>>> {
+        let Some(h) = o.get(key) else {
+            return Ok(None);
+        };
+        let hs = if let Some(a) = h.read_lock::<Array>() {
+            a.iter()
+                .enumerate()
+                .map(|(i, h)| hyper_arg(h, &format!("gp_fit: option `{key}`[{i}]")))
+                .collect::<RResult<Vec<_>>>()?
+        } else {
+            vec![hyper_arg(h, &format!("gp_fit: option `{key}`"))?]
+        };
+        Ok(Some(hs))
+    };
+    match (hypers("hyper")?, hypers("start")?) {
+        (Some(_), Some(_)) => Err(err(
+            "gp_fit: give `hyper` (fixed hyper-parameters) or `start` (where the fit starts), not both",
+        )),
+        (Some(hs), None) => Ok(Gp::with_hyper(&inputs, &targets, &hs, &opts)?),
+        (None, Some(hs)) => Ok(Gp::fit_from(&inputs, &targets, &opts, &hs)?),
+        (None, None) => Ok(Gp::fit(&inputs, &targets, &opts)?),
     }
 }
 
@@ -220,8 +229,8 @@ pub(super) fn register(r: &mut Registrar) {
     let env = r.env();
     r.func(
         "gp_fit",
-        "gp_fit(inputs, targets, #{ kernel, sparse, inducing, sparse_above, restarts, hyper_subset, max_iterations, noise_floor, seed, hyper }) -> GP",
-        "GP regression, one GP per target column: inputs a Matrix or array of rows (numbers: one input), targets a Vector/array (one output) or Matrix/array of rows; kernel \"ard_se\" (σ_f² exp(−½ Σ (x_d − x'_d)²/ℓ_d²), the only one); hyper-parameters by marginal likelihood (L-BFGS from the data-driven start and restarts (1) random ones, each for 10 iterations, the best continued to max_iterations (50); σ_n ≥ noise_floor (1e-2) × the target's std, on a seeded subset of hyper_subset (500) points), or fixed by hyper: #{ lengthscales, signal_std, noise_std } (an array of them for several outputs); sparse true | false | \"auto\" (FITC above sparse_above = 1000 points with inducing = 200 farthest-point inducing inputs)",
+        "gp_fit(inputs, targets, #{ kernel, sparse, inducing, sparse_above, restarts, hyper_subset, max_iterations, noise_floor, seed, hyper, start }) -> GP",
+        "GP regression, one GP per target column: inputs a Matrix or array of rows (numbers: one input), targets a Vector/array (one output) or Matrix/array of rows; kernel \"ard_se\" (σ_f² exp(−½ Σ (x_d − x'_d)²/ℓ_d²), the only one); hyper-parameters by marginal likelihood (L-BFGS from the data-driven start and restarts (1) random ones, each for 10 iterations, the best continued to max_iterations (50); σ_n ≥ noise_floor (1e-2) × the target's std, on a seeded subset of hyper_subset (500) points), or fixed by hyper: #{ lengthscales, signal_std, noise_std } (an array of them for several outputs); start: hyper-parameters of the same form (e.g. an earlier fit's g.hyper()) to refit from, one L-BFGS run from there instead of the starts and restarts; sparse true | false | \"auto\" (FITC above sparse_above = 1000 points with inducing = 200 farthest-point inducing inputs)",
         move |x: Dynamic, y: Dynamic, m: Map| -> RResult<Gp> { guard(|| fit(&env, &x, &y, &m)) },
     );
     let env = r.env();
