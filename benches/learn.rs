@@ -8,7 +8,8 @@
 //! (refit the stage GPs, 500 virtual samples × 20 model rollouts, REPS) on
 //! the plant benchmark (4-D θ) after 100 real rollouts (target: < 2 s), and
 //! one model rollout of hockey target shooting through stage GPs fitted to
-//! 20 real rollouts (a GPREPS update on hockey makes 10 000 of them).
+//! 20 real rollouts (a GPREPS update on hockey makes 10 000 of them), and a
+//! later GPREPS update on hockey as its script runs it (target: < 2 s).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use modpol::experiment::runner::{learn, LearnOptions};
@@ -229,6 +230,61 @@ fn gpreps_update(c: &mut Criterion) {
     c.bench_function("hockey_model_rollout_n20", |b| {
         b.iter(|| black_box(fm.sample_outcome(model, &s, &th, &mut rng).unwrap()))
     });
+    hockey_gpreps_refit(c, &hockey, &p);
+}
+
+/// A later GPREPS update on hockey as scripts/hockey_target_gpreps.rhai runs
+/// it (slide GP sparse above 300 points with 80 inducing, hyper-parameters
+/// on 300 of them, M = 500, L = 15): after a first update on 20 rollouts,
+/// one more rollout, the warm refit of the stage GPs, 7500 model rollouts
+/// and REPS.
+fn hockey_gpreps_refit(c: &mut Criterion, hockey: &dyn Task, p: &LinearGaussian) {
+    use modpol::learn::gpreps::{Gpreps, GprepsOptions, ModelKind};
+    use modpol::learn::{Learner, UpdateContext};
+    use modpol::model::GpOptions;
+    let opts = GprepsOptions {
+        virtual_samples: 500,
+        model_rollouts: 15,
+        gp: GpOptions {
+            sparse_above: 300,
+            inducing: 80,
+            hyper_subset: 300,
+            ..GpOptions::default()
+        },
+        ..GprepsOptions::default()
+    };
+    let first = modpol::experiment::runner::sample_batch(hockey, p, 20, 3).unwrap();
+    let one = modpol::experiment::runner::sample_batch(hockey, p, 1, 4).unwrap();
+    let mut l = Gpreps::new(ModelKind::Stages, opts).unwrap();
+    let mut rng = from_seed(1);
+    let mut cx = UpdateContext {
+        rng: &mut rng,
+        task: Some(hockey),
+        trial: 0,
+        iteration: 0,
+    };
+    let next = l.update(p, &first, &mut cx).unwrap();
+    let next = next
+        .as_any()
+        .downcast_ref::<LinearGaussian>()
+        .unwrap()
+        .clone();
+    let mut g = c.benchmark_group("gpreps_update");
+    g.sample_size(10);
+    g.bench_function("hockey_refit_m500_l15", |b| {
+        b.iter(|| {
+            let mut l = l.clone();
+            let mut rng = from_seed(2);
+            let mut cx = UpdateContext {
+                rng: &mut rng,
+                task: Some(hockey),
+                trial: 0,
+                iteration: 1,
+            };
+            black_box(l.update(&next, &one, &mut cx).unwrap())
+        })
+    });
+    g.finish();
 }
 
 criterion_group!(

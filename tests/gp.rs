@@ -279,7 +279,11 @@ fn a_refit_from_earlier_hyper_parameters_reaches_the_fresh_fits_optimum() {
     let fresh = Gp::fit(&x300, &y300, &opts).unwrap();
     let warm = Gp::fit_from(&x300, &y300, &opts, &before.hyper()).unwrap();
     let again = Gp::fit_from(&x300, &y300, &opts, &fresh.hyper()).unwrap();
-    let (lf, lw, la) = (fresh.log_likelihood(), warm.log_likelihood(), again.log_likelihood());
+    let (lf, lw, la) = (
+        fresh.log_likelihood(),
+        warm.log_likelihood(),
+        again.log_likelihood(),
+    );
     eprintln!("log-likelihood: fresh {lf:.9}, warm {lw:.9}, again {la:.9}");
     for (h, g) in [(&warm.hyper()[0], "warm"), (&again.hyper()[0], "again")] {
         let f = &fresh.hyper()[0];
@@ -287,17 +291,29 @@ fn a_refit_from_earlier_hyper_parameters_reaches_the_fresh_fits_optimum() {
             let r = (h.lengthscales[t] / f.lengthscales[t]).ln().abs();
             // Measured 8e-6: the likelihood is flat near its optimum, so
             // ℓ is known to about the square root of the cost tolerance.
-            assert!(r < 1e-4, "{g}: ℓ{t} {} vs {}", h.lengthscales[t], f.lengthscales[t]);
+            assert!(
+                r < 1e-4,
+                "{g}: ℓ{t} {} vs {}",
+                h.lengthscales[t],
+                f.lengthscales[t]
+            );
         }
     }
     // L-BFGS stops when the likelihood changes by less than 1e-9 n per
     // step: both fits are that close to the optimum.
     assert!((lw - lf).abs() < 1e-9 * 300.0, "warm {lw} vs fresh {lf}");
     assert!(la >= lf - 1e-9 * lf.abs(), "again {la} vs fresh {lf}");
-    let e = Gp::fit_from(&x300, &y300, &opts, &[]).unwrap_err().to_string();
-    assert!(e.contains("one set of hyper-parameters per output: 1 outputs, got 0"), "{e}");
+    let e = Gp::fit_from(&x300, &y300, &opts, &[])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("one set of hyper-parameters per output: 1 outputs, got 0"),
+        "{e}"
+    );
     let short = hyper(&[0.6], 1.0, 0.05);
-    let e = Gp::fit_from(&x300, &y300, &opts, &[short]).unwrap_err().to_string();
+    let e = Gp::fit_from(&x300, &y300, &opts, &[short])
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("1 length-scales for 2 input dimensions"), "{e}");
 }
 
@@ -761,7 +777,10 @@ fn scripts_refit_from_an_earlier_fit() {
         )
         .unwrap_err()
         .to_string();
-    assert!(e.contains("give `hyper` (fixed hyper-parameters) or `start`"), "{e}");
+    assert!(
+        e.contains("give `hyper` (fixed hyper-parameters) or `start`"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -10,6 +10,7 @@
 
 use super::exact::nll;
 use super::kernel::Theta;
+use super::GpOptions;
 use crate::error::{Error, Result};
 use crate::math::{Matrix, Vector};
 use argmin::core::{CostFunction, Executor, Gradient, State};
@@ -161,7 +162,8 @@ fn run(
 /// L-BFGS iterations every start gets before the starts are compared.
 pub(crate) const SCREEN_ITERATIONS: usize = 10;
 
-/// The maximum-likelihood θ of one output's standardised data.
+/// The maximum-likelihood θ of one output's standardised data, with the
+/// restarts, iterations, noise floor and seed of `opts`.
 ///
 /// With `warm` (a refit, [`super::Gp::fit_from`]), L-BFGS runs from there
 /// alone for `max_iterations`. Otherwise:
@@ -176,13 +178,16 @@ pub(crate) const SCREEN_ITERATIONS: usize = 10;
 pub(crate) fn optimise(
     x: &Matrix,
     y: &Vector,
-    restarts: usize,
-    max_iterations: usize,
-    noise_floor: f64,
-    seed: u64,
+    opts: &GpOptions,
     stream: u64,
     warm: Option<&[f64]>,
 ) -> Result<Theta> {
+    let (restarts, max_iterations, noise_floor, seed) = (
+        opts.restarts,
+        opts.max_iterations,
+        opts.noise_floor,
+        opts.seed,
+    );
     let d = x.ncols();
     let (lo, hi) = bounds(d, noise_floor);
     if let Some(w) = warm {

@@ -301,10 +301,7 @@ impl Gp {
                 hyper::optimise(
                     &xh,
                     &yo,
-                    opts.restarts,
-                    opts.max_iterations,
-                    opts.noise_floor,
-                    opts.seed,
+                    opts,
                     o as u64,
                     starts.as_ref().map(|w| w[o].as_slice()),
                 )
