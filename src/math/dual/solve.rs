@@ -85,7 +85,26 @@ impl Dual {
                 converged = true;
                 break;
             }
-            let step = newton_step(&ev, &fixed)?;
+            let mut step = newton_step(&ev, &fixed, 0.0)?;
+            if step[0] < 0.0 && ev.grad[0] < 0.0 && eta + step[0] < 0.1 * eta {
+                // The Newton step would take η through zero although g falls
+                // as η grows (the weights are too concentrated, KL > ε): the
+                // quadratic model is wrong here (near one-hot weights leave
+                // the Hessian in v ill-conditioned), and the truncated step
+                // would walk η towards 0 along a direction that lowers g only
+                // through v. Damp it (Levenberg–Marquardt) until it keeps η
+                // within a factor ten: it turns towards steepest descent,
+                // which raises η.
+                let scale = ev.hess.diagonal().amax().max(1e-300);
+                let mut mu = 1e-6 * scale;
+                for _ in 0..40 {
+                    step = newton_step(&ev, &fixed, mu)?;
+                    if step[0] >= 0.0 || eta + step[0] >= 0.1 * eta {
+                        break;
+                    }
+                    mu *= 10.0;
+                }
+            }
             // Keep η > 0: at most a factor ten smaller per step, never below the floor.
             let mut t: f64 = 1.0;
             if step[0] < 0.0 {
@@ -224,8 +243,9 @@ fn join(eta: f64, y: &Vector) -> Vector {
 
 /// The Newton direction −H⁻¹∇g over the free coordinates (through a
 /// Cholesky solve with jitter; a Levenberg shift if H is not positive
-/// definite); `fixed` coordinates do not move.
-fn newton_step(ev: &DualEval, fixed: &[bool]) -> Result<Vector> {
+/// definite), with H + `damping`·I for a damped step; `fixed` coordinates
+/// do not move.
+fn newton_step(ev: &DualEval, fixed: &[bool], damping: f64) -> Result<Vector> {
     let m = ev.grad.len();
     let free: Vec<usize> = (0..m).filter(|&i| !fixed[i]).collect();
     let (h, g) = if free.len() == m {
@@ -246,7 +266,7 @@ fn newton_step(ev: &DualEval, fixed: &[bool]) -> Result<Vector> {
         }
     };
     let scale = h.diagonal().amax().max(1e-300);
-    let mut mu = 0.0;
+    let mut mu = damping;
     for _ in 0..12 {
         let hm = &h + Matrix::identity(h.nrows(), h.nrows()) * mu;
         if let Some(c) = nalgebra::Cholesky::new(hm) {

@@ -354,3 +354,41 @@ fn log_weights_are_the_logs_of_the_weights() {
     assert_eq!(sol.weights[0], 0.0);
     assert!(dual.log_weights(&sol)[0].is_finite());
 }
+
+/// A batch of hockey target shooting (N = 100 REPS rollouts, returns and
+/// linear features of the 3-D context, iteration 38 of a model-free REPS
+/// trial) on which the solver once stopped after 6 steps at η ≈ 2e-5 with
+/// KL = log N = 4.6 against ε = 1 (all weight on one sample): from η = 0.1
+/// the Newton step drove η towards 0 while ∂g/∂η < 0. Now it converges with
+/// the bound active, the features matched, and the dual's value equal to
+/// the weighted mean return (strong duality, the bound's term zero there).
+#[test]
+fn a_hockey_batch_that_once_stalled_the_solver_meets_the_bound() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/reps_dual_hockey_batch.txt"
+    ))
+    .unwrap();
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .map(|l| l.split_whitespace().map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 100);
+    let r = Vector::from_iterator(rows.len(), rows.iter().map(|x| x[0]));
+    let phi = Matrix::from_fn(rows.len(), 3, |i, j| rows[i][j + 1]);
+    let s = Dual::reps(&r, &phi, 1.0)
+        .unwrap()
+        .solve(&DualOptions::default())
+        .unwrap();
+    assert!(s.converged, "{} iterations", s.iterations);
+    // |∇g| ≤ 1e-9 in standardised units (std r ≈ 0.3 here).
+    assert!((s.kl - 1.0).abs() < 1e-8, "kl {}", s.kl);
+    assert!(s.feature_error < 1e-8, "feature error {}", s.feature_error);
+    let primal: f64 = s.weights.iter().zip(r.iter()).map(|(w, r)| w * r).sum();
+    assert!(
+        (s.value - primal).abs() < 1e-8,
+        "dual {} vs primal {primal}",
+        s.value
+    );
+    assert!(s.ess > 10.0, "ess {}", s.ess);
+}
