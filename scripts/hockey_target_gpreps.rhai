@@ -20,7 +20,7 @@
 // map; 500 cost 5 times as much per refit), and every refit starts from the
 // previous update's (gpreps's warm_start). A full GPREPS update (500
 // virtual samples × 15 model rollouts) then takes about 2-2.5 s here.
-
+//
 //   modpol run scripts/hockey_target_gpreps.rhai              full mode: 3 trials, 100 updates each
 //   modpol run scripts/hockey_target_gpreps.rhai -- --quick   reduced mode (used by the tests)
 //   ... -- --out=DIR                                          where the pictures go (default results/)

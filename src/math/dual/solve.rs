@@ -167,6 +167,33 @@ impl Dual {
                 self.epsilon
             )));
         }
+        if !converged && !self.has_xi() && self.kl(&ev.weights) > self.epsilon {
+            // The last resort of a solve that stopped early with the weights
+            // beyond the bound: raise η alone (v kept) until KL = ε. KL falls
+            // monotonically as η grows (the weights flatten towards those of
+            // v's advantages at η → ∞, which are uniform for v = 0), so
+            // bisection on log η finds it; the update then keeps its trust
+            // region even though the features are matched only as well as
+            // v matches them.
+            let kl_at = |e: f64| self.kl(&scaled.eval_at(&join(e, &y)).weights);
+            let (mut lo, mut hi) = (eta.ln(), eta.ln());
+            let mut expand = 0;
+            while kl_at(hi.exp()) > self.epsilon && expand < 60 {
+                lo = hi;
+                hi += std::f64::consts::LN_2 * 4.0;
+                expand += 1;
+            }
+            for _ in 0..100 {
+                let mid = 0.5 * (lo + hi);
+                if kl_at(mid.exp()) > self.epsilon {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            eta = hi.exp();
+            ev = scaled.eval_at(&join(eta, &y));
+        }
         let w = ev.weights.clone();
         if w.iter().any(|x| !x.is_finite()) {
             return Err(Error::numerical(

@@ -355,15 +355,8 @@ fn log_weights_are_the_logs_of_the_weights() {
     assert!(dual.log_weights(&sol)[0].is_finite());
 }
 
-/// A batch of hockey target shooting (N = 100 REPS rollouts, returns and
-/// linear features of the 3-D context, iteration 38 of a model-free REPS
-/// trial) on which the solver once stopped after 6 steps at η ≈ 2e-5 with
-/// KL = log N = 4.6 against ε = 1 (all weight on one sample): from η = 0.1
-/// the Newton step drove η towards 0 while ∂g/∂η < 0. Now it converges with
-/// the bound active, the features matched, and the dual's value equal to
-/// the weighted mean return (strong duality, the bound's term zero there).
-#[test]
-fn a_hockey_batch_that_once_stalled_the_solver_meets_the_bound() {
+/// The returns and context features of `tests/fixtures/reps_dual_hockey_batch.txt`.
+fn hockey_batch() -> (Vector, Matrix) {
     let text = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/tests/fixtures/reps_dual_hockey_batch.txt"
@@ -376,6 +369,19 @@ fn a_hockey_batch_that_once_stalled_the_solver_meets_the_bound() {
     assert_eq!(rows.len(), 100);
     let r = Vector::from_iterator(rows.len(), rows.iter().map(|x| x[0]));
     let phi = Matrix::from_fn(rows.len(), 3, |i, j| rows[i][j + 1]);
+    (r, phi)
+}
+
+/// A batch of hockey target shooting (N = 100 REPS rollouts, returns and
+/// linear features of the 3-D context, iteration 38 of a model-free REPS
+/// trial) on which the solver once stopped after 6 steps at η ≈ 2e-5 with
+/// KL = log N = 4.6 against ε = 1 (all weight on one sample): from η = 0.1
+/// the Newton step drove η towards 0 while ∂g/∂η < 0. Now it converges with
+/// the bound active, the features matched, and the dual's value equal to
+/// the weighted mean return (strong duality, the bound's term zero there).
+#[test]
+fn a_hockey_batch_that_once_stalled_the_solver_meets_the_bound() {
+    let (r, phi) = hockey_batch();
     let s = Dual::reps(&r, &phi, 1.0)
         .unwrap()
         .solve(&DualOptions::default())
@@ -391,4 +397,25 @@ fn a_hockey_batch_that_once_stalled_the_solver_meets_the_bound() {
         s.value
     );
     assert!(s.ess > 10.0, "ess {}", s.ess);
+}
+
+/// A solve cut off before it converges (one Newton step) still keeps the
+/// KL bound: η alone is raised until KL = ε (bisection on log η, to far
+/// below 1e-9), on a random problem and on the hockey batch.
+#[test]
+fn a_solve_stopped_early_still_keeps_the_kl_bound() {
+    let opts = DualOptions {
+        max_iter: 1,
+        ..DualOptions::default()
+    };
+    let (r, phi) = problem(200, 2, 2);
+    for eps in [0.1, 1.0] {
+        let s = Dual::reps(&r, &phi, eps).unwrap().solve(&opts).unwrap();
+        assert!(!s.converged);
+        assert!(s.kl <= eps + 1e-9, "kl {} for ε {eps}", s.kl);
+    }
+    let (r, phi) = hockey_batch();
+    let s = Dual::reps(&r, &phi, 1.0).unwrap().solve(&opts).unwrap();
+    assert!(!s.converged);
+    assert!((s.kl - 1.0).abs() < 1e-9, "kl {}", s.kl);
 }
