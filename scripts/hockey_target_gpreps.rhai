@@ -13,6 +13,12 @@
 // displacement error of at most 5 cm after 100; REPS needed ~10 000; CrKR
 // did worse than REPS; GP direct converged fast to a poor policy.
 //
+// Measured here (full mode, release build, 2 cores, 27 min for the whole
+// script): final mean displacement error over 20 fixed contexts, 3 trials —
+// GPREPS 0.129 m after 119 interactions, GP direct 0.49 m after 119, REPS
+// 0.23 m after 10 000, CrKR 0.469 m after 10 000 (the demonstration: about
+// 0.5 m). The ordering is the paper's; GPREPS's error is not yet its 5 cm.
+//
 // The slide stage's GP is sparse (FITC with 80 inducing points) above 300
 // points: on 20 rollouts' 588 slide steps its predicted returns equal the
 // exact GP's to 3 digits on 7 of 8 test strikes (0.002 apart on the eighth).
