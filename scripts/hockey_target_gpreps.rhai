@@ -16,8 +16,8 @@
 // Measured here (full mode, release build, 2 cores, 27 min for the whole
 // script): final mean displacement error over 20 fixed contexts, 3 trials —
 // GPREPS 0.129 m after 119 interactions, GP direct 0.49 m after 119, REPS
-// 0.23 m after 10 000, CrKR 0.469 m after 10 000 (the demonstration: about
-// 0.5 m). The ordering is the paper's; GPREPS's error is not yet its 5 cm.
+// 0.23 m after 10 000, CrKR 0.469 m after 10 000 (the demonstrated strike:
+// 0.474 m). The ordering is the paper's; GPREPS's error is not yet its 5 cm.
 //
 // The slide stage's GP is sparse (FITC with 80 inducing points) above 300
 // points: on 20 rollouts' 588 slide steps its predicted returns equal the
