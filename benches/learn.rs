@@ -176,10 +176,29 @@ fn hireps_update(c: &mut Criterion) {
     });
 }
 
+/// One update of `learner` on `task` from `batch`, its random stream seeded
+/// with `seed`, as the learn loop's iteration `iteration` makes it.
+fn update_once(
+    learner: &mut dyn modpol::learn::Learner,
+    policy: &LinearGaussian,
+    batch: &modpol::learn::Batch,
+    task: &dyn Task,
+    seed: u64,
+    iteration: usize,
+) -> Box<dyn modpol::policy::Policy> {
+    let mut rng = from_seed(seed);
+    let mut cx = modpol::learn::UpdateContext {
+        rng: &mut rng,
+        task: Some(task),
+        trial: 0,
+        iteration,
+    };
+    learner.update(policy, batch, &mut cx).unwrap()
+}
+
 /// One GPREPS update from a batch of `n` real rollouts of `policy` on `task`.
 fn bench_gpreps(c: &mut Criterion, name: &str, task: &dyn Task, policy: &LinearGaussian, n: usize) {
     use modpol::learn::gpreps::{Gpreps, GprepsOptions, ModelKind};
-    use modpol::learn::{Learner, UpdateContext};
     let batch = modpol::experiment::runner::sample_batch(task, policy, n, 3).unwrap();
     let opts = GprepsOptions {
         virtual_samples: 500,
@@ -192,14 +211,7 @@ fn bench_gpreps(c: &mut Criterion, name: &str, task: &dyn Task, policy: &LinearG
     g.bench_function(name, |b| {
         b.iter(|| {
             let mut l = Gpreps::new(ModelKind::Stages, opts.clone()).unwrap();
-            let mut rng = from_seed(1);
-            let mut cx = UpdateContext {
-                rng: &mut rng,
-                task: Some(task),
-                trial: 0,
-                iteration: 0,
-            };
-            black_box(l.update(policy, &batch, &mut cx).unwrap())
+            black_box(update_once(&mut l, policy, &batch, task, 1, 0))
         })
     });
     g.finish();
@@ -240,7 +252,6 @@ fn gpreps_update(c: &mut Criterion) {
 /// and REPS.
 fn hockey_gpreps_refit(c: &mut Criterion, hockey: &dyn Task, p: &LinearGaussian) {
     use modpol::learn::gpreps::{Gpreps, GprepsOptions, ModelKind};
-    use modpol::learn::{Learner, UpdateContext};
     use modpol::model::GpOptions;
     let opts = GprepsOptions {
         virtual_samples: 500,
@@ -256,14 +267,7 @@ fn hockey_gpreps_refit(c: &mut Criterion, hockey: &dyn Task, p: &LinearGaussian)
     let first = modpol::experiment::runner::sample_batch(hockey, p, 20, 3).unwrap();
     let one = modpol::experiment::runner::sample_batch(hockey, p, 1, 4).unwrap();
     let mut l = Gpreps::new(ModelKind::Stages, opts).unwrap();
-    let mut rng = from_seed(1);
-    let mut cx = UpdateContext {
-        rng: &mut rng,
-        task: Some(hockey),
-        trial: 0,
-        iteration: 0,
-    };
-    let next = l.update(p, &first, &mut cx).unwrap();
+    let next = update_once(&mut l, p, &first, hockey, 1, 0);
     let next = next
         .as_any()
         .downcast_ref::<LinearGaussian>()
@@ -274,14 +278,7 @@ fn hockey_gpreps_refit(c: &mut Criterion, hockey: &dyn Task, p: &LinearGaussian)
     g.bench_function("hockey_refit_m500_l15", |b| {
         b.iter(|| {
             let mut l = l.clone();
-            let mut rng = from_seed(2);
-            let mut cx = UpdateContext {
-                rng: &mut rng,
-                task: Some(hockey),
-                trial: 0,
-                iteration: 1,
-            };
-            black_box(l.update(&next, &one, &mut cx).unwrap())
+            black_box(update_once(&mut l, &next, &one, hockey, 2, 1))
         })
     });
     g.finish();
