@@ -25,7 +25,9 @@
 // Its hyper-parameters are fitted on 300 of the slide steps (a 4-D smooth
 // map; 500 cost 5 times as much per refit), and every refit starts from the
 // previous update's (gpreps's warm_start). A full GPREPS update (500
-// virtual samples × 15 model rollouts) then takes about 2-2.5 s here.
+// virtual samples × 15 model rollouts) then takes 2.1-2.4 s in a trial's
+// first updates and 5.5 s in the bench's (benches/learn.rs): its cost grows
+// with how long the predicted pucks slide (30-120 slide steps per rollout).
 //
 //   modpol run scripts/hockey_target_gpreps.rhai              full mode: 3 trials, 100 updates each
 //   modpol run scripts/hockey_target_gpreps.rhai -- --quick   reduced mode (used by the tests)
