@@ -27,7 +27,8 @@
 // previous update's (gpreps's warm_start). A full GPREPS update (500
 // virtual samples × 15 model rollouts) then takes 2.1-2.4 s in a trial's
 // first updates and 5.5 s in the bench's (benches/learn.rs): its cost grows
-// with how long the predicted pucks slide (30-120 slide steps per rollout).
+// with how long the predicted pucks slide (32-71 slide steps per model
+// rollout counted in a trial's first three updates).
 //
 //   modpol run scripts/hockey_target_gpreps.rhai              full mode: 3 trials, 100 updates each
 //   modpol run scripts/hockey_target_gpreps.rhai -- --quick   reduced mode (used by the tests)
