@@ -55,15 +55,20 @@ impl Posterior {
     pub fn predict_point(&self, basis: &Matrix, q: &[f64], theta: &Theta) -> (f64, f64) {
         let (nb, d) = basis.shape();
         let sf2 = theta.sf2();
-        let inv = theta.inv_ell();
-        let mut dist = vec![0.0; nb];
-        for (t, (&qt, &it)) in q.iter().zip(&inv).enumerate().take(d) {
-            for (s, &b) in dist.iter_mut().zip(basis.column(t).iter()) {
+        // The squared scaled distances, then k* in the same buffer: this
+        // runs once per output per stage call of every model rollout, so it
+        // allocates nothing it can avoid (1/ℓ_t as Theta::inv_ell computes it).
+        let mut ks = vec![0.0; nb];
+        for (t, &qt) in q.iter().enumerate().take(d) {
+            let it = (-theta.log_ell[t]).exp();
+            for (s, &b) in ks.iter_mut().zip(basis.column(t).iter()) {
                 let z = (b - qt) * it;
                 *s += z * z;
             }
         }
-        let ks: Vec<f64> = dist.iter().map(|s| sf2 * (-0.5 * s).exp()).collect();
+        for k in ks.iter_mut() {
+            *k = sf2 * (-0.5 * *k).exp();
+        }
         let mean = ks.iter().zip(self.alpha.iter()).map(|(k, a)| k * a).sum();
         let mut var = sf2
             - lower_times(&self.minus, &ks)
