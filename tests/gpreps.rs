@@ -259,7 +259,9 @@ fn scripts_learn_with_gpreps_and_query_a_task_model() {
             let m = t.model(#{ contexts: ss, params: ths, seed: 1 });
             let pr = m.predict([0.3], [0.1, -0.3], #{ samples: 50, seed: 1 });
             let sim = t.reward([0.3], [0.1, -0.3]);
-            [run.curve.x, d.curve.x, m.rollouts(), m.stages()[0].points, pr.reward, sim, pr.reward_std]
+            let g = m.gp(m.stages()[0].name);
+            [run.curve.x, d.curve.x, m.rollouts(), m.stages()[0].points, pr.reward, sim, pr.reward_std,
+             g.hyper()[0].lengthscales.len(), m.stages()[0].inputs.len(), g.log_likelihood()]
             "#,
         )
         .unwrap();
@@ -281,6 +283,10 @@ fn scripts_learn_with_gpreps_and_query_a_task_model() {
         a[6].as_float().unwrap(),
     );
     println!("model {pred} ± {spread}, simulator {sim}");
+    // m.gp gives the stage's GP: one length-scale per stage input, fitted
+    // by marginal likelihood (40 points ≥ d + 2).
+    assert_eq!(a[7].as_int().unwrap(), a[8].as_int().unwrap());
+    assert!(a[9].as_float().unwrap().is_finite());
     assert!(
         (pred - sim).abs() < 0.05 * sim.abs().max(0.1),
         "model {pred}, simulator {sim}"
@@ -296,6 +302,10 @@ fn scripts_learn_with_gpreps_and_query_a_task_model() {
         (
             "contextual_plant(#{ context_dim: 1, param_dim: 2 }).model(#{ params: [[0.0, 0.0]], contexts: [] })",
             "contexts for 1",
+        ),
+        (
+            "let t = contextual_plant(#{ context_dim: 1, param_dim: 2 }); t.model(#{ params: [[0.0, 0.0]], contexts: [[0.0]] }).gp(\"slide\")",
+            "the model has no stage `slide`; its stages are plant",
         ),
         (
             "learn(contextual_quadratic(), linear_gaussian(#{ mean: zeros(10), context_dim: 3 }), gpreps(), #{ iterations: 1 })",

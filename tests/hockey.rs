@@ -1019,3 +1019,72 @@ fn the_hockey_sequential_reps_script_runs_in_reduced_mode() {
         assert!(coloured > 500, "{file}: only {coloured} coloured pixels");
     }
 }
+
+/// The invariance the task model's heading frame relies on: a free slide, and
+/// a contact with the resting target puck, seen in the frame of the control
+/// puck's velocity (along ê, across n̂, relative to its start or to the
+/// target) are the same wherever on the field they happen and whichever way
+/// the puck travels. Measured: over 2 s (up to 3 m of slide), the frames'
+/// states from 5 headings and places, up to 7 m from the origin, agree to
+/// 7.7e-5 m and m/s — rapier computes in f32, whose rounding at a few metres
+/// from the origin is ~5e-7 m per step — against the 5 cm the learner aims at.
+#[test]
+fn slides_and_contacts_look_the_same_in_the_heading_frame() {
+    use modpol::task::hockey::model::Frame;
+    let scene = HockeyScene::default();
+    let frame_path = |start: Vector2<f64>, heading: f64, target: Option<[f64; 2]>| {
+        let e = Vector2::new(heading.cos(), heading.sin());
+        let v = e * 2.0;
+        let f = Frame::of(&[0.0, 0.0, v.x, v.y]);
+        // The target at (along, across) in the control puck's frame.
+        let b = target.map(|t| start + f.world(t[0], t[1]));
+        let run = simulate(&scene, &start, b.as_ref(), None, &v).unwrap();
+        let origin = b.unwrap_or(start);
+        let k = (2.0 / scene.dt) as usize;
+        let mut rows = Vec::new();
+        for i in (0..k.min(run.control.len())).step_by(10) {
+            let c = [
+                run.control[i].x,
+                run.control[i].y,
+                run.control_vel[i].x,
+                run.control_vel[i].y,
+            ];
+            rows.push(f.local_state(&c, origin));
+            if b.is_some() {
+                let t = [
+                    run.target[i].x,
+                    run.target[i].y,
+                    run.target_vel[i].x,
+                    run.target_vel[i].y,
+                ];
+                rows.push(f.local_state(&t, origin));
+            }
+        }
+        (rows, run.puck_hit.is_some())
+    };
+    let places = [
+        (Vector2::new(0.0, 0.0), 0.0),
+        (Vector2::new(1.7, 0.4), 0.7),
+        (Vector2::new(-3.0, 2.5), 2.1),
+        (Vector2::new(0.3, -1.2), -1.9),
+        (Vector2::new(5.0, 5.0), 3.3),
+    ];
+    for target in [None, Some([0.8, 0.0]), Some([0.8, 0.03])] {
+        let (reference, hit) = frame_path(places[0].0, places[0].1, target);
+        assert_eq!(hit, target.is_some());
+        let mut worst = 0.0f64;
+        for &(p, h) in &places[1..] {
+            let (rows, _) = frame_path(p, h, target);
+            assert_eq!(rows.len(), reference.len());
+            for (a, b) in rows.iter().zip(&reference) {
+                for j in 0..4 {
+                    worst = worst.max((a[j] - b[j]).abs());
+                }
+            }
+        }
+        assert!(
+            worst < 2e-4,
+            "target {target:?}: the frames differ by {worst:e}"
+        );
+    }
+}

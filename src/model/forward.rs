@@ -5,8 +5,16 @@
 //! outcome of (s, θ) is predicted, with its spread, without the simulator.
 //!
 //! A predicted rollout draws every stage's output from the GP's predictive
-//! distribution N(μ(x), σ²_f(x) + σ²_n) — the paper's trajectory sampling
+//! distribution N(μ(x), σ²_f(x) + σ²_e) — the paper's trajectory sampling
 //! through the chain; L such rollouts are averaged for one virtual sample.
+//! σ²_e is the fitted noise above the floor that keeps the GP well
+//! conditioned (1e-2 of each target's std, the paper's "a little noise"):
+//! that floor is a numerical device, not noise of the system. A simulated
+//! stage is deterministic, and its fit sits at the floor; drawing the floor
+//! at every step would make a predicted slide a random walk. On hockey the
+//! slide's speed output has a floor of 5 mm/s per 0.1 s step, which over a
+//! 4 s slide spread the predicted target-puck displacement d_T by several
+//! cm — as much as the precision the learner aims at.
 
 use super::gp::{Gp, GpOptions, Hyper};
 use crate::error::{Error, Result};
@@ -120,11 +128,15 @@ pub fn rows(v: &[Vector], cols: usize) -> Matrix {
 }
 
 /// A GP fitted to (x, y) by marginal likelihood — or, with fewer points than
-/// input dimensions, from the data's own scales. The marginal likelihood
-/// cannot tell d length-scales apart from fewer than d points (a stage few
-/// rollouts pass, such as hockey's puck contact early on, or GP direct's
-/// [s, θ] after the first rollouts): such a model uses [`scale_hyper`] until
-/// it has more data.
+/// the d + 2 hyper-parameters (d length-scales, σ_f, σ_n) of each output,
+/// from the data's own scales. The marginal likelihood cannot identify more
+/// hyper-parameters than it has points (a stage few rollouts pass, such as
+/// hockey's puck contact early on, or GP direct's [s, θ] after the first
+/// rollouts): fitted anyway, it finds length-scales far below the points'
+/// spacing, at which every point is its own island and the model predicts
+/// the mean everywhere else (hockey's contact stage, 3 points of 3 inputs:
+/// 3 mm across a 16 cm range). Such a model uses [`scale_hyper`] until it has
+/// more data.
 ///
 /// `start`: the hyper-parameters of an earlier fit by marginal likelihood
 /// to refit from ([`Gp::fit_from`]); `None` fits from scratch.
@@ -139,9 +151,9 @@ pub fn fit_gp(x: &Matrix, y: &Matrix, opts: &GpOptions, start: Option<&[Hyper]>)
 }
 
 /// True when [`fit_gp`] fits the hyper-parameters of inputs `x` by marginal
-/// likelihood (at least max(d, 2) points) rather than from the data's scales.
+/// likelihood (at least d + 2 points) rather than from the data's scales.
 pub fn fits_hyper(x: &Matrix) -> bool {
-    x.nrows() >= x.ncols().max(2)
+    x.nrows() >= x.ncols() + 2
 }
 
 /// Hyper-parameters from the data's own scales, for a stage with too few
@@ -258,10 +270,11 @@ impl ForwardModel {
     }
 
     /// A draw of stage `i`'s output at `input` from its predictive
-    /// distribution N(μ, σ²_f + σ²_n), every output independently.
+    /// distribution N(μ, σ²_f + σ²_e), every output independently (σ²_e:
+    /// [`Gp::excess_noise_variance`], see the module documentation).
     pub fn sample_stage(&self, i: usize, input: &Vector, rng: &mut Rng) -> Result<Vector> {
         let (mean, var) = self.predict_stage(i, input)?;
-        let noise = self.gps[i].as_ref().map(|g| g.noise_variance());
+        let noise = self.gps[i].as_ref().map(|g| g.excess_noise_variance());
         let noise = noise.unwrap_or_else(|| Vector::zeros(mean.len()));
         Ok(Vector::from_fn(mean.len(), |j, _| {
             let z: f64 = StandardNormal.sample(rng);

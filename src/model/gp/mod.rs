@@ -162,6 +162,11 @@ pub struct Gp {
     basis: Matrix,
     sparse: bool,
     outputs: Vec<Output>,
+    /// The smallest σ_n the fit could choose, in target standard deviations
+    /// ([`GpOptions::noise_floor`], at least [`hyper::SN_MIN`]); 0 in files
+    /// saved before it was kept.
+    #[serde(default)]
+    noise_floor: f64,
 }
 
 impl Gp {
@@ -333,6 +338,7 @@ impl Gp {
             basis,
             sparse,
             outputs: outputs.into_iter().collect::<Result<Vec<_>>>()?,
+            noise_floor: opts.noise_floor.max(hyper::SN_MIN),
         })
     }
 
@@ -511,6 +517,19 @@ impl Gp {
     pub fn noise_variance(&self) -> Vector {
         Vector::from_fn(self.output_dim(), |o, _| {
             self.outputs[o].theta.sn2() * self.y_scale[o].powi(2)
+        })
+    }
+
+    /// The part of σ_n² above the noise floor per output, in data units:
+    /// max(σ_n² − (floor · std y)², 0), the observation noise the data
+    /// shows beyond the little that [`GpOptions::noise_floor`] adds for
+    /// conditioning. A deterministic map (a simulated stage) fitted at the
+    /// floor has none; drawing the floor's noise at every step of a chained
+    /// prediction would add a random walk the system does not have.
+    pub fn excess_noise_variance(&self) -> Vector {
+        let floor2 = self.noise_floor * self.noise_floor;
+        Vector::from_fn(self.output_dim(), |o, _| {
+            (self.outputs[o].theta.sn2() - floor2).max(0.0) * self.y_scale[o].powi(2)
         })
     }
 

@@ -12,7 +12,7 @@ use crate::model::gp::{GpOptions, Sparse};
 use crate::rng::stream;
 use crate::task::Task;
 use rayon::prelude::*;
-use rhai::{Array, Dynamic, Map};
+use rhai::{Array, Dynamic, ImmutableString, Map};
 use std::sync::Arc;
 
 /// The GP options a script may set (on gpreps, gp_direct and t.model).
@@ -276,6 +276,27 @@ pub(super) fn register(r: &mut Registrar) {
                     m.into()
                 })
                 .collect()
+        },
+    );
+    r.func(
+        "gp",
+        "m.gp(stage) -> GP",
+        "the GP fitted to stage `stage` (its name, as m.stages() lists them), to query or inspect with g.predict, g.hyper, g.log_likelihood",
+        |tm: &mut TaskModelValue, stage: ImmutableString| -> RResult<crate::model::gp::Gp> {
+            guard(|| {
+                let names = tm.data.names();
+                let i = names.iter().position(|n| n == stage.as_str()).ok_or_else(|| {
+                    err(format!(
+                        "m.gp: the model has no stage `{stage}`; its stages are {}",
+                        names.join(", ")
+                    ))
+                })?;
+                tm.model.stage_gp(i).cloned().ok_or_else(|| {
+                    err(format!(
+                        "m.gp: no real rollout passed stage `{stage}`, so it has no GP yet"
+                    ))
+                })
+            })
         },
     );
     r.func(

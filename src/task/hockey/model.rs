@@ -5,11 +5,25 @@
 //! - `strike`: θ → the control puck's state [x, y, ẋ, ẏ] once it is out of
 //!   the stick's reach (the first recorded step after its last contact with
 //!   the stick; pushes and double hits are inside this stage).
-//! - `slide`: a puck's state → its state Δ = `SLIDE_STEP` s later, sliding
-//!   freely (as if alone on the ice).
+//! - `slide`: a puck's speed → where it is and how it moves `SLIDE_STEP` s
+//!   later, sliding freely (as if alone on the ice), in the frame of its
+//!   heading.
 //! - `contact`: the control puck's last free state before a contact,
-//!   relative to the resting target puck → both pucks' states (relative to
-//!   the target's start b) 2Δ later, when the contact is over.
+//!   relative to the resting target puck and in the control puck's heading
+//!   frame → both pucks' states (relative to the target's start b, in the
+//!   same frame) 2Δ later, when the contact is over.
+//!
+//! Why the heading frame: the field is flat, uniform and unbounded, its
+//! friction is isotropic, and the pucks do not spin, so a free slide and a
+//! contact with the resting target look the same wherever they happen and
+//! whichever way the control puck travels. In world coordinates a GP has to
+//! learn that invariance from data, and cannot: the target puck slides where
+//! few control pucks went, so its slides were extrapolated in position. In
+//! the frame [ê, n̂] of the velocity (ê = v/|v|, n̂ = ê turned by +90°) the
+//! same maps have fewer inputs — the slide depends on the speed alone, the
+//! contact on the speed and the relative position — and the change of frame
+//! is a rotation, so nothing is lost: the simulator's states are represented
+//! exactly (a sideways drift would show as a non-zero n̂ component).
 //!
 //! Known parts: contact is detected from the geometry — the free segment
 //! from one slide state to the next passes within 2r of b; a puck stops when
@@ -43,6 +57,12 @@ pub const SLIDE_STEP: f64 = 0.1;
 /// The stages of target shooting; `theta_names` name the strike's inputs.
 pub fn stages(theta_names: Vec<String>) -> Vec<StageSpec> {
     let st = |p: &str| ["x", "y", "vx", "vy"].map(|n| format!("{p}{n}")).to_vec();
+    // The heading frame's components: along ê, across n̂.
+    let fr = |p: &str| {
+        ["along", "across", "v_along", "v_across"]
+            .map(|n| format!("{p}{n}"))
+            .to_vec()
+    };
     vec![
         StageSpec {
             name: "strike".into(),
@@ -53,20 +73,67 @@ pub fn stages(theta_names: Vec<String>) -> Vec<StageSpec> {
         },
         StageSpec {
             name: "slide".into(),
-            inputs: st(""),
-            outputs: st(""),
-            doc: format!("a puck's state → its state {SLIDE_STEP} s later, sliding freely"),
+            inputs: vec!["speed".into()],
+            outputs: fr(""),
+            doc: format!(
+                "a puck's speed → its displacement and velocity {SLIDE_STEP} s later, sliding freely, along and across its heading"
+            ),
         },
         StageSpec {
             name: "contact".into(),
-            inputs: st("control."),
-            outputs: [st("control."), st("target.")].concat(),
+            inputs: vec!["control.along".into(), "control.across".into(), "control.speed".into()],
+            outputs: [fr("control."), fr("target.")].concat(),
             doc: format!(
-                "the control puck's last free state relative to the resting target puck → both pucks' states relative to the target's start {} s later",
+                "the control puck's last free position relative to the resting target puck and its speed, in its heading frame → both pucks' positions relative to the target's start and velocities {} s later, in the same frame",
                 2.0 * SLIDE_STEP
             ),
         },
     ]
+}
+
+/// The heading frame of a puck state: ê = v/|v| (the x axis for a puck at
+/// rest) and n̂ = ê turned by +90°.
+#[derive(Clone, Copy, Debug)]
+pub struct Frame {
+    e: Vector2<f64>,
+    n: Vector2<f64>,
+}
+
+impl Frame {
+    /// The frame of state `s` = [x, y, vx, vy].
+    pub fn of(s: &[f64; 4]) -> Self {
+        let v = Vector2::new(s[2], s[3]);
+        let speed = v.norm();
+        let e = if speed > 0.0 { v / speed } else { Vector2::x() };
+        Frame {
+            e,
+            n: Vector2::new(-e.y, e.x),
+        }
+    }
+
+    /// World vector → its [along, across] components.
+    pub fn local(&self, w: Vector2<f64>) -> [f64; 2] {
+        [w.dot(&self.e), w.dot(&self.n)]
+    }
+
+    /// [along, across] components → the world vector.
+    pub fn world(&self, along: f64, across: f64) -> Vector2<f64> {
+        self.e * along + self.n * across
+    }
+
+    /// A state `s` as [along, across, v_along, v_across] about `origin`.
+    pub fn local_state(&self, s: &[f64; 4], origin: Vector2<f64>) -> [f64; 4] {
+        let p = self.local(Vector2::new(s[0], s[1]) - origin);
+        let v = self.local(Vector2::new(s[2], s[3]));
+        [p[0], p[1], v[0], v[1]]
+    }
+
+    /// [along, across, v_along, v_across] about `origin` → the world state.
+    pub fn world_state(&self, f: &[f64], origin: Vector2<f64>) -> [f64; 4] {
+        let p = origin + self.world(f[0], f[1]);
+        let v = self.world(f[2], f[3]);
+        [p.x, p.y, v.x, v.y]
+    }
 }
 
 /// What the chain computed: reward terms and the stages it passed.
@@ -127,7 +194,7 @@ pub fn chain(
     let rest = scene.rest_speed;
     let max_steps = (scene.max_time / SLIDE_STEP).ceil() as usize + 1;
     let mut stages = Vec::new();
-    let mut call = |stage: usize, input: Vector, stages: &mut Vec<StageRecord>| -> Result<Vector> {
+    let mut call = |stage: usize, input: Vector| -> Result<Vector> {
         let output = ask(stage, &input)?;
         stages.push(StageRecord {
             stage: ["strike", "slide", "contact"][stage].into(),
@@ -136,38 +203,43 @@ pub fn chain(
         });
         Ok(output)
     };
-    let v4 = |s: [f64; 4]| Vector::from_row_slice(&s);
     let pos = |s: &[f64; 4]| Vector2::new(s[0], s[1]);
-    let moving = |s: &[f64; 4]| Vector2::new(s[2], s[3]).norm() >= rest;
-    let mut x = state(&call(STRIKE, theta.clone(), &mut stages)?)?;
+    let speed = |s: &[f64; 4]| Vector2::new(s[2], s[3]).norm();
+    let moving = |s: &[f64; 4]| speed(s) >= rest;
+    // One free slide of Δ from x, asked by speed and answered in x's heading frame.
+    let slide = |x: &[f64; 4], call: &mut dyn FnMut(usize, Vector) -> Result<Vector>| {
+        let out = state(&call(SLIDE, Vector::from_element(1, speed(x)))?)?;
+        state(&Vector::from_row_slice(
+            &Frame::of(x).world_state(&out, pos(x)),
+        ))
+    };
+    let mut x = state(&call(STRIKE, theta.clone())?)?;
     let mut min_d = (pos(&x) - b).norm();
     let mut after: Option<([f64; 4], [f64; 4])> = None;
     for _ in 0..max_steps {
         if !moving(&x) {
             break;
         }
-        let y = state(&call(SLIDE, v4(x), &mut stages)?)?;
+        let y = slide(&x, &mut call)?;
         let (d, hit) = segment(pos(&x), pos(&y), b, r2);
         if let Some(u) = hit {
-            let rel = v4([x[0] - b.x, x[1] - b.y, x[2], x[3]]);
-            let out = call(CONTACT, rel, &mut stages)?;
+            let frame = Frame::of(&x);
+            let rel = frame.local(pos(&x) - b);
+            let out = call(
+                CONTACT,
+                Vector::from_row_slice(&[rel[0], rel[1], speed(&x)]),
+            )?;
             if out.len() != 8 {
                 return Err(Error::numerical(
                     "hockey task model: the contact stage must give 8 numbers",
                 ));
             }
-            let c = state(&Vector::from_row_slice(&[
-                out[0] + b.x,
-                out[1] + b.y,
-                out[2],
-                out[3],
-            ]))?;
-            let t = state(&Vector::from_row_slice(&[
-                out[4] + b.x,
-                out[5] + b.y,
-                out[6],
-                out[7],
-            ]))?;
+            let c = state(&Vector::from_row_slice(
+                &frame.world_state(&out.as_slice()[..4], b),
+            ))?;
+            let t = state(&Vector::from_row_slice(
+                &frame.world_state(&out.as_slice()[4..], b),
+            ))?;
             // The contact point on the free segment, then straight to c.
             let at = pos(&x) + (pos(&y) - pos(&x)) * u;
             min_d = min_d.min((at - b).norm());
@@ -184,7 +256,7 @@ pub fn chain(
             if !moving(&c) {
                 break;
             }
-            let y = state(&call(SLIDE, v4(c), &mut stages)?)?;
+            let y = slide(&c, &mut call)?;
             min_d = min_d.min(segment(pos(&c), pos(&y), b, 0.0).0);
             c = y;
         }
@@ -192,7 +264,7 @@ pub fn chain(
             if !moving(&t) {
                 break;
             }
-            t = state(&call(SLIDE, v4(t), &mut stages)?)?;
+            t = slide(&t, &mut call)?;
         }
         d_t = (pos(&t) - b).norm();
     }
@@ -206,7 +278,8 @@ pub fn chain(
 /// The stages answered by the simulation `run` (the real rollout with both
 /// pucks): the strike from its launch state, the control puck's free slides
 /// from a simulation of that puck alone from the launch, the contact and the
-/// slides after it from `run` itself.
+/// slides after it from `run` itself. Answers come in the heading frames the
+/// chain asks in: the simulator's world states, rotated.
 pub struct Simulated<'a> {
     rig: &'a HockeyRig,
     run: &'a HockeyRun,
@@ -223,16 +296,21 @@ pub struct Simulated<'a> {
     phase: u8,
     /// Index in `run` of the contact stage's output.
     contact_at: usize,
-    /// The target's state returned by the contact stage (to know when its
-    /// slides begin).
-    target_after: Option<Vector>,
+    /// The world state of the puck the chain is at (the last one answered),
+    /// and the one before it (the contact is asked in that state's frame).
+    current: [f64; 4],
+    previous: [f64; 4],
+    /// The target's world state after the contact (its slides start there).
+    target_after: [f64; 4],
+    /// The chain's cap on slides per puck.
+    max_slides: usize,
 }
 
 impl<'a> Simulated<'a> {
     /// Answer the stages of `run`, a rollout aimed at target position `b`.
     pub fn new(rig: &'a HockeyRig, run: &'a HockeyRun, b: Vector2<f64>) -> Self {
-        let dt = rig.options().scene.dt;
-        let n = ((SLIDE_STEP / dt).round() as usize).max(1);
+        let scene = &rig.options().scene;
+        let n = ((SLIDE_STEP / scene.dt).round() as usize).max(1);
         let launch = run
             .stick_last
             .map(|t| run.times.partition_point(|&x| x <= t + 1e-12))
@@ -248,85 +326,94 @@ impl<'a> Simulated<'a> {
             k: 0,
             phase: 0,
             contact_at: 0,
-            target_after: None,
+            current: [0.0; 4],
+            previous: [0.0; 4],
+            target_after: [0.0; 4],
+            max_slides: (scene.max_time / SLIDE_STEP).ceil() as usize + 1,
         }
     }
 
-    fn at(&self, path: &[Vector2<f64>], vel: &[Vector2<f64>], i: usize, rel: bool) -> [f64; 4] {
+    fn at(path: &[Vector2<f64>], vel: &[Vector2<f64>], i: usize) -> [f64; 4] {
         let i = i.min(path.len() - 1);
-        let o = if rel { self.b } else { Vector2::zeros() };
-        [path[i].x - o.x, path[i].y - o.y, vel[i].x, vel[i].y]
+        [path[i].x, path[i].y, vel[i].x, vel[i].y]
     }
 
-    /// The answer to stage `stage` asked with `input`.
-    pub fn answer(&mut self, stage: usize, input: &Vector) -> Result<Vector> {
+    /// The next world state, to which the chain slides from `current`.
+    fn next_slide(&mut self) -> Result<[f64; 4]> {
         let r = self.run;
-        let v = |s: [f64; 4]| Vector::from_row_slice(&s);
+        let rest = self.rig.options().scene.rest_speed;
+        // The chain slides the control puck after the contact until it rests
+        // (or the cap), then the target puck from the contact's state.
+        if self.phase == 1 {
+            let v = Vector2::new(self.current[2], self.current[3]).norm();
+            if v < rest || self.k == self.max_slides {
+                self.phase = 2;
+                self.k = 0;
+                self.current = self.target_after;
+            }
+        }
+        self.k += 1;
+        Ok(match self.phase {
+            0 => {
+                if self.free.is_none() {
+                    let s = Self::at(&r.control, &r.control_vel, self.launch);
+                    self.free = Some(simulate(
+                        &self.rig.options().scene,
+                        &Vector2::new(s[0], s[1]),
+                        None,
+                        None,
+                        &Vector2::new(s[2], s[3]),
+                    )?);
+                }
+                let f = self.free.as_ref().expect("set above");
+                Self::at(&f.control, &f.control_vel, self.k * self.n)
+            }
+            1 => Self::at(
+                &r.control,
+                &r.control_vel,
+                self.contact_at + self.k * self.n,
+            ),
+            _ => Self::at(&r.target, &r.target_vel, self.contact_at + self.k * self.n),
+        })
+    }
+
+    /// The answer to stage `stage` (its input is the chain's own: the
+    /// simulation already knows where the pucks are).
+    pub fn answer(&mut self, stage: usize, _input: &Vector) -> Result<Vector> {
+        let r = self.run;
         match stage {
-            STRIKE => Ok(v(self.at(&r.control, &r.control_vel, self.launch, false))),
+            STRIKE => {
+                self.current = Self::at(&r.control, &r.control_vel, self.launch);
+                self.previous = self.current;
+                Ok(Vector::from_row_slice(&self.current))
+            }
             CONTACT => {
-                // The input is the free state j = k − 1 (the slide to j + 1 was
-                // asked already); the output is 2Δ after it.
+                // Asked in the frame of the free state j = k − 1 (the slide
+                // to j + 1 was asked already); the output is 2Δ after it.
                 let i = self.launch + (self.k + 1) * self.n;
                 self.contact_at = i;
-                let c = self.at(&r.control, &r.control_vel, i, true);
+                let c = Self::at(&r.control, &r.control_vel, i);
                 let t = if r.target.is_empty() {
-                    [0.0; 4]
+                    [self.b.x, self.b.y, 0.0, 0.0]
                 } else {
-                    self.at(&r.target, &r.target_vel, i, true)
+                    Self::at(&r.target, &r.target_vel, i)
                 };
+                let frame = Frame::of(&self.previous);
+                let out = [frame.local_state(&c, self.b), frame.local_state(&t, self.b)].concat();
                 self.phase = 1;
                 self.k = 0;
-                let out = Vector::from_row_slice(&[c, t].concat());
-                self.target_after = Some(Vector::from_row_slice(&[
-                    out[4] + self.b.x,
-                    out[5] + self.b.y,
-                    out[6],
-                    out[7],
-                ]));
-                Ok(out)
+                self.previous = c;
+                self.current = c;
+                self.target_after = t;
+                Ok(Vector::from_row_slice(&out))
             }
             _ => {
-                // The chain slides the control puck after the contact first,
-                // then the target puck, starting from the state the contact gave.
-                if self.phase == 1 && self.target_after.as_ref() == Some(input) {
-                    self.phase = 2;
-                    self.k = 0;
-                }
-                self.k += 1;
-                match self.phase {
-                    0 => {
-                        if self.free.is_none() {
-                            let s = self.at(&r.control, &r.control_vel, self.launch, false);
-                            self.free = Some(simulate(
-                                &self.rig.options().scene,
-                                &Vector2::new(s[0], s[1]),
-                                None,
-                                None,
-                                &Vector2::new(s[2], s[3]),
-                            )?);
-                        }
-                        let f = self.free.as_ref().expect("set above");
-                        Ok(v(self.at(
-                            &f.control,
-                            &f.control_vel,
-                            self.k * self.n,
-                            false,
-                        )))
-                    }
-                    1 => Ok(v(self.at(
-                        &r.control,
-                        &r.control_vel,
-                        self.contact_at + self.k * self.n,
-                        false,
-                    ))),
-                    _ => Ok(v(self.at(
-                        &r.target,
-                        &r.target_vel,
-                        self.contact_at + self.k * self.n,
-                        false,
-                    ))),
-                }
+                let y = self.next_slide()?;
+                let from = self.current;
+                let out = Frame::of(&from).local_state(&y, Vector2::new(from[0], from[1]));
+                self.previous = from;
+                self.current = y;
+                Ok(Vector::from_row_slice(&out))
             }
         }
     }
