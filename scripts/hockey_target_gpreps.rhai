@@ -14,21 +14,23 @@
 // did worse than REPS; GP direct converged fast to a poor policy.
 //
 // Measured here (full mode, release build, 2 cores, 27 min for the whole
-// script): final mean displacement error over 20 fixed contexts, 3 trials —
-// GPREPS 0.129 m after 119 interactions, GP direct 0.49 m after 119, REPS
-// 0.23 m after 10 000, CrKR 0.469 m after 10 000 (the demonstrated strike:
-// 0.474 m). The ordering is the paper's; GPREPS's error is not yet its 5 cm.
+// script, commit 4d95c4a, before the task model moved to the heading frame):
+// final mean displacement error over 20 fixed contexts, 3 trials — GPREPS
+// 0.129 m after 119 interactions, GP direct 0.49 m after 119, REPS 0.23 m
+// after 10 000, CrKR 0.469 m after 10 000 (the demonstrated strike: 0.474 m).
+// The ordering is the paper's; GPREPS's error is not yet its 5 cm.
+//
+// With the heading-frame model (commit ded8236), GPREPS alone, one trial
+// per seed with this script's settings, the same 20 contexts: seed 7 0.148 m,
+// seed 8 0.514 m, seed 9 0.027 m. The trials differ more than the models
+// do: the old model gave 0.12 m (seed 7) and 0.375 m (seed 8). The failed
+// trial overshoots (d_T up to 1.95 m for d* = 0.96 m) while its model rates
+// the policy 0.12 better than the simulator does (virtual return −0.47,
+// real −0.595): the learner moved to where its model was wrong.
 //
 // The slide stage's GP is sparse (FITC with 80 inducing points) above 300
-// points: on 20 rollouts' 588 slide steps its predicted returns equal the
-// exact GP's to 3 digits on 7 of 8 test strikes (0.002 apart on the eighth).
-// Its hyper-parameters are fitted on 300 of the slide steps (a 4-D smooth
-// map; 500 cost 5 times as much per refit), and every refit starts from the
-// previous update's (gpreps's warm_start). A full GPREPS update (500
-// virtual samples × 15 model rollouts) then takes 2.1-2.4 s in a trial's
-// first updates and 5.5 s in the bench's (benches/learn.rs): its cost grows
-// with how long the predicted pucks slide (32-71 slide steps per model
-// rollout counted in a trial's first three updates).
+// points, and its hyper-parameters are fitted on 300 of the slide steps;
+// every refit starts from the previous update's (gpreps's warm_start).
 //
 //   modpol run scripts/hockey_target_gpreps.rhai              full mode: 3 trials, 100 updates each
 //   modpol run scripts/hockey_target_gpreps.rhai -- --quick   reduced mode (used by the tests)
