@@ -260,6 +260,43 @@ fn fitting_recovers_known_lengthscales_and_flags_an_irrelevant_input() {
     assert!(ratio(h.signal_std, 1.0) < 2.0, "σf = {}", h.signal_std);
 }
 
+/// The noise a chained prediction draws is the fitted noise above the
+/// conditioning floor: none for a noise-free smooth function (whose fit sits
+/// at the floor), and σ_n² − (floor · std y)² for noisy data, which recovers
+/// the data's true noise variance. Measured on 300 points: σ_e² = 0.0113 for
+/// a true 0.01; the tolerance (20 %) is about 2.5 standard errors (8 %) of a
+/// variance estimated from 300 residuals.
+#[test]
+fn only_the_noise_above_the_floor_is_drawn() {
+    let opts = GpOptions::default();
+    let smooth = hyper(&[0.8, 1.2], 1.0, 0.0);
+    let (x, y) = draw_from_gp(300, &smooth, 3);
+    let gp = Gp::fit(&x, &col(&y), &opts).unwrap();
+    let std_y = (y.map(|v| (v - y.mean()).powi(2)).sum() / y.len() as f64).sqrt();
+    let floor2 = (opts.noise_floor * std_y).powi(2);
+    // At the floor: σ_n² is the floor's (to rounding), and nothing is drawn.
+    assert!(
+        (gp.noise_variance()[0] - floor2).abs() < 1e-9 * floor2,
+        "σ_n² = {:e}, floor² = {floor2:e}",
+        gp.noise_variance()[0]
+    );
+    assert!(gp.excess_noise_variance()[0] < 1e-9 * floor2);
+    let noisy = hyper(&[0.8, 1.2], 1.0, 0.1);
+    let (x, y) = draw_from_gp(300, &noisy, 4);
+    let gp = Gp::fit(&x, &col(&y), &opts).unwrap();
+    let std_y = (y.map(|v| (v - y.mean()).powi(2)).sum() / y.len() as f64).sqrt();
+    let floor2 = (opts.noise_floor * std_y).powi(2);
+    let e = gp.excess_noise_variance()[0];
+    assert!(
+        (e - (gp.noise_variance()[0] - floor2)).abs() < 1e-15,
+        "σ_e² = {e:e}"
+    );
+    assert!(
+        (e - 0.01).abs() < 0.2 * 0.01,
+        "σ_e² = {e}, true noise variance 0.01"
+    );
+}
+
 /// A refit from the previous fit's hyper-parameters (what GPREPS does after
 /// every rollout) ends where a fit from scratch ends, in the same basin, and
 /// a refit from the optimum of the same data stays there. Wrong-sized start
