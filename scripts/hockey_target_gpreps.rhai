@@ -26,7 +26,11 @@
 // do: the old model gave 0.12 m (seed 7) and 0.375 m (seed 8). The failed
 // trial overshoots (d_T up to 1.95 m for d* = 0.96 m) while its model rates
 // the policy 0.12 better than the simulator does (virtual return −0.47,
-// real −0.595): the learner moved to where its model was wrong.
+// real −0.595): the learner moved to where its model was wrong. With
+// ε = 0.5 the same three seeds give 0.052, 0.107 and 0.059 m (mean 0.073 m
+// against 0.230 m at ε = 1; the policy entropy ends at −70 instead of −100),
+// so GPREPS runs here with ε = 0.5. No full-mode run of the whole script
+// has been made with it yet.
 //
 // The slide stage's GP is sparse (FITC with 80 inducing points) above 300
 // points, and its hyper-parameters are fitted on 300 of the slide steps;
@@ -54,7 +58,7 @@ let start = task.initial_policy(#{ std: 0.05 });
 let gp = #{ sparse_above: 300, inducing: 80, hyper_subset: 300 };
 
 let learners = [
-    ["GPREPS", gpreps(#{ initial_rollouts: initial, virtual_samples: virtual_samples, model_rollouts: model_rollouts,
+    ["GPREPS", gpreps(#{ epsilon: 0.5, initial_rollouts: initial, virtual_samples: virtual_samples, model_rollouts: model_rollouts,
                           sparse_above: gp.sparse_above, inducing: gp.inducing, hyper_subset: gp.hyper_subset }), 0],
     ["GP direct", gp_direct(#{ initial_rollouts: initial, virtual_samples: virtual_samples,
                                 sparse_above: gp.sparse_above, inducing: gp.inducing }), 0],
