@@ -1042,22 +1042,12 @@ fn slides_and_contacts_look_the_same_in_the_heading_frame() {
         let origin = b.unwrap_or(start);
         let k = (2.0 / scene.dt) as usize;
         let mut rows = Vec::new();
+        let at =
+            |p: &[Vector2<f64>], v: &[Vector2<f64>], i: usize| [p[i].x, p[i].y, v[i].x, v[i].y];
         for i in (0..k.min(run.control.len())).step_by(10) {
-            let c = [
-                run.control[i].x,
-                run.control[i].y,
-                run.control_vel[i].x,
-                run.control_vel[i].y,
-            ];
-            rows.push(f.local_state(&c, origin));
+            rows.push(f.local_state(&at(&run.control, &run.control_vel, i), origin));
             if b.is_some() {
-                let t = [
-                    run.target[i].x,
-                    run.target[i].y,
-                    run.target_vel[i].x,
-                    run.target_vel[i].y,
-                ];
-                rows.push(f.local_state(&t, origin));
+                rows.push(f.local_state(&at(&run.target, &run.target_vel, i), origin));
             }
         }
         (rows, run.puck_hit.is_some())

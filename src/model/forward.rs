@@ -12,9 +12,9 @@
 //! that floor is a numerical device, not noise of the system. A simulated
 //! stage is deterministic, and its fit sits at the floor; drawing the floor
 //! at every step would make a predicted slide a random walk. On hockey the
-//! slide's speed output has a floor of 5 mm/s per 0.1 s step, which over a
-//! 4 s slide spread the predicted target-puck displacement d_T by several
-//! cm — as much as the precision the learner aims at.
+//! slide's speed output has a floor of 5 mm/s per 0.1 s step; drawing it
+//! spread the predicted reward of a learned policy's strikes by 1.8–8.5 cm
+//! (0.7–2.3 cm without it) — as much as the precision the learner aims at.
 
 use super::gp::{Gp, GpOptions, Hyper};
 use crate::error::{Error, Result};

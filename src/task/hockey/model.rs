@@ -172,11 +172,11 @@ fn segment(p: Vector2<f64>, q: Vector2<f64>, b: Vector2<f64>, r: f64) -> (f64, O
     (dist, Some(enter))
 }
 
-fn state(v: &Vector) -> Result<[f64; 4]> {
+/// The first four numbers of `v` as a finite puck state.
+fn state(v: &[f64]) -> Result<[f64; 4]> {
     if v.len() < 4 || v.iter().take(4).any(|x| !x.is_finite()) {
         return Err(Error::numerical(format!(
-            "hockey task model: a stage gave {:?}, expected a finite puck state [x, y, vx, vy]",
-            v.as_slice()
+            "hockey task model: a stage gave {v:?}, expected a finite puck state [x, y, vx, vy]"
         )));
     }
     Ok([v[0], v[1], v[2], v[3]])
@@ -208,12 +208,10 @@ pub fn chain(
     let moving = |s: &[f64; 4]| speed(s) >= rest;
     // One free slide of Δ from x, asked by speed and answered in x's heading frame.
     let slide = |x: &[f64; 4], call: &mut dyn FnMut(usize, Vector) -> Result<Vector>| {
-        let out = state(&call(SLIDE, Vector::from_element(1, speed(x)))?)?;
-        state(&Vector::from_row_slice(
-            &Frame::of(x).world_state(&out, pos(x)),
-        ))
+        let out = state(call(SLIDE, Vector::from_element(1, speed(x)))?.as_slice())?;
+        state(&Frame::of(x).world_state(&out, pos(x)))
     };
-    let mut x = state(&call(STRIKE, theta.clone())?)?;
+    let mut x = state(call(STRIKE, theta.clone())?.as_slice())?;
     let mut min_d = (pos(&x) - b).norm();
     let mut after: Option<([f64; 4], [f64; 4])> = None;
     for _ in 0..max_steps {
@@ -234,12 +232,8 @@ pub fn chain(
                     "hockey task model: the contact stage must give 8 numbers",
                 ));
             }
-            let c = state(&Vector::from_row_slice(
-                &frame.world_state(&out.as_slice()[..4], b),
-            ))?;
-            let t = state(&Vector::from_row_slice(
-                &frame.world_state(&out.as_slice()[4..], b),
-            ))?;
+            let c = state(&frame.world_state(&out.as_slice()[..4], b))?;
+            let t = state(&frame.world_state(&out.as_slice()[4..], b))?;
             // The contact point on the free segment, then straight to c.
             let at = pos(&x) + (pos(&y) - pos(&x)) * u;
             min_d = min_d.min((at - b).norm());
