@@ -598,6 +598,7 @@ pub fn valid_args(func: &str, param: &str) -> &'static [&'static str] {
         "rows" | "cols" => &["2", "3"],
         "array" => &["[1.0, 2.0, 3.0]"],
         "name" => &["\"linear\""],
+        "stage" => &["\"plant\""],
         "centres" => &["[[0.0, 0.0], [1.0, 1.0]]"],
         "width" => &["0.1"],
         "context_dim" | "dim" => &["2"],
