@@ -246,7 +246,7 @@ fn gpreps_update(c: &mut Criterion) {
 }
 
 /// A later GPREPS update on hockey as scripts/hockey_target_gpreps.rhai runs
-/// it (slide GP sparse above 300 points with 80 inducing, hyper-parameters
+/// it (slide GP sparse above 300 points with 30 inducing, hyper-parameters
 /// on 300 of them, M = 500, L = 15): after a first update on 20 rollouts,
 /// one more rollout, the warm refit of the stage GPs, 7500 model rollouts
 /// and REPS.
@@ -258,7 +258,7 @@ fn hockey_gpreps_refit(c: &mut Criterion, hockey: &dyn Task, p: &LinearGaussian)
         model_rollouts: 15,
         gp: GpOptions {
             sparse_above: 300,
-            inducing: 80,
+            inducing: 30,
             hyper_subset: 300,
             ..GpOptions::default()
         },

@@ -260,8 +260,11 @@ fn scripts_learn_with_gpreps_and_query_a_task_model() {
             let pr = m.predict([0.3], [0.1, -0.3], #{ samples: 50, seed: 1 });
             let sim = t.reward([0.3], [0.1, -0.3]);
             let g = m.gp(m.stages()[0].name);
+            // The plant does not declare linear physics; `mean` overrides.
+            let ml = t.model(#{ contexts: ss, params: ths, seed: 1, mean: "linear" });
             [run.curve.x, d.curve.x, m.rollouts(), m.stages()[0].points, pr.reward, sim, pr.reward_std,
-             g.hyper()[0].lengthscales.len(), m.stages()[0].inputs.len(), g.log_likelihood()]
+             g.hyper()[0].lengthscales.len(), m.stages()[0].inputs.len(), g.log_likelihood(),
+             m.stages()[0].linear, `${g}`, `${ml.gp("plant")}`]
             "#,
         )
         .unwrap();
@@ -287,6 +290,10 @@ fn scripts_learn_with_gpreps_and_query_a_task_model() {
     // by marginal likelihood (40 points ≥ d + 2).
     assert_eq!(a[7].as_int().unwrap(), a[8].as_int().unwrap());
     assert!(a[9].as_float().unwrap().is_finite());
+    assert!(!a[10].as_bool().unwrap());
+    let shown = |i: usize| a[i].clone().into_string().unwrap();
+    assert!(!shown(11).contains("linear mean"), "{}", shown(11));
+    assert!(shown(12).ends_with(", linear mean)"), "{}", shown(12));
     assert!(
         (pred - sim).abs() < 0.05 * sim.abs().max(0.1),
         "model {pred}, simulator {sim}"
@@ -295,6 +302,10 @@ fn scripts_learn_with_gpreps_and_query_a_task_model() {
     for (src, want) in [
         ("gpreps(#{ virtual_samples: 0 })", "virtual_samples must lie in"),
         ("gpreps(#{ virtual: 10 })", "virtual"),
+        (
+            "gpreps(#{ mean: \"quadratic\" })",
+            "gpreps: option `mean` must be one of \"stages\", \"constant\", \"linear\", got \"quadratic\"",
+        ),
         (
             "let t = task(#{ param_dim: 2, reward: |s, th| 0.0 }); t.model(#{ params: [[0.0, 0.0]] })",
             "has no task model",

@@ -1078,3 +1078,61 @@ fn slides_and_contacts_look_the_same_in_the_heading_frame() {
         );
     }
 }
+
+/// The slide and contact stages declare linear physics, so their GPs have a
+/// linear prior mean: a slide faster than any the real rollouts recorded is
+/// predicted along the line v' = v − μgΔ, where a constant-mean GP falls back
+/// towards the data's mean. Checked against the simulator's own free slide
+/// at 1.6 times the fastest recorded speed (largest error over the four
+/// outputs, in m and m/s).
+#[test]
+fn a_slide_faster_than_the_data_follows_the_line() {
+    use modpol::model::forward::{ForwardModel, StageDataset};
+    use modpol::model::gp::{GpOptions, Mean};
+    use modpol::task::hockey::model::{SLIDE, SLIDE_STEP};
+    let hockey = HockeyTarget::new(Default::default()).unwrap();
+    let model = hockey.model().unwrap();
+    assert!(model.stages()[SLIDE].linear);
+    let p = hockey.initial_policy(&[0.05]).unwrap();
+    let batch = modpol::experiment::runner::sample_batch(&hockey, &p, 8, 11).unwrap();
+    let mut data = StageDataset::for_model(model);
+    for o in &batch.outcomes {
+        data.add_rollout(&o.stages).unwrap();
+    }
+    let fastest = data
+        .stage(SLIDE)
+        .inputs
+        .iter()
+        .map(|v| v[0])
+        .fold(0.0, f64::max);
+    let v = 1.6 * fastest;
+    let scene = HockeyScene::default();
+    let run = simulate(&scene, &Vector2::zeros(), None, None, &Vector2::new(v, 0.0)).unwrap();
+    let k = (SLIDE_STEP / scene.dt).round() as usize;
+    let truth = [
+        run.control[k].x,
+        run.control[k].y,
+        run.control_vel[k].x,
+        run.control_vel[k].y,
+    ];
+    let error = |opts: &GpOptions| {
+        let fm = ForwardModel::fit(&data, opts).unwrap();
+        let (mean, _) = fm
+            .predict_stage(SLIDE, &Vector::from_element(1, v))
+            .unwrap();
+        (0..4)
+            .map(|j| (mean[j] - truth[j]).abs())
+            .fold(0.0, f64::max)
+    };
+    let linear = error(&GpOptions::default());
+    let constant = error(&GpOptions {
+        mean: Some(Mean::Constant),
+        ..GpOptions::default()
+    });
+    eprintln!("fastest recorded {fastest:.3} m/s, asked {v:.3}: error linear {linear:e}, constant {constant:e}");
+    // Measured: 3.1e-3 (the line is fitted through the slides that end
+    // at rest too, whose kink at v = μgΔ tilts it a little) against 2.0
+    // for the constant mean, which predicts a speed near the data's mean.
+    assert!(linear < 5e-3, "linear mean: {linear:e}");
+    assert!(constant > 0.5, "constant mean: {constant:e}");
+}

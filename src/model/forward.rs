@@ -16,7 +16,7 @@
 //! spread the predicted reward of a learned policy's strikes by 1.8–8.5 cm
 //! (0.7–2.3 cm without it) — as much as the precision the learner aims at.
 
-use super::gp::{Gp, GpOptions, Hyper};
+use super::gp::{Gp, GpOptions, Hyper, Mean};
 use crate::error::{Error, Result};
 use crate::math::{Matrix, Vector};
 use crate::rng::Rng;
@@ -150,6 +150,20 @@ pub fn fit_gp(x: &Matrix, y: &Matrix, opts: &GpOptions, start: Option<&[Hyper]>)
     }
 }
 
+/// The GP options of one stage: `opts` with the prior mean the stage
+/// declares ([`StageSpec::linear`]), unless `opts` sets one for every stage.
+pub fn stage_options(spec: &StageSpec, opts: &GpOptions) -> GpOptions {
+    let declared = if spec.linear {
+        Mean::Linear
+    } else {
+        Mean::Constant
+    };
+    GpOptions {
+        mean: Some(opts.mean.unwrap_or(declared)),
+        ..opts.clone()
+    }
+}
+
 /// True when [`fit_gp`] fits the hyper-parameters of inputs `x` by marginal
 /// likelihood (at least d + 2 points) rather than from the data's scales.
 pub fn fits_hyper(x: &Matrix) -> bool {
@@ -235,7 +249,8 @@ impl ForwardModel {
             let x = rows(&d.inputs, spec.inputs.len());
             let y = rows(&d.outputs, spec.outputs.len());
             let from = start.get(i).and_then(|h| h.as_deref());
-            let gp = fit_gp(&x, &y, opts, from)
+            let opts = stage_options(spec, opts);
+            let gp = fit_gp(&x, &y, &opts, from)
                 .map_err(|e| Error::invalid(format!("the model of stage `{}`: {e}", spec.name)))?;
             gps.push(Some(gp));
             fitted.push(fits_hyper(&x));

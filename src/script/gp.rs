@@ -10,7 +10,7 @@
 
 use super::core::{err, guard, num, type_name, Opts, RResult, Registrar, ScriptEnv};
 use crate::math::{Matrix, Vector};
-use crate::model::gp::{Gp, GpOptions, Hyper, Sparse};
+use crate::model::gp::{Gp, GpOptions, Hyper, Mean, Sparse};
 use rhai::{Array, Dynamic, Map};
 
 const FIT_KEYS: &[&str] = &[
@@ -25,6 +25,7 @@ const FIT_KEYS: &[&str] = &[
     "seed",
     "hyper",
     "start",
+    "mean",
 ];
 
 /// Numbers (an array or a Vector) as a column: n points of one input, or
@@ -108,6 +109,15 @@ fn fit(env: &ScriptEnv, x: &Dynamic, y: &Dynamic, m: &Map) -> RResult<Gp> {
         seed: env.seed_from(&o, "seed")?,
         noise_floor: o.f64("noise_floor", d.noise_floor)?,
         sparse,
+        mean: Some(
+            match o
+                .choice("mean", &["constant", "linear"], "constant")?
+                .as_str()
+            {
+                "linear" => Mean::Linear,
+                _ => Mean::Constant,
+            },
+        ),
     };
     // Restarts and iterations multiply the cost: refuse absurd counts
     // before spending minutes on them.
@@ -229,8 +239,8 @@ pub(super) fn register(r: &mut Registrar) {
     let env = r.env();
     r.func(
         "gp_fit",
-        "gp_fit(inputs, targets, #{ kernel, sparse, inducing, sparse_above, restarts, hyper_subset, max_iterations, noise_floor, seed, hyper, start }) -> GP",
-        "GP regression, one GP per target column: inputs a Matrix or array of rows (numbers: one input), targets a Vector/array (one output) or Matrix/array of rows; kernel \"ard_se\" (σ_f² exp(−½ Σ (x_d − x'_d)²/ℓ_d²), the only one); hyper-parameters by marginal likelihood (L-BFGS from the data-driven start and restarts (1) random ones, each for 10 iterations, the best continued to max_iterations (50); σ_n ≥ noise_floor (1e-2) × the target's std, on a seeded subset of hyper_subset (500) points), or fixed by hyper: #{ lengthscales, signal_std, noise_std } (an array of them for several outputs); start: hyper-parameters of the same form (e.g. an earlier fit's g.hyper()) to refit from, one L-BFGS run from there instead of the starts and restarts; sparse true | false | \"auto\" (FITC above sparse_above = 1000 points with inducing = 200 farthest-point inducing inputs)",
+        "gp_fit(inputs, targets, #{ kernel, sparse, inducing, sparse_above, restarts, hyper_subset, max_iterations, noise_floor, seed, hyper, start, mean }) -> GP",
+        "GP regression, one GP per target column: inputs a Matrix or array of rows (numbers: one input), targets a Vector/array (one output) or Matrix/array of rows; kernel \"ard_se\" (σ_f² exp(−½ Σ (x_d − x'_d)²/ℓ_d²), the only one); hyper-parameters by marginal likelihood (L-BFGS from the data-driven start and restarts (1) random ones, each for 10 iterations, the best continued to max_iterations (50); σ_n ≥ noise_floor (1e-2) × the target's std, on a seeded subset of hyper_subset (500) points), or fixed by hyper: #{ lengthscales, signal_std, noise_std } (an array of them for several outputs); start: hyper-parameters of the same form (e.g. an earlier fit's g.hyper()) to refit from, one L-BFGS run from there instead of the starts and restarts; sparse true | false | \"auto\" (FITC above sparse_above = 1000 points with inducing = 200 farthest-point inducing inputs); mean \"constant\" (the targets' mean) | \"linear\" (a least-squares line [1, x]ᵀβ, the GP on its residual, so that predictions beyond the data follow the line; from 2(d + 1) points, below that constant; hyper() then describes the residual's GP)",
         move |x: Dynamic, y: Dynamic, m: Map| -> RResult<Gp> { guard(|| fit(&env, &x, &y, &m)) },
     );
     let env = r.env();
@@ -291,12 +301,17 @@ pub(super) fn register(r: &mut Registrar) {
         "how a GP prints",
         |g: &mut Gp| {
             format!(
-                "GP({} points, {} inputs → {} output{}, {})",
+                "GP({} points, {} inputs → {} output{}, {}{})",
                 g.len(),
                 g.input_dim(),
                 g.output_dim(),
                 if g.output_dim() == 1 { "" } else { "s" },
-                if g.is_sparse() { "FITC" } else { "exact" }
+                if g.is_sparse() { "FITC" } else { "exact" },
+                if g.mean() == Mean::Linear {
+                    ", linear mean"
+                } else {
+                    ""
+                }
             )
         },
         |g: &mut Gp| format!("GP({} points)", g.len()),

@@ -446,6 +446,8 @@ impl TaskModel for Benchmark {
             inputs: self.param_names(),
             outputs: (0..self.param_dim).map(|j| format!("y[{j}]")).collect(),
             doc: "θ → the plant's output y = f(θ)".into(),
+            // θ + a sin θ bends by up to half its slope: left to the GP.
+            linear: false,
         }]
     }
 

@@ -59,6 +59,14 @@ pub struct StageSpec {
     pub outputs: Vec<String>,
     /// What the stage models, for `modpol doc` and scripts.
     pub doc: String,
+    /// The outputs are close to linear in the inputs (the physics says so:
+    /// a free slide's velocity falls by μ g Δt per step, a contact's
+    /// momentum transfer scales with the incoming speed). A forward model
+    /// then gives the stage's GP a linear prior mean
+    /// ([`crate::model::gp::Mean::Linear`]), so that it extrapolates along
+    /// the line instead of back to the data's mean.
+    #[serde(default)]
+    pub linear: bool,
 }
 
 /// The predictor a [`TaskModel`] calls for each learnable stage: given the

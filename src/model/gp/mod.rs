@@ -27,6 +27,7 @@ mod exact;
 mod fitc;
 mod hyper;
 mod kernel;
+mod mean;
 mod posterior;
 mod sample;
 
@@ -35,6 +36,7 @@ use self::data::{
     standardised_theta, standardiser,
 };
 use self::kernel::Theta;
+pub use self::mean::{linear_needs, Mean};
 use self::posterior::Posterior;
 use crate::error::{Error, Result};
 use crate::math::{Matrix, Vector};
@@ -88,6 +90,11 @@ pub struct GpOptions {
     pub noise_floor: f64,
     /// Exact or sparse (default [`Sparse::Auto`]).
     pub sparse: Sparse,
+    /// The prior mean. `None` (the default) is [`Mean::Constant`] for a
+    /// single GP; a forward model then uses what each stage declares
+    /// ([`crate::task::StageSpec::linear`]), and `Some` overrides every stage.
+    #[serde(default)]
+    pub mean: Option<Mean>,
 }
 
 impl Default for GpOptions {
@@ -101,6 +108,7 @@ impl Default for GpOptions {
             seed: 0,
             noise_floor: 1e-2,
             sparse: Sparse::Auto,
+            mean: None,
         }
     }
 }
@@ -139,6 +147,32 @@ pub struct Hyper {
     pub noise_std: f64,
 }
 
+/// How data units map to the standardised ones a GP works in, and the
+/// linear mean's β there (see [`Gp`]'s fields).
+struct Scales {
+    x_mean: Vector,
+    x_scale: Vector,
+    y_mean: Vector,
+    y_scale: Vector,
+    linear: Option<Matrix>,
+}
+
+/// The targets the GP models and the linear mean's β: with
+/// [`Mean::Linear`] and enough points, the residuals about the
+/// least-squares line; otherwise `y` itself (the constant mean).
+fn prior_mean(x: &Matrix, y: Matrix, opts: &GpOptions) -> (Matrix, Option<Matrix>) {
+    if opts.mean != Some(Mean::Linear) {
+        return (y, None);
+    }
+    match mean::fit_linear(x, &y) {
+        Some(beta) => {
+            let r = &y - mean::at_rows(&beta, x);
+            (r, Some(beta))
+        }
+        None => (y, None),
+    }
+}
+
 /// One output's fitted model: θ in standardised units and its posterior.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 struct Output {
@@ -167,6 +201,11 @@ pub struct Gp {
     /// saved before it was kept.
     #[serde(default)]
     noise_floor: f64,
+    /// β of a linear prior mean ((d + 1) × p, standardised units; see
+    /// `mean.rs`): every output's GP models y − [1, x]ᵀβ. `None`: the
+    /// constant mean (and every GP saved before there was a choice).
+    #[serde(default)]
+    linear: Option<Matrix>,
 }
 
 impl Gp {
@@ -220,7 +259,7 @@ impl Gp {
             ),
         };
         let x = apply(inputs, &x_mean, &x_scale);
-        let y = apply(targets, &y_mean, &y_scale);
+        let (y, linear) = prior_mean(&x, apply(targets, &y_mean, &y_scale), opts);
         // The subset the hyper-parameters are fitted on: the same for every
         // output, in the data's order (see `hyper_subset_rows`).
         let (xh, yh) = if n > opts.hyper_subset {
@@ -249,7 +288,14 @@ impl Gp {
             })
             .collect();
         let thetas = thetas.into_iter().collect::<Result<Vec<_>>>()?;
-        Self::build(x, y, x_mean, x_scale, y_mean, y_scale, thetas, opts)
+        let scales = Scales {
+            x_mean,
+            x_scale,
+            y_mean,
+            y_scale,
+            linear,
+        };
+        Self::build(x, y, scales, thetas, opts)
     }
 
     /// A GP with the given hyper-parameters (one [`Hyper`] per output, in
@@ -289,21 +335,33 @@ impl Gp {
             thetas.push(theta);
         }
         let x = apply(inputs, &x_mean, &x_scale);
-        let y = apply(targets, &y_mean, &y_scale);
-        Self::build(x, y, x_mean, x_scale, y_mean, y_scale, thetas, opts)
+        let (y, linear) = prior_mean(&x, apply(targets, &y_mean, &y_scale), opts);
+        let scales = Scales {
+            x_mean,
+            x_scale,
+            y_mean,
+            y_scale,
+            linear,
+        };
+        Self::build(x, y, scales, thetas, opts)
     }
 
-    #[allow(clippy::too_many_arguments)]
+    /// The GP on standardised inputs `x` and targets `y` (residuals about
+    /// the linear mean, if there is one).
     fn build(
         x: Matrix,
         y: Matrix,
-        x_mean: Vector,
-        x_scale: Vector,
-        y_mean: Vector,
-        y_scale: Vector,
+        scales: Scales,
         thetas: Vec<Theta>,
         opts: &GpOptions,
     ) -> Result<Gp> {
+        let Scales {
+            x_mean,
+            x_scale,
+            y_mean,
+            y_scale,
+            linear,
+        } = scales;
         let n = x.nrows();
         let sparse = match opts.sparse {
             Sparse::Auto => n > opts.sparse_above,
@@ -339,6 +397,7 @@ impl Gp {
             sparse,
             outputs: outputs.into_iter().collect::<Result<Vec<_>>>()?,
             noise_floor: opts.noise_floor.max(hyper::SN_MIN),
+            linear,
         })
     }
 
@@ -416,6 +475,10 @@ impl Gp {
         let nb = self.basis.nrows();
         let ok = self.x_scale.len() == d
             && self.y_scale.len() == p
+            && self
+                .linear
+                .as_ref()
+                .is_none_or(|b| mean::consistent(b, d, p))
             && self.outputs.len() == p
             && self.basis.ncols() == d
             && self
@@ -467,9 +530,13 @@ impl Gp {
             .par_iter()
             .map(|o| o.post.predict(&self.basis, &q, &o.theta))
             .collect();
+        let line = self.linear.as_ref().map(|b| mean::at_rows(b, &q));
         let mut mean = Matrix::zeros(nq, p);
         let mut var = Matrix::zeros(nq, p);
-        for (o, (m, v)) in parts.into_iter().enumerate() {
+        for (o, (mut m, v)) in parts.into_iter().enumerate() {
+            if let Some(l) = &line {
+                m += l.column(o);
+            }
             let (mu, s) = (self.y_mean[o], self.y_scale[o]);
             mean.set_column(o, &m.map(|v| mu + s * v));
             var.set_column(o, &v.map(|v| s * s * v));
@@ -504,7 +571,10 @@ impl Gp {
         let mut mean = Vector::zeros(p);
         let mut var = Vector::zeros(p);
         for (o, out) in self.outputs.iter().enumerate() {
-            let (m, v) = out.post.predict_point(&self.basis, &q, &out.theta);
+            let (mut m, v) = out.post.predict_point(&self.basis, &q, &out.theta);
+            if let Some(b) = &self.linear {
+                m += mean::at_point(b, &q, o);
+            }
             let s = self.y_scale[o];
             mean[o] = self.y_mean[o] + s * m;
             var[o] = s * s * v;
@@ -534,7 +604,8 @@ impl Gp {
     }
 
     /// log p(y | X, θ), summed over outputs, of the targets in data units:
-    /// the exact marginal likelihood, or FITC's approximation to it.
+    /// the exact marginal likelihood, or FITC's approximation to it. With a
+    /// linear mean, of the residuals about it (β fixed, not integrated out).
     pub fn log_likelihood(&self) -> f64 {
         let n = self.n as f64;
         self.outputs
@@ -542,6 +613,27 @@ impl Gp {
             .zip(self.y_scale.iter())
             .map(|(o, s)| -o.nll - n * s.ln())
             .sum()
+    }
+
+    /// The prior mean the GP was built with (a linear fit asked for on too
+    /// few points is [`Mean::Constant`]).
+    pub fn mean(&self) -> Mean {
+        if self.linear.is_some() {
+            Mean::Linear
+        } else {
+            Mean::Constant
+        }
+    }
+
+    /// The linear mean's slopes ∂m/∂x_t in data units, one vector of d per
+    /// output; `None` for the constant mean.
+    pub fn mean_slopes(&self) -> Option<Vec<Vector>> {
+        let b = self.linear.as_ref()?;
+        Some(
+            (0..self.output_dim())
+                .map(|o| mean::slopes(b, o, &self.x_scale, self.y_scale[o]))
+                .collect(),
+        )
     }
 
     /// The hyper-parameters of every output, in data units.

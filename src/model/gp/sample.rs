@@ -37,8 +37,12 @@ impl Gp {
             &[nq, nq, 2],
             8,
         )?;
+        let line = self.linear.as_ref().map(|b| super::mean::at_rows(b, &q));
         for (o, output) in self.outputs.iter().enumerate() {
-            let (mean, cov) = output.post.joint(&self.basis, &q, &output.theta);
+            let (mut mean, cov) = output.post.joint(&self.basis, &q, &output.theta);
+            if let Some(l) = &line {
+                mean += l.column(o);
+            }
             let (l, _) = factor_with_jitter(
                 &cov,
                 output.theta.sf2(),

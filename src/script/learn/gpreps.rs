@@ -8,7 +8,7 @@ use super::{features_arg, ml_opts, LearnerValue};
 use crate::learn::gpreps::{Gpreps, GprepsOptions, ModelKind};
 use crate::math::Vector;
 use crate::model::forward::{ForwardModel, StageDataset};
-use crate::model::gp::{GpOptions, Sparse};
+use crate::model::gp::{GpOptions, Mean, Sparse};
 use crate::rng::stream;
 use crate::task::Task;
 use rayon::prelude::*;
@@ -16,12 +16,13 @@ use rhai::{Array, Dynamic, ImmutableString, Map};
 use std::sync::Arc;
 
 /// The GP options a script may set (on gpreps, gp_direct and t.model).
-const GP_KEYS: [&str; 5] = [
+const GP_KEYS: [&str; 6] = [
     "restarts",
     "sparse",
     "sparse_above",
     "inducing",
     "hyper_subset",
+    "mean",
 ];
 
 fn gp_options(o: &Opts, seed: u64) -> RResult<GpOptions> {
@@ -51,6 +52,14 @@ fn gp_options(o: &Opts, seed: u64) -> RResult<GpOptions> {
         hyper_subset: o.usize("hyper_subset", d.hyper_subset)?,
         sparse,
         seed,
+        mean: match o
+            .choice("mean", &["stages", "constant", "linear"], "stages")?
+            .as_str()
+        {
+            "linear" => Some(Mean::Linear),
+            "constant" => Some(Mean::Constant),
+            _ => None,
+        },
         ..d
     })
 }
@@ -211,8 +220,8 @@ fn predict(tm: &TaskModelValue, s: &Dynamic, th: &Dynamic, m: &Map) -> RResult<M
 pub(super) fn register(r: &mut Registrar) {
     r.func(
         "gpreps",
-        "gpreps(#{ epsilon, features, initial_rollouts, rollouts_per_iteration, virtual_samples, model_rollouts, restarts, sparse, sparse_above, inducing, hyper_subset, warm_start, ridge, min_eig, shrink }) -> Learner",
-        "GPREPS (Kupcsik et al.): GP forward models of the task model's stages from all real rollouts (initial_rollouts 20 before the first update, then rollouts_per_iteration 1; giving learn an `episodes` is an error), virtual_samples 500 pairs (s, θ) from μ(s) and the policy, each scored by the mean reward of model_rollouts 15 rollouts sampled through the models, REPS with KL bound epsilon (1) on them; GPs sparse (FITC) above sparse_above 1000 points; after the first update each GP is refitted from the previous update's hyper-parameters (warm_start true) rather than from scratch; the curve's x counts real rollouts",
+        "gpreps(#{ epsilon, features, initial_rollouts, rollouts_per_iteration, virtual_samples, model_rollouts, restarts, sparse, sparse_above, inducing, hyper_subset, mean, warm_start, ridge, min_eig, shrink }) -> Learner",
+        "GPREPS (Kupcsik et al.): GP forward models of the task model's stages from all real rollouts (initial_rollouts 20 before the first update, then rollouts_per_iteration 1; giving learn an `episodes` is an error), virtual_samples 500 pairs (s, θ) from μ(s) and the policy, each scored by the mean reward of model_rollouts 15 rollouts sampled through the models, REPS with KL bound epsilon (1) on them; GPs sparse (FITC) above sparse_above 1000 points; after the first update each GP is refitted from the previous update's hyper-parameters (warm_start true) rather than from scratch; mean \"stages\" (each stage's GP with the prior mean its task declares: linear for hockey's slide and contact, whose physics is linear in the incoming speed, constant otherwise) | \"constant\" | \"linear\" (every stage); the curve's x counts real rollouts",
         |m: Map| -> RResult<LearnerValue> { guard(|| make_gpreps(&m, ModelKind::Stages)) },
     );
     r.func(
@@ -223,8 +232,8 @@ pub(super) fn register(r: &mut Registrar) {
     );
     r.func(
         "gp_direct",
-        "gp_direct(#{ epsilon, features, initial_rollouts, rollouts_per_iteration, virtual_samples, restarts, sparse, sparse_above, inducing, hyper_subset, ridge, min_eig, shrink }) -> Learner",
-        "the \"GP direct\" baseline: GPREPS's loop with one GP from [s, θ] straight to the return (its predictive mean scores the virtual samples); works on any task",
+        "gp_direct(#{ epsilon, features, initial_rollouts, rollouts_per_iteration, virtual_samples, restarts, sparse, sparse_above, inducing, hyper_subset, mean, ridge, min_eig, shrink }) -> Learner",
+        "the \"GP direct\" baseline: GPREPS's loop with one GP from [s, θ] straight to the return (its predictive mean scores the virtual samples); works on any task; mean \"constant\" (\"stages\", the default, is constant here) or \"linear\" in [s, θ]",
         |m: Map| -> RResult<LearnerValue> { guard(|| make_gpreps(&m, ModelKind::Direct)) },
     );
     r.func(
@@ -237,8 +246,8 @@ pub(super) fn register(r: &mut Registrar) {
     let env = r.env();
     r.func(
         "model",
-        "t.model(#{ contexts, params, seed, restarts, sparse, sparse_above, inducing, hyper_subset }) -> TaskModel",
-        "the task's forward model (GPREPS's): the simulator runs each real (s, θ) (contexts and params: one row each), and a GP is fitted to every stage the rollouts passed",
+        "t.model(#{ contexts, params, seed, restarts, sparse, sparse_above, inducing, hyper_subset, mean }) -> TaskModel",
+        "the task's forward model (GPREPS's): the simulator runs each real (s, θ) (contexts and params: one row each), and a GP is fitted to every stage the rollouts passed; mean \"stages\" | \"constant\" | \"linear\" as in gpreps",
         move |t: Dynamic, m: Map| -> RResult<TaskModelValue> { guard(|| fit_model(&env, &t, &m)) },
     );
     r.func(
@@ -260,7 +269,7 @@ pub(super) fn register(r: &mut Registrar) {
     r.func(
         "stages",
         "m.stages() -> array",
-        "the model's stages: #{ name, inputs, outputs, points } each (points: the real passes it was fitted to)",
+        "the model's stages: #{ name, inputs, outputs, points, linear } each (points: the real passes it was fitted to; linear: the stage declares near-linear physics, so its GP has a linear prior mean unless the model's `mean` option says otherwise)",
         |tm: &mut TaskModelValue| -> Array {
             tm.data
                 .specs()
@@ -273,6 +282,7 @@ pub(super) fn register(r: &mut Registrar) {
                     m.insert("inputs".into(), names(&s.inputs).into());
                     m.insert("outputs".into(), names(&s.outputs).into());
                     m.insert("points".into(), Dynamic::from_int(n as i64));
+                    m.insert("linear".into(), Dynamic::from_bool(s.linear));
                     m.into()
                 })
                 .collect()

@@ -70,6 +70,9 @@ pub fn stages(theta_names: Vec<String>) -> Vec<StageSpec> {
             outputs: st(""),
             doc: "θ → the control puck's state [x, y, vx, vy] once it is out of the stick's reach"
                 .into(),
+            // The robot's kinematics are nonlinear in θ, and with θ's many
+            // dimensions a line would take most of the early data.
+            linear: false,
         },
         StageSpec {
             name: "slide".into(),
@@ -78,6 +81,8 @@ pub fn stages(theta_names: Vec<String>) -> Vec<StageSpec> {
             doc: format!(
                 "a puck's speed → its displacement and velocity {SLIDE_STEP} s later, sliding freely, along and across its heading"
             ),
+            // v' = v − μ g Δt and Δ = v Δt − ½ μ g Δt² while the puck moves.
+            linear: true,
         },
         StageSpec {
             name: "contact".into(),
@@ -87,6 +92,9 @@ pub fn stages(theta_names: Vec<String>) -> Vec<StageSpec> {
                 "the control puck's last free position relative to the resting target puck and its speed, in its heading frame → both pucks' positions relative to the target's start and velocities {} s later, in the same frame",
                 2.0 * SLIDE_STEP
             ),
+            // For a given geometry the impulse, and so every velocity
+            // after the contact, is proportional to the incoming speed.
+            linear: true,
         },
     ]
 }
