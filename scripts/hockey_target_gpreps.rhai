@@ -32,9 +32,22 @@
 // so GPREPS runs here with ε = 0.5. No full-mode run of the whole script
 // has been made with it yet.
 //
-// The slide stage's GP is sparse (FITC with 80 inducing points) above 300
+// The slide stage's GP is sparse (FITC with 30 inducing points) above 300
 // points, and its hyper-parameters are fitted on 300 of the slide steps;
-// every refit starts from the previous update's (gpreps's warm_start).
+// every refit starts from the previous update's (gpreps's warm_start). The
+// slide and contact stages have a linear prior mean (their physics is
+// linear in the incoming speed; gpreps's `mean: "stages"`). 30 inducing
+// points are plenty for the slide's one input (speed): a model fitted to
+// 100 strikes of a learned policy predicted d_T on 20 greedy strikes to the
+// same 5.4 cm with 15, 30 or 80, and one update costs 2.2 s instead of
+// 8.0 s (criterion, benches/learn.rs). GPREPS alone, one trial per seed
+// (seeds 7–12, ε = 0.5, this script's other settings), mean displacement
+// error on the 20 contexts: linear mean and 30 inducing points 0.115,
+// 0.211, 0.037, 0.080, 0.097, 0.028 m (mean 0.095 m, 96–202 s per trial);
+// constant mean and 80 inducing points 0.052, 0.107, 0.059, 0.078, 0.211,
+// 0.074 m (mean 0.097 m, 185–515 s per trial). The paired differences
+// average −0.002 m and spread by ±0.08 m: the settings learn alike, and
+// the first is 2–4 times faster.
 //
 //   modpol run scripts/hockey_target_gpreps.rhai              full mode: 3 trials, 100 updates each
 //   modpol run scripts/hockey_target_gpreps.rhai -- --quick   reduced mode (used by the tests)
@@ -55,7 +68,7 @@ let eval_episodes = if quick { 3 } else { 20 };
 
 let task = hockey_target();
 let start = task.initial_policy(#{ std: 0.05 });
-let gp = #{ sparse_above: 300, inducing: 80, hyper_subset: 300 };
+let gp = #{ sparse_above: 300, inducing: 30, hyper_subset: 300 };
 
 let learners = [
     ["GPREPS", gpreps(#{ epsilon: 0.5, initial_rollouts: initial, virtual_samples: virtual_samples, model_rollouts: model_rollouts,
