@@ -205,7 +205,8 @@ pub struct ForwardModel {
     specs: Vec<StageSpec>,
     gps: Vec<Option<Gp>>,
     /// Per stage, whether its hyper-parameters maximise the marginal
-    /// likelihood (rather than coming from the data's scales).
+    /// likelihood (rather than coming from the data's scales) with the
+    /// prior mean the stage asks for.
     fitted: Vec<bool>,
 }
 
@@ -252,8 +253,13 @@ impl ForwardModel {
             let opts = stage_options(spec, opts);
             let gp = fit_gp(&x, &y, &opts, from)
                 .map_err(|e| Error::invalid(format!("the model of stage `{}`: {e}", spec.name)))?;
+            // A stage that asks for a linear mean but has too few points
+            // for one was fitted with the constant mean; its σ_f describes
+            // the whole output, not the residual, so the first fit with the
+            // line starts from scratch rather than from there.
+            let settled = opts.mean.unwrap_or_default() == gp.mean();
+            fitted.push(fits_hyper(&x) && settled);
             gps.push(Some(gp));
-            fitted.push(fits_hyper(&x));
         }
         Ok(ForwardModel {
             specs: data.specs.clone(),
@@ -265,7 +271,7 @@ impl ForwardModel {
     /// Per stage, the hyper-parameters a refit with more data starts from:
     /// those of every stage fitted by marginal likelihood, `None` for the
     /// others (no data yet, or too few points, whose scales say nothing
-    /// about the optimum).
+    /// about the optimum, or too few for the linear mean it asks for).
     pub fn refit_start(&self) -> Vec<Option<Vec<Hyper>>> {
         self.gps
             .iter()
@@ -385,6 +391,43 @@ mod tests {
     use crate::rng::from_seed;
     use crate::task::benchmarks::Benchmark;
     use crate::task::Task;
+
+    /// A stage asked for a linear mean gets it from 2(d + 1) points; between
+    /// d + 2 and that it is fitted by marginal likelihood with the constant
+    /// mean, and a refit does not start from those hyper-parameters.
+    #[test]
+    fn a_stage_gets_its_line_once_it_has_the_points_and_refits_from_scratch_then() {
+        let t = Benchmark::contextual_plant(1, 2, 2, 0.0).unwrap();
+        let model = t.model().unwrap();
+        let opts = GpOptions {
+            mean: Some(Mean::Linear),
+            ..GpOptions::default()
+        };
+        let mut rng = from_seed(3);
+        let mut data = StageDataset::for_model(model);
+        let s = Vector::from_vec(vec![0.1]);
+        let mut seen = Vec::new();
+        for i in 0..6 {
+            let th = Vector::from_vec(vec![0.3 * i as f64 - 0.7, 0.5 - 0.2 * (i * i % 5) as f64]);
+            data.add_rollout(&t.rollout(&s, &th, &mut rng).unwrap().stages)
+                .unwrap();
+            let fm = ForwardModel::fit(&data, &opts).unwrap();
+            let gp = fm.stage_gp(0).unwrap();
+            seen.push((gp.mean(), fm.refit_start()[0].is_some()));
+        }
+        use Mean::{Constant, Linear};
+        assert_eq!(
+            seen,
+            vec![
+                (Constant, false),
+                (Constant, false),
+                (Constant, false),
+                (Constant, false),
+                (Constant, false),
+                (Linear, true),
+            ]
+        );
+    }
 
     /// Fewer passes than input dimensions: the stage still gets a model (the
     /// data's own scales), which reproduces its one point to within the
