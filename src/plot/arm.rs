@@ -3,7 +3,7 @@
 //! with the end-effector path on top and optional marked points (via-points,
 //! targets).
 
-use super::{draw_err, palette, save_figure, tick_label, Figure};
+use super::{axis_label, draw_err, palette, save_figure, Figure};
 use crate::error::{Error, Result};
 use crate::primitives::trajectory::Trajectory;
 use crate::sim::robot::Robot;
@@ -82,8 +82,8 @@ impl Figure for ArmFigure<'_> {
             .map_err(draw_err)?;
         chart
             .configure_mesh()
-            .x_label_formatter(&tick_label)
-            .y_label_formatter(&tick_label)
+            .x_label_formatter(&axis_label(2.0 * half))
+            .y_label_formatter(&axis_label(2.0 * half))
             .x_desc("x [m]")
             .y_desc("y [m]")
             .label_style(("sans-serif", 13))

@@ -286,6 +286,9 @@ mod tests {
         assert_eq!(count_tick_label(&2.5), "");
         assert_eq!(axis_label(3e-9)(&-4.136e-25), "0");
         assert_eq!(axis_label(3e-9)(&-5e-10), "-5e-10");
+        // The hockey model's predicted-d_T axis (−0.35..0.45) put its zero
+        // tick at −5.551e-17 when points plots used tick_label.
+        assert_eq!(axis_label(0.8)(&-5.551e-17), "0");
     }
 
     /// A legend goes to the first corner none of the drawn spans reach.

@@ -3,7 +3,7 @@
 //! (the puck endpoints of shots from several ProMPs, contexts of a learner).
 //! Marks (a start, a target) are drawn in every panel.
 
-use super::{draw_err, padded_range, palette, save_figure, tick_label, Figure};
+use super::{axis_label, draw_err, padded_range, palette, save_figure, Figure};
 use crate::error::{Error, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -68,8 +68,8 @@ impl Figure for PointsFigure<'_> {
                 .map_err(draw_err)?;
             chart
                 .configure_mesh()
-                .x_label_formatter(&tick_label)
-                .y_label_formatter(&tick_label)
+                .x_label_formatter(&axis_label(x1 - x0))
+                .y_label_formatter(&axis_label(y1 - y0))
                 .x_desc(self.opts.xlabel.as_str())
                 .y_desc(self.opts.ylabel.as_str())
                 .label_style(("sans-serif", 13))

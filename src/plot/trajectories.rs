@@ -4,7 +4,7 @@
 //! the smallest, yellow at the largest) with a colour bar above the panels,
 //! e.g. the context each trajectory was generated for.
 
-use super::{draw_err, padded_range, palette, save_figure, tick_label, Figure};
+use super::{axis_label, draw_err, padded_range, palette, save_figure, tick_label, Figure};
 use crate::error::{Error, Result};
 use crate::primitives::trajectory::Trajectory;
 use plotters::coord::Shift;
@@ -142,8 +142,8 @@ impl Figure for TrajFigure<'_> {
             let mut chart = b.build_cartesian_2d(t0..t1, y0..y1).map_err(draw_err)?;
             chart
                 .configure_mesh()
-                .x_label_formatter(&tick_label)
-                .y_label_formatter(&tick_label)
+                .x_label_formatter(&axis_label(t1 - t0))
+                .y_label_formatter(&axis_label(y1 - y0))
                 .x_desc(if p + 1 == self.dofs.len() {
                     "t [s]"
                 } else {
