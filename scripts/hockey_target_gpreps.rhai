@@ -13,12 +13,15 @@
 // displacement error of at most 5 cm after 100; REPS needed ~10 000; CrKR
 // did worse than REPS; GP direct converged fast to a poor policy.
 //
-// Measured here (full mode, release build, 2 cores, 27 min for the whole
-// script, commit 4d95c4a, before the task model moved to the heading frame):
-// final mean displacement error over 20 fixed contexts, 3 trials — GPREPS
-// 0.129 m after 119 interactions, GP direct 0.49 m after 119, REPS 0.23 m
-// after 10 000, CrKR 0.469 m after 10 000 (the demonstrated strike: 0.474 m).
-// The ordering is the paper's; GPREPS's error is not yet its 5 cm.
+// Measured here (full mode, release build, 2 cores, 9 min 41 s for the
+// whole script, commit a7ebb06: heading-frame model, linear means, ε = 0.5,
+// 30 inducing points): final mean displacement error over 20 fixed
+// contexts, 3 trials — GPREPS 0.105 m after 119 interactions, GP direct
+// 0.534 m after 119, REPS 0.23 m after 10 000, CrKR 0.469 m after 10 000
+// (the demonstrated strike: 0.474 m). The ordering is the paper's;
+// GPREPS's error is not yet its 5 cm. The previous full-mode run (commit
+// 4d95c4a, world-frame model, ε = 1, 80 inducing points, 27 min) gave
+// GPREPS 0.129 m, GP direct 0.49 m and the same REPS and CrKR figures.
 //
 // With the heading-frame model (commit ded8236), GPREPS alone, one trial
 // per seed with this script's settings, the same 20 contexts: seed 7 0.148 m,
@@ -29,8 +32,7 @@
 // real −0.595): the learner moved to where its model was wrong. With
 // ε = 0.5 the same three seeds give 0.052, 0.107 and 0.059 m (mean 0.073 m
 // against 0.230 m at ε = 1; the policy entropy ends at −70 instead of −100),
-// so GPREPS runs here with ε = 0.5. No full-mode run of the whole script
-// has been made with it yet.
+// so GPREPS runs here with ε = 0.5.
 //
 // The slide stage's GP is sparse (FITC with 30 inducing points) above 300
 // points, and its hyper-parameters are fitted on 300 of the slide steps;
