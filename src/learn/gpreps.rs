@@ -287,9 +287,12 @@ impl Gpreps {
                     Matrix::from_column_slice(self.direct_returns.len(), 1, &self.direct_returns);
                 let gp = fit_gp(&x, &y, &self.o.gp, self.direct_start.as_deref())
                     .map_err(|e| Error::invalid(format!("gp_direct: the return model: {e}")))?;
-                if self.o.warm_start && fits_hyper(&x) {
-                    self.direct_start = Some(gp.hyper());
-                }
+                // As for a stage (ForwardModel::refit_start): hyper-parameters
+                // fitted with the constant mean while a linear one waits for
+                // its 2(d + 1) points are no start for the first fit with it.
+                let settled = gp.mean() == self.o.gp.mean.unwrap_or_default();
+                self.direct_start =
+                    (self.o.warm_start && fits_hyper(&x) && settled).then(|| gp.hyper());
                 let xs = Matrix::from_fn(pairs.len(), d, |i, j| {
                     let (s, th) = &pairs[i];
                     if j < s.len() {
