@@ -242,20 +242,22 @@ fn gpreps_update(c: &mut Criterion) {
     c.bench_function("hockey_model_rollout_n20", |b| {
         b.iter(|| black_box(fm.sample_outcome(model, &s, &th, &mut rng).unwrap()))
     });
-    hockey_gpreps_refit(c, &hockey, &p);
+    hockey_gpreps_refit(c, &hockey, &p, 15);
+    hockey_gpreps_refit(c, &hockey, &p, 20);
 }
 
 /// A later GPREPS update on hockey as scripts/hockey_target_gpreps.rhai runs
 /// it (slide GP sparse above 300 points with 30 inducing, hyper-parameters
-/// on 300 of them, M = 500, L = 15): after a first update on 20 rollouts,
-/// one more rollout, the warm refit of the stage GPs, 7500 model rollouts
-/// and REPS.
-fn hockey_gpreps_refit(c: &mut Criterion, hockey: &dyn Task, p: &LinearGaussian) {
+/// on 300 of them, M = 500): after a first update on 20 rollouts, one more
+/// rollout, the warm refit of the stage GPs, M·L model rollouts and REPS.
+/// `rollouts` is L: 15 as the script runs it, 20 as the issue sizes "one GPREPS
+/// iteration".
+fn hockey_gpreps_refit(c: &mut Criterion, hockey: &dyn Task, p: &LinearGaussian, rollouts: usize) {
     use modpol::learn::gpreps::{Gpreps, GprepsOptions, ModelKind};
     use modpol::model::GpOptions;
     let opts = GprepsOptions {
         virtual_samples: 500,
-        model_rollouts: 15,
+        model_rollouts: rollouts,
         gp: GpOptions {
             sparse_above: 300,
             inducing: 30,
@@ -275,7 +277,7 @@ fn hockey_gpreps_refit(c: &mut Criterion, hockey: &dyn Task, p: &LinearGaussian)
         .clone();
     let mut g = c.benchmark_group("gpreps_update");
     g.sample_size(10);
-    g.bench_function("hockey_refit_m500_l15", |b| {
+    g.bench_function(format!("hockey_refit_m500_l{rollouts}"), |b| {
         b.iter(|| {
             let mut l = l.clone();
             black_box(update_once(&mut l, &next, &one, hockey, 2, 1))
