@@ -157,6 +157,24 @@ struct Scales {
     linear: Option<Matrix>,
 }
 
+/// The standardised inputs, the standardised targets the GP models
+/// (residuals about the line with [`Mean::Linear`], see [`prior_mean`]), and
+/// the scales and β that map them back.
+fn standardise(inputs: &Matrix, targets: &Matrix, opts: &GpOptions) -> (Matrix, Matrix, Scales) {
+    let (x_mean, x_scale) = standardiser(inputs);
+    let (y_mean, y_scale) = standardiser(targets);
+    let x = apply(inputs, &x_mean, &x_scale);
+    let (y, linear) = prior_mean(&x, apply(targets, &y_mean, &y_scale), opts);
+    let scales = Scales {
+        x_mean,
+        x_scale,
+        y_mean,
+        y_scale,
+        linear,
+    };
+    (x, y, scales)
+}
+
 /// The targets the GP models and the linear mean's β: with
 /// [`Mean::Linear`] and enough points, the residuals about the
 /// least-squares line; otherwise `y` itself (the constant mean).
@@ -246,20 +264,19 @@ impl Gp {
                 "GP fit: fitting hyper-parameters needs at least as many points as input dimensions (and at least 2): got {n} points of {d} dimensions"
             )));
         }
-        let (x_mean, x_scale) = standardiser(inputs);
-        let (y_mean, y_scale) = standardiser(targets);
+        let (x, y, scales) = standardise(inputs, targets, opts);
         let starts: Option<Vec<Vec<f64>>> = match start {
             None => None,
             Some(hs) => Some(
                 check_hyper(hs, d, targets.ncols(), "GP fit_from")?
                     .iter()
                     .enumerate()
-                    .map(|(o, h)| standardised_theta(h, &x_scale, y_scale[o]).to_vec())
+                    .map(|(o, h)| {
+                        standardised_theta(h, &scales.x_scale, scales.y_scale[o]).to_vec()
+                    })
                     .collect(),
             ),
         };
-        let x = apply(inputs, &x_mean, &x_scale);
-        let (y, linear) = prior_mean(&x, apply(targets, &y_mean, &y_scale), opts);
         // The subset the hyper-parameters are fitted on: the same for every
         // output, in the data's order (see `hyper_subset_rows`).
         let (xh, yh) = if n > opts.hyper_subset {
@@ -288,13 +305,6 @@ impl Gp {
             })
             .collect();
         let thetas = thetas.into_iter().collect::<Result<Vec<_>>>()?;
-        let scales = Scales {
-            x_mean,
-            x_scale,
-            y_mean,
-            y_scale,
-            linear,
-        };
         Self::build(x, y, scales, thetas, opts)
     }
 
@@ -313,8 +323,7 @@ impl Gp {
         check_data(inputs, targets)?;
         let d = inputs.ncols();
         let hyper = check_hyper(hyper, d, targets.ncols(), "GP with_hyper")?;
-        let (x_mean, x_scale) = standardiser(inputs);
-        let (y_mean, y_scale) = standardiser(targets);
+        let (x, y, scales) = standardise(inputs, targets, opts);
         let mut thetas = Vec::with_capacity(hyper.len());
         for (o, h) in hyper.iter().enumerate() {
             if h.noise_std == 0.0 {
@@ -326,7 +335,7 @@ impl Gp {
                     )));
                 }
             }
-            let theta = standardised_theta(h, &x_scale, y_scale[o]);
+            let theta = standardised_theta(h, &scales.x_scale, scales.y_scale[o]);
             if !theta.is_finite() {
                 return Err(Error::invalid(format!(
                     "GP with_hyper: output {o}: the hyper-parameters are out of range for these data"
@@ -334,15 +343,6 @@ impl Gp {
             }
             thetas.push(theta);
         }
-        let x = apply(inputs, &x_mean, &x_scale);
-        let (y, linear) = prior_mean(&x, apply(targets, &y_mean, &y_scale), opts);
-        let scales = Scales {
-            x_mean,
-            x_scale,
-            y_mean,
-            y_scale,
-            linear,
-        };
         Self::build(x, y, scales, thetas, opts)
     }
 
