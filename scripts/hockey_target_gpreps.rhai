@@ -49,7 +49,14 @@
 // constant mean and 80 inducing points 0.052, 0.107, 0.059, 0.078, 0.211,
 // 0.074 m (mean 0.097 m, 185–515 s per trial). The paired differences
 // average −0.002 m and spread by ±0.08 m: the settings learn alike, and
-// the first is 2–4 times faster.
+// the first is 2–4 times faster. Seeds 13–16 with the first (commit
+// a7ebb06): 0.155, 0.115, 0.180, 0.138 m; over all ten seeds the mean is
+// 0.116 m and the median 0.115 m. ε = 1 with the same settings on seeds
+// 7–11: 0.130, 0.427, 0.071, 0.150, 0.109 m (mean 0.177 m), worse than
+// ε = 0.5 on all five. The failed trials overshoot the far targets (d_T
+// 1.0–1.34 m for d* of 0.75–0.96 m) and their real return stalls near −0.29
+// from update 40 on, while the model agrees with the simulator there
+// (virtual −0.29): the learner stops improving, not the model misleading it.
 //
 //   modpol run scripts/hockey_target_gpreps.rhai              full mode: 3 trials, 100 updates each
 //   modpol run scripts/hockey_target_gpreps.rhai -- --quick   reduced mode (used by the tests)
