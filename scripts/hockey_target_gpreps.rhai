@@ -53,10 +53,12 @@
 // a7ebb06): 0.155, 0.115, 0.180, 0.138 m; over all ten seeds the mean is
 // 0.116 m and the median 0.115 m. ε = 1 with the same settings on seeds
 // 7–11: 0.130, 0.427, 0.071, 0.150, 0.109 m (mean 0.177 m), worse than
-// ε = 0.5 on all five. The failed trials overshoot the far targets (d_T
-// 1.0–1.34 m for d* of 0.75–0.96 m) and their real return stalls near −0.29
-// from update 40 on, while the model agrees with the simulator there
-// (virtual −0.29): the learner stops improving, not the model misleading it.
+// ε = 0.5 on all five. Seeds 8 and 15 overshoot the far targets (d_T
+// 1.0–1.36 m for d* of 0.75–0.96 m) and their real return stops improving
+// from about update 40 on, while the model agrees with the simulator there
+// (seed 15: virtual −0.289, real −0.295): the learner stalls, the model is
+// not misleading it. Seed 13 misses the target puck at 4 contexts at the
+// edge of the context range.
 //
 //   modpol run scripts/hockey_target_gpreps.rhai              full mode: 3 trials, 100 updates each
 //   modpol run scripts/hockey_target_gpreps.rhai -- --quick   reduced mode (used by the tests)
