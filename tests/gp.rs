@@ -8,17 +8,9 @@ use modpol::model::{Gp, GpOptions, Hyper, Sparse};
 use rand::Rng as _;
 use rand_distr::{Distribution, StandardNormal};
 
-/// k(a, b) in data units, written out from the definition.
-fn k(a: &[f64], b: &[f64], h: &Hyper) -> f64 {
-    let s: f64 = (0..a.len())
-        .map(|t| ((a[t] - b[t]) / h.lengthscales[t]).powi(2))
-        .sum();
-    h.signal_std.powi(2) * (-0.5 * s).exp()
-}
-
-fn row(m: &Matrix, i: usize) -> Vec<f64> {
-    m.row(i).iter().copied().collect()
-}
+#[path = "common/gp_kernel.rs"]
+mod gp_kernel;
+use gp_kernel::{k, row};
 
 /// The GP posterior by hand: K, its full inverse, and the constant prior
 /// mean the GP uses (the targets' mean). Returns mean, covariance of f at

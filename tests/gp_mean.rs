@@ -40,17 +40,9 @@ fn line_at(beta: &Vector, x: &[f64]) -> f64 {
             .sum::<f64>()
 }
 
-/// k(a, b) in data units from the definition.
-fn k(a: &[f64], b: &[f64], h: &Hyper) -> f64 {
-    let s: f64 = (0..a.len())
-        .map(|t| ((a[t] - b[t]) / h.lengthscales[t]).powi(2))
-        .sum();
-    h.signal_std.powi(2) * (-0.5 * s).exp()
-}
-
-fn row(m: &Matrix, i: usize) -> Vec<f64> {
-    m.row(i).iter().copied().collect()
-}
+#[path = "common/gp_kernel.rs"]
+mod gp_kernel;
+use gp_kernel::{k, row};
 
 /// Two inputs, a curved map with a strong linear part.
 fn data() -> (Matrix, Vector) {
