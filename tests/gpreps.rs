@@ -103,6 +103,53 @@ fn gpreps_reaches_the_plant_optimum_with_far_fewer_real_rollouts_than_reps() {
     );
 }
 
+/// Common scenarios (`common_noise`): GPREPS still comes close to the
+/// plant's optimum (0, from −18) within 30 updates: measured −1.0e-3 at the
+/// end with common scenarios, −7.8e-4 with independent draws; asserted that
+/// it passes −2e-3. The run is the same at 1 and 2 threads bit for bit, and
+/// it is not the run with independent draws (the option is used).
+#[test]
+fn gpreps_with_common_scenarios_learns_and_is_bit_identical() {
+    let task = plant();
+    let opts = |common_noise| GprepsOptions {
+        common_noise,
+        ..gpreps_options()
+    };
+    let o = LearnOptions {
+        iterations: 30,
+        trials: 1,
+        seed: 1,
+        eval_episodes: 50,
+        ..LearnOptions::default()
+    };
+    let run_in = |threads: usize, common: bool| {
+        let gp = Gpreps::new(ModelKind::Stages, opts(common)).unwrap();
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| learn(&task, &start(), &gp, &o).unwrap())
+    };
+    let a = run_in(1, true);
+    let b = run_in(2, true);
+    assert_eq!(a.curve, b.curve);
+    assert_eq!(a.policies, b.policies);
+    let independent = run_in(2, false);
+    assert_ne!(independent.policies, a.policies);
+    let last = |c: &modpol::experiment::curve::Curve| c.mean[c.mean.len() - 1];
+    println!(
+        "final return: common {} independent {}",
+        last(&a.curve),
+        last(&independent.curve)
+    );
+    let c = &a.curve;
+    assert!(
+        interactions_to(&c.x, &c.mean, -2e-3).is_some(),
+        "GPREPS with common scenarios never reached -2e-3: {:?}",
+        c.mean
+    );
+}
+
 fn small_options(iterations: usize) -> LearnOptions {
     LearnOptions {
         iterations,
@@ -248,7 +295,7 @@ fn scripts_learn_with_gpreps_and_query_a_task_model() {
             r#"
             let t = contextual_plant(#{ context_dim: 1, param_dim: 2, seed: 3 });
             let p = linear_gaussian(#{ mean: [0.0, 0.0], std: 0.7, context_dim: 1 });
-            let run = learn(t, p, gpreps(#{ initial_rollouts: 10, virtual_samples: 50, model_rollouts: 2 }),
+            let run = learn(t, p, gpreps(#{ initial_rollouts: 10, virtual_samples: 50, model_rollouts: 2, common_noise: true }),
                             #{ iterations: 3, trials: 1, seed: 2, eval_episodes: 5 });
             let d = learn(t, p, gp_direct(#{ initial_rollouts: 10, virtual_samples: 50 }),
                           #{ iterations: 2, trials: 1, seed: 2, eval_episodes: 5 });

@@ -81,6 +81,21 @@ pub struct GprepsOptions {
     /// a little, and the refit is then a few iterations instead of a search.
     #[serde(default = "warm_start_default")]
     pub warm_start: bool,
+    /// Score all M virtual pairs of an update with the same L noise
+    /// scenarios ([`ForwardModel::predict_common`], common random numbers)
+    /// rather than with independent draws per pair (default false). REPS
+    /// weighs the pairs by their differences in return; with independent
+    /// draws the sampling noise of a mean of L rollouts is part of those
+    /// differences, and at a learned hockey policy it is as large as the part
+    /// that θ makes (one context: 4–7·10⁻⁴ against 9–23·10⁻⁴ across θ).
+    /// Common scenarios remove it (the difference of two nearby θ's rewards
+    /// varies 45 times less on the plant benchmark), but on hockey they did
+    /// not change what GPREPS learns: 10 seeds, mean displacement error
+    /// 0.108 m against 0.116 m, paired differences −0.007 ± 0.066 m. So the
+    /// default stays the paper's independent trajectory sampling. Each
+    /// update draws new scenarios, so no scenario's luck persists.
+    #[serde(default)]
+    pub common_noise: bool,
 }
 
 fn warm_start_default() -> bool {
@@ -99,6 +114,7 @@ impl Default for GprepsOptions {
             gp: GpOptions::default(),
             ml: WeightedMl::default(),
             warm_start: true,
+            common_noise: false,
         }
     }
 }
@@ -244,6 +260,7 @@ impl Gpreps {
         task: &dyn Task,
         pairs: &[(Vector, Vector)],
         seed: u64,
+        scenarios: Option<u64>,
     ) -> Result<(Vec<f64>, Stats)> {
         let budget = crate::memory::budget();
         match self.kind {
@@ -264,10 +281,17 @@ impl Gpreps {
                     .enumerate()
                     .map(|(j, (s, th))| {
                         let _budget = crate::memory::budget_scope(budget);
-                        // stream(seed, 0, j) drew pair j; its model
-                        // rollouts use stream(seed, 1, j).
-                        let mut rng = stream(seed, 1, j as u64);
-                        Ok(fm.predict(model, s, th, l, &mut rng)?.reward)
+                        let p = match scenarios {
+                            // Every pair meets the same L scenarios.
+                            Some(common) => fm.predict_common(model, s, th, l, common)?,
+                            None => {
+                                // stream(seed, 0, j) drew pair j; its model
+                                // rollouts use stream(seed, 1, j).
+                                let mut rng = stream(seed, 1, j as u64);
+                                fm.predict(model, s, th, l, &mut rng)?
+                            }
+                        };
+                        Ok(p.reward)
                     })
                     .collect();
                 let returns: Result<Vec<f64>> = preds.into_iter().collect();
@@ -343,8 +367,12 @@ impl Learner for Gpreps {
         })?;
         self.add_batch(task, batch)?;
         let seed = cx.rng.next_u64();
+        // The scenarios' seed is drawn only when they are used, so that
+        // `common_noise: false` reproduces the runs from before the option.
+        let scenarios =
+            (self.o.common_noise && self.kind == ModelKind::Stages).then(|| cx.rng.next_u64());
         let pairs = self.virtual_pairs(task, p, seed)?;
-        let (returns, model_stats) = self.virtual_returns(task, &pairs, seed)?;
+        let (returns, model_stats) = self.virtual_returns(task, &pairs, seed, scenarios)?;
         let (contexts, params): (Vec<Vector>, Vec<Vector>) = pairs.into_iter().unzip();
         let virtual_samples = Samples::from_rows(&contexts, &params, &returns)?;
         let new = self.reps.update_linear(p, &virtual_samples)?;

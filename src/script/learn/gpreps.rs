@@ -81,7 +81,7 @@ fn make_gpreps(m: &Map, kind: ModelKind) -> RResult<LearnerValue> {
         "warm_start",
     ];
     if kind == ModelKind::Stages {
-        keys.push("model_rollouts");
+        keys.extend(["model_rollouts", "common_noise"]);
     }
     keys.extend(GP_KEYS);
     let o = Opts::new(m, func, &keys)?;
@@ -100,6 +100,7 @@ fn make_gpreps(m: &Map, kind: ModelKind) -> RResult<LearnerValue> {
         gp: gp_options(&o, 0)?,
         ml: ml_opts(&o)?,
         warm_start: o.bool("warm_start", d.warm_start)?,
+        common_noise: o.bool("common_noise", d.common_noise)?,
     };
     Ok(LearnerValue(Box::new(Gpreps::new(kind, opts)?)))
 }
@@ -220,8 +221,8 @@ fn predict(tm: &TaskModelValue, s: &Dynamic, th: &Dynamic, m: &Map) -> RResult<M
 pub(super) fn register(r: &mut Registrar) {
     r.func(
         "gpreps",
-        "gpreps(#{ epsilon, features, initial_rollouts, rollouts_per_iteration, virtual_samples, model_rollouts, restarts, sparse, sparse_above, inducing, hyper_subset, mean, warm_start, ridge, min_eig, shrink }) -> Learner",
-        "GPREPS (Kupcsik et al.): GP forward models of the task model's stages from all real rollouts (initial_rollouts 20 before the first update, then rollouts_per_iteration 1; giving learn an `episodes` is an error), virtual_samples 500 pairs (s, θ) from μ(s) and the policy, each scored by the mean reward of model_rollouts 15 rollouts sampled through the models, REPS with KL bound epsilon (1) on them; GPs sparse (FITC) above sparse_above 1000 points; after the first update each GP is refitted from the previous update's hyper-parameters (warm_start true) rather than from scratch; mean \"stages\" (each stage's GP with the prior mean its task declares: linear for hockey's slide and contact, whose physics is linear in the incoming speed, constant otherwise) | \"constant\" | \"linear\" (every stage); the curve's x counts real rollouts",
+        "gpreps(#{ epsilon, features, initial_rollouts, rollouts_per_iteration, virtual_samples, model_rollouts, restarts, sparse, sparse_above, inducing, hyper_subset, mean, warm_start, common_noise, ridge, min_eig, shrink }) -> Learner",
+        "GPREPS (Kupcsik et al.): GP forward models of the task model's stages from all real rollouts (initial_rollouts 20 before the first update, then rollouts_per_iteration 1; giving learn an `episodes` is an error), virtual_samples 500 pairs (s, θ) from μ(s) and the policy, each scored by the mean reward of model_rollouts 15 rollouts sampled through the models (common_noise false; true: all pairs of an update meet the same 15 noise scenarios, common random numbers, so that their differences in return are the model's and not the sampling noise), REPS with KL bound epsilon (1) on them; GPs sparse (FITC) above sparse_above 1000 points; after the first update each GP is refitted from the previous update's hyper-parameters (warm_start true) rather than from scratch; mean \"stages\" (each stage's GP with the prior mean its task declares: linear for hockey's slide and contact, whose physics is linear in the incoming speed, constant otherwise) | \"constant\" | \"linear\" (every stage); the curve's x counts real rollouts",
         |m: Map| -> RResult<LearnerValue> { guard(|| make_gpreps(&m, ModelKind::Stages)) },
     );
     r.func(
