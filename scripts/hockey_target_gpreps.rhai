@@ -60,6 +60,19 @@
 // not misleading it. Seed 13 misses the target puck at 4 contexts at the
 // edge of the context range.
 //
+// The stall is the policy search's, not the model's (commit 577826a). A
+// model fitted to 120 strikes of seed 8's final policy (a common_noise run)
+// predicts d_T at its 20 greedy strikes to 1.2 cm (mean |error|; bias
+// −0.4 cm), while the policy overshoots: d_T ≈ 1.45 d* − 0.1. Scaling the
+// policy's gain on d* by 0.7 (about d* = 0.3) improves the simulated return
+// from −0.263 to −0.186 and the error from 0.198 to 0.092 m (seeds 10 and
+// 11: 0.133 → 0.092, 0.205 → 0.106 m), a direction a linear policy has and
+// REPS does not take. Neither removing the sampling noise of the virtual
+// returns (gpreps's `common_noise`: 10 seeds, mean 0.108 m against
+// 0.116 m) nor richer value-function features (with common_noise:
+// quadratic on seeds 8, 15, 7: 0.282, 0.059, 0.070 m; 27 RBFs on seed 8:
+// 0.199 m) removed it.
+//
 //   modpol run scripts/hockey_target_gpreps.rhai              full mode: 3 trials, 100 updates each
 //   modpol run scripts/hockey_target_gpreps.rhai -- --quick   reduced mode (used by the tests)
 //   ... -- --out=DIR                                          where the pictures go (default results/)
