@@ -17,9 +17,11 @@
 //! `initial_rollouts` for the first update, `rollouts_per_iteration` after;
 //! the curve's x counts only these. Virtual pair j of an update is drawn from
 //! the stream `rng::stream(seed, 0, j)` and its model rollouts from
-//! `rng::stream(seed, 1, j)`, with `seed` drawn from the update's stream; the
-//! M samples are computed in parallel and collected in order, so a run is
-//! bit-identical at any thread count.
+//! `rng::stream(seed, 1, j)`, with `seed` drawn from the update's stream
+//! (with `common_noise`, every pair's rollouts share the scenarios of
+//! [`ForwardModel::predict_common`] instead); the M samples are computed in
+//! parallel and collected in order, so a run is bit-identical at any thread
+//! count.
 
 use super::reps::Reps;
 use super::samples::Samples;
@@ -87,7 +89,7 @@ pub struct GprepsOptions {
     /// weighs the pairs by their differences in return; with independent
     /// draws the sampling noise of a mean of L rollouts is part of those
     /// differences, and at a learned hockey policy it is as large as the part
-    /// that θ makes (one context: 4–7·10⁻⁴ against 9–23·10⁻⁴ across θ).
+    /// that θ makes (5 of 6 contexts: 4–7·10⁻⁴ against 9–23·10⁻⁴ across θ).
     /// Common scenarios remove it (the difference of two nearby θ's rewards
     /// varies 45 times less on the plant benchmark), but on hockey they did
     /// not change what GPREPS learns: 10 seeds, mean displacement error
