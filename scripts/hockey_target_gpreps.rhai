@@ -68,10 +68,15 @@
 // from −0.263 to −0.186 and the error from 0.198 to 0.092 m (seeds 10 and
 // 11: 0.133 → 0.092, 0.205 → 0.106 m), a direction a linear policy has and
 // REPS does not take. Neither removing the sampling noise of the virtual
-// returns (gpreps's `common_noise`: 10 seeds, mean 0.108 m against
-// 0.116 m) nor richer value-function features (with common_noise:
-// quadratic on seeds 8, 15, 7: 0.282, 0.059, 0.070 m; 27 RBFs on seed 8:
-// 0.199 m) removed it.
+// returns (gpreps's `common_noise`, seeds 7–16: 0.151, 0.198, 0.066,
+// 0.133, 0.205, 0.028, 0.054, 0.068, 0.096, 0.084 m, mean 0.108 m; the
+// default at this commit on seeds 7–12: 0.174, 0.244, 0.026, 0.027,
+// 0.107, 0.018 m, and with seeds 13–16 above a mean of 0.118 m) nor
+// richer value-function features (with common_noise: quadratic on seeds
+// 8, 15, 7: 0.282, 0.059, 0.070 m; 27 RBFs on seed 8: 0.199 m) removed it.
+// The policy's search distribution has collapsed: the mean shift of the
+// 0.7 scaling at d* = 0.8 is 78 Mahalanobis units of seed 8's final Σ,
+// and one update moves the mean by about one.
 //
 //   modpol run scripts/hockey_target_gpreps.rhai              full mode: 3 trials, 100 updates each
 //   modpol run scripts/hockey_target_gpreps.rhai -- --quick   reduced mode (used by the tests)

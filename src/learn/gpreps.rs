@@ -93,7 +93,7 @@ pub struct GprepsOptions {
     /// Common scenarios remove it (the difference of two nearby θ's rewards
     /// varies 45 times less on the plant benchmark), but on hockey they did
     /// not change what GPREPS learns: 10 seeds, mean displacement error
-    /// 0.108 m against 0.116 m, paired differences −0.007 ± 0.066 m. So the
+    /// 0.108 m against 0.118 m, paired differences −0.010 ± 0.072 m. So the
     /// default stays the paper's independent trajectory sampling. Each
     /// update draws new scenarios, so no scenario's luck persists.
     #[serde(default)]
