@@ -21,6 +21,7 @@
 //! exact posterior), `fitc.rs`, `hyper.rs` (the optimiser),
 //! `posterior.rs` (prediction), `sample.rs` (posterior draws).
 
+mod bounded;
 mod data;
 mod dense;
 mod exact;
