@@ -174,3 +174,68 @@ pub(crate) fn optimise(
     }
     Ok(Theta::from_slice(&best.x))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fit run to convergence ends at a KKT point of the bounded problem,
+    /// checked on the likelihood's own gradient: a parameter at a bound has
+    /// its gradient pushing out of the box, a free one a gradient component
+    /// of at most 1e-4·n. (The search stops when the projected gradient is
+    /// 1e-6·n, or on a full quasi-Newton step that gains less than 1e-9·n,
+    /// which can leave a gradient of √(2·curvature·1e-9·n) ≈ 3e-3 for a
+    /// curvature of order n = 60; 1e-4·n is 6e-3. The fit here stops the
+    /// second way, with a largest free component of 3.8e-4.) The data make
+    /// both bounds occur: input 2 is irrelevant (log ℓ₂ at its upper bound)
+    /// and the targets are noise-free (σ_n at its floor).
+    #[test]
+    fn a_converged_fit_is_a_kkt_point_of_the_bounded_likelihood() {
+        let n = 60;
+        let x = Matrix::from_fn(n, 3, |i, j| {
+            ((i * (j + 5) * 7919 + 13 * j) % 97) as f64 / 48.0 - 1.0
+        });
+        let raw = Vector::from_fn(n, |i, _| (2.0 * x[(i, 0)]).sin() + 0.5 * x[(i, 1)]);
+        let y = (&raw - Vector::repeat(n, raw.mean())) / raw.variance().sqrt();
+        let opts = GpOptions {
+            max_iterations: 500,
+            ..GpOptions::default()
+        };
+        let theta = optimise(&x, &y, &opts, 0, None).unwrap();
+        let p = theta.to_vec();
+        let (lo, hi) = bounds(3, opts.noise_floor);
+        let (_, g) = nll(&x, &y, &theta, true).unwrap();
+        let g = g.unwrap();
+        let mut at_bound = 0;
+        for i in 0..p.len() {
+            if p[i] == lo[i] {
+                at_bound += 1;
+                assert!(
+                    g[i] >= 0.0,
+                    "parameter {i} at its lower bound, gradient {}",
+                    g[i]
+                );
+            } else if p[i] == hi[i] {
+                at_bound += 1;
+                assert!(
+                    g[i] <= 0.0,
+                    "parameter {i} at its upper bound, gradient {}",
+                    g[i]
+                );
+            } else {
+                assert!(
+                    g[i].abs() <= 1e-4 * n as f64,
+                    "parameter {i} = {}: gradient {}",
+                    p[i],
+                    g[i]
+                );
+            }
+        }
+        assert_eq!(
+            (p[2], p[4]),
+            (hi[2], lo[4]),
+            "log ℓ₂ and log σ_n at their bounds"
+        );
+        assert!(at_bound == 2);
+    }
+}
