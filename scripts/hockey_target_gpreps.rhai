@@ -78,6 +78,13 @@
 // 0.7 scaling at d* = 0.8 is 78 Mahalanobis units of seed 8's final Σ,
 // and one update moves the mean by about one.
 //
+// With the GP fit's projected L-BFGS (commit 01de1b8: bounds kept by
+// projection instead of a quadratic wall, about half the likelihood
+// evaluations) the default settings on seeds 7–12 end at 0.073, 0.210,
+// 0.022, 0.034, 0.187, 0.027 m (mean 0.092 m) against 0.174, 0.244, 0.026,
+// 0.027, 0.107, 0.018 m (mean 0.099 m) at the commit before: paired
+// −0.007 ± 0.060 m, no effect on the final error either way.
+//
 //   modpol run scripts/hockey_target_gpreps.rhai              full mode: 3 trials, 100 updates each
 //   modpol run scripts/hockey_target_gpreps.rhai -- --quick   reduced mode (used by the tests)
 //   ... -- --out=DIR                                          where the pictures go (default results/)
