@@ -113,20 +113,30 @@ fn several_outputs_are_independent_gps() {
 
 /// The single-point path (what model rollouts use) gives what a batch
 /// prediction gives for the same point, exact and FITC, every output: the
-/// same sums in a different order, so to 1e-12 of the output's scale.
+/// same sums in a different order, so to 1e-12 of the output's scale. Five
+/// outputs fill one group of four SIMD lanes and part of a second (the
+/// padding lanes must not leak); an exact GP on 300 points is past the
+/// lanes' largest basis (256) and takes the per-output path.
 #[test]
 fn one_point_predictions_equal_batch_predictions() {
-    let n = 120;
-    let x = Matrix::from_fn(n, 3, |i, j| ((i * (j + 2) * 7919) % 97) as f64 / 30.0 - 1.5);
-    let t = Matrix::from_fn(n, 2, |i, o| {
-        (x[(i, 0)] * (o + 1) as f64).sin() + 0.5 * x[(i, 1)] - 0.2 * x[(i, 2)] * o as f64
-    });
+    let p = 5;
     let hs = [
         hyper(&[0.8, 1.5, 3.0], 1.2, 0.05),
         hyper(&[0.5, 2.0, 1.0], 0.7, 0.1),
+        hyper(&[1.1, 0.9, 2.5], 2.0, 0.2),
+        hyper(&[3.0, 0.6, 0.7], 0.4, 0.03),
+        hyper(&[0.9, 4.0, 1.3], 1.5, 0.3),
     ];
     let xs = Matrix::from_fn(9, 3, |i, j| i as f64 * 0.4 - 1.8 + j as f64 * 0.15);
-    for sparse in [Sparse::Never, Sparse::Always] {
+    for (n, sparse) in [
+        (120, Sparse::Never),
+        (120, Sparse::Always),
+        (300, Sparse::Never),
+    ] {
+        let x = Matrix::from_fn(n, 3, |i, j| ((i * (j + 2) * 7919) % 97) as f64 / 30.0 - 1.5);
+        let t = Matrix::from_fn(n, p, |i, o| {
+            (x[(i, 0)] * (o + 1) as f64).sin() + 0.5 * x[(i, 1)] - 0.2 * x[(i, 2)] * o as f64
+        });
         let opts = GpOptions {
             sparse,
             inducing: 30,
@@ -136,15 +146,20 @@ fn one_point_predictions_equal_batch_predictions() {
         let (mean, var) = gp.predict(&xs).unwrap();
         for i in 0..xs.nrows() {
             let (m, v) = gp.predict_point(&row(&xs, i)).unwrap();
-            for o in 0..2 {
+            assert_eq!((m.len(), v.len()), (p, p));
+            for o in 0..p {
                 let scale = hs[o].signal_std.powi(2);
                 assert!(
                     (m[o] - mean[(i, o)]).abs() < 1e-12 * scale,
-                    "{sparse:?} mean {i} {o}"
+                    "n {n} {sparse:?} mean {i} {o}: {} against {}",
+                    m[o],
+                    mean[(i, o)]
                 );
                 assert!(
                     (v[o] - var[(i, o)]).abs() < 1e-12 * scale,
-                    "{sparse:?} variance {i} {o}"
+                    "n {n} {sparse:?} variance {i} {o}: {} against {}",
+                    v[o],
+                    var[(i, o)]
                 );
             }
         }

@@ -19,7 +19,8 @@
 //! the hyper-parameter subset), `kernel.rs` (the kernel, log-parameters), `dense.rs` (blocked
 //! Cholesky and triangular inverse), `exact.rs` (likelihood, gradient,
 //! exact posterior), `fitc.rs`, `hyper.rs` (the optimiser),
-//! `posterior.rs` (prediction), `sample.rs` (posterior draws).
+//! `posterior.rs` (prediction), `lanes.rs` (the one-point prediction of a
+//! small GP, outputs in SIMD lanes), `sample.rs` (posterior draws).
 
 mod bounded;
 mod data;
@@ -28,6 +29,7 @@ mod exact;
 mod fitc;
 mod hyper;
 mod kernel;
+mod lanes;
 mod mean;
 mod posterior;
 mod sample;
@@ -225,6 +227,10 @@ pub struct Gp {
     /// constant mean (and every GP saved before there was a choice).
     #[serde(default)]
     linear: Option<Matrix>,
+    /// The outputs' posteriors interleaved for [`Gp::predict_point`], built
+    /// on its first call (`None` for a basis above `lanes::MAX_BASIS`).
+    #[serde(skip)]
+    lanes: std::sync::OnceLock<Option<lanes::Lanes>>,
 }
 
 impl Gp {
@@ -399,6 +405,7 @@ impl Gp {
             outputs: outputs.into_iter().collect::<Result<Vec<_>>>()?,
             noise_floor: opts.noise_floor.max(hyper::SN_MIN),
             linear,
+            lanes: Default::default(),
         })
     }
 
@@ -571,14 +578,25 @@ impl Gp {
         let p = self.output_dim();
         let mut mean = Vector::zeros(p);
         let mut var = Vector::zeros(p);
-        for (o, out) in self.outputs.iter().enumerate() {
-            let (mut m, v) = out.post.predict_point(&self.basis, &q, &out.theta);
+        let lanes = self.lanes.get_or_init(|| {
+            let outputs: Vec<_> = self.outputs.iter().map(|o| (&o.theta, &o.post)).collect();
+            lanes::Lanes::new(&outputs, self.basis.nrows())
+        });
+        match lanes {
+            Some(l) => l.predict(&self.basis, &q, mean.as_mut_slice(), var.as_mut_slice()),
+            None => {
+                for (o, out) in self.outputs.iter().enumerate() {
+                    (mean[o], var[o]) = out.post.predict_point(&self.basis, &q, &out.theta);
+                }
+            }
+        }
+        for o in 0..p {
             if let Some(b) = &self.linear {
-                m += mean::at_point(b, &q, o);
+                mean[o] += mean::at_point(b, &q, o);
             }
             let s = self.y_scale[o];
-            mean[o] = self.y_mean[o] + s * m;
-            var[o] = s * s * v;
+            mean[o] = self.y_mean[o] + s * mean[o];
+            var[o] *= s * s;
         }
         Ok((mean, var))
     }
