@@ -173,18 +173,28 @@ fn cholesky_block(a: &mut Matrix, k: usize, kb: usize) -> bool {
     true
 }
 
-/// The inverse of a small lower-triangular matrix by forward substitution.
+/// The inverse of a small lower-triangular matrix by forward substitution,
+/// a column of L at a time (contiguous; each x_rc still sums its terms
+/// l_rp x_pc in the order p = c, c + 1, …).
 fn small_lower_inverse(l: &Matrix) -> Matrix {
     let n = l.nrows();
     let mut x = Matrix::zeros(n, n);
+    let mut acc = vec![0.0; n];
     for c in 0..n {
-        x[(c, c)] = 1.0 / l[(c, c)];
-        for r in c + 1..n {
-            let mut s = 0.0;
-            for p in c..r {
-                s += l[(r, p)] * x[(p, c)];
+        acc[c..].fill(0.0);
+        for p in c..n {
+            let xp = if p == c {
+                1.0 / l[(c, c)]
+            } else {
+                -acc[p] / l[(p, p)]
+            };
+            x[(p, c)] = xp;
+            for (a, &lr) in acc[p + 1..]
+                .iter_mut()
+                .zip(&l.column(p).as_slice()[p + 1..])
+            {
+                *a += lr * xp;
             }
-            x[(r, c)] = -s / l[(r, r)];
         }
     }
     x
@@ -252,16 +262,38 @@ pub(crate) fn lower_gram_of_lower(x: &Matrix) -> Matrix {
     out
 }
 
+/// Copy the strict lower triangle of the square `a` onto its upper one, in
+/// square tiles so that the transposed writes stay in cache (a row of a
+/// column-major matrix is n numbers apart).
+pub(crate) fn mirror_lower(a: &mut Matrix) {
+    const TILE: usize = 32;
+    let n = a.nrows();
+    for jb in (0..n).step_by(TILE) {
+        for ib in (jb..n).step_by(TILE) {
+            for j in jb..(jb + TILE).min(n) {
+                for i in ib.max(j + 1)..(ib + TILE).min(n) {
+                    a[(j, i)] = a[(i, j)];
+                }
+            }
+        }
+    }
+}
+
 /// y ← L⁻¹ y and then L⁻ᵀ, i.e. (L Lᵀ)⁻¹ y, for one right-hand side.
 pub(crate) fn cholesky_solve(l: &Matrix, y: &crate::math::Vector) -> crate::math::Vector {
     let mut v = y.clone();
     let n = v.len();
-    for i in 0..n {
-        let mut s = v[i];
-        for p in 0..i {
-            s -= l[(i, p)] * v[p];
+    // Forward by columns of L (contiguous): v_i still subtracts l_ip v_p in
+    // the order p = 0, 1, … as a row-by-row substitution does.
+    for p in 0..n {
+        let vp = v[p] / l[(p, p)];
+        v[p] = vp;
+        for (vi, &lip) in v.as_mut_slice()[p + 1..]
+            .iter_mut()
+            .zip(&l.column(p).as_slice()[p + 1..])
+        {
+            *vi -= lip * vp;
         }
-        v[i] = s / l[(i, i)];
     }
     for i in (0..n).rev() {
         let mut s = v[i];
@@ -297,6 +329,21 @@ mod tests {
             for j in 0..n {
                 for i in j..n {
                     assert!((g[(i, j)] - full[(i, j)]).abs() < 1e-8 * full.amax());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn mirroring_the_lower_triangle_makes_the_matrix_symmetric() {
+        for n in [1, 31, 32, 33, 100] {
+            let lower =
+                Matrix::from_fn(n, n, |i, j| if i >= j { (i * n + j) as f64 } else { -1.0 });
+            let mut a = lower.clone();
+            mirror_lower(&mut a);
+            for j in 0..n {
+                for i in 0..n {
+                    assert_eq!(a[(i, j)], lower[(i.max(j), i.min(j))], "n {n} ({i}, {j})");
                 }
             }
         }

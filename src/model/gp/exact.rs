@@ -2,7 +2,9 @@
 //! marginal likelihood with its analytic gradient (GPML eq. 5.9), and the
 //! cached posterior (Cholesky factor L of K + σ_n²I, α = K⁻¹y, L⁻¹).
 
-use super::dense::{cholesky_in_place, cholesky_solve, lower_gram_of_lower, lower_inverse};
+use super::dense::{
+    cholesky_in_place, cholesky_solve, lower_gram_of_lower, lower_inverse, mirror_lower,
+};
 use super::kernel::{gram, scaled_rows, Theta};
 use super::posterior::Posterior;
 use crate::error::{Error, Result};
@@ -66,12 +68,22 @@ fn factor(x: &Matrix, y: &Vector, theta: &Theta) -> Result<Factored> {
     let (n, d) = x.shape();
     let xs = scaled_rows(x, &theta.inv_ell());
     let kf = gram(&xs, n, d, theta.sf2());
-    let mut k = kf.clone();
     let sn2 = theta.sn2();
-    for i in 0..n {
-        k[(i, i)] += sn2;
+    let with_noise = || {
+        let mut k = kf.clone();
+        for i in 0..n {
+            k[(i, i)] += sn2;
+        }
+        k
+    };
+    // Factor a copy in place, and only if that fails go down the jitter
+    // ladder (which needs K again): an evaluation of the optimiser then
+    // copies the n × n matrix once, not twice.
+    let mut l = with_noise();
+    let finite = sn2.is_finite() && kf.iter().all(|v| v.is_finite());
+    if !(finite && cholesky_in_place(&mut l)) {
+        l = factor_with_jitter(&with_noise(), 0.0, "GP fit")?.0;
     }
-    let (l, _) = factor_with_jitter(&k, 0.0, "GP fit")?;
     let alpha = cholesky_solve(&l, y);
     let log_det: f64 = (0..n).map(|i| l[(i, i)].ln()).sum();
     let value = 0.5 * y.dot(&alpha) + log_det + 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln();
@@ -124,11 +136,10 @@ pub(crate) fn nll(
         g_sf += w_jj * kf[(j, j)];
         trace_w += w_jj;
         for i in j + 1..n {
-            let v = (kinv[(i, j)] - alpha[i] * aj) * kf[(i, j)];
-            m[(i, j)] = v;
-            m[(j, i)] = v;
+            m[(i, j)] = (kinv[(i, j)] - alpha[i] * aj) * kf[(i, j)];
         }
     }
+    mirror_lower(&mut m);
     g_sf += m.sum();
     let xm = Matrix::from_fn(n, d, |i, t| xs[i * d + t]);
     let mx = &m * &xm;
