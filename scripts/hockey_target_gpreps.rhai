@@ -13,13 +13,15 @@
 // displacement error of at most 5 cm after 100; REPS needed ~10 000; CrKR
 // did worse than REPS; GP direct converged fast to a poor policy.
 //
-// Measured here (full mode, release build, 2 cores, 9 min 41 s for the
-// whole script, commit a7ebb06: heading-frame model, linear means, ε = 0.5,
+// Measured here (full mode, release build, 2 cores, 14 min 3 s for the
+// whole script, commit 34d1fe9: heading-frame model, linear means, ε = 0.5,
 // 30 inducing points): final mean displacement error over 20 fixed
-// contexts, 3 trials — GPREPS 0.105 m after 119 interactions, GP direct
-// 0.534 m after 119, REPS 0.23 m after 10 000, CrKR 0.469 m after 10 000
+// contexts, 3 trials — GPREPS 0.066 m after 119 interactions, GP direct
+// 0.469 m after 119, REPS 0.23 m after 10 000, CrKR 0.469 m after 10 000
 // (the demonstrated strike: 0.474 m). The ordering is the paper's;
-// GPREPS's error is not yet its 5 cm. The previous full-mode run (commit
+// GPREPS's error is close to, not at, its 5 cm. At commit a7ebb06 (9 min
+// 41 s) the same run gave GPREPS 0.105 m, GP direct 0.534 m and the same
+// REPS and CrKR figures. The full-mode run before that (commit
 // 4d95c4a, world-frame model, ε = 1, 80 inducing points, 27 min) gave
 // GPREPS 0.129 m, GP direct 0.49 m and the same REPS and CrKR figures.
 //
@@ -84,6 +86,13 @@
 // 0.022, 0.034, 0.187, 0.027 m (mean 0.092 m) against 0.174, 0.244, 0.026,
 // 0.027, 0.107, 0.018 m (mean 0.099 m) at the commit before: paired
 // −0.007 ± 0.060 m, no effect on the final error either way.
+//
+// With the GP's one-point prediction in SIMD lanes and its strided dense
+// kernels (commits c611de9–2b38ecb: the same models, their numbers changed
+// by rounding only; an update at L = 20 1.3–1.8 s instead of 2.8–3.2 s)
+// seeds 7–12 end at 0.080, 0.281, 0.029, 0.057, 0.092, 0.024 m (mean
+// 0.094 m; paired against the line above +0.002 ± 0.054 m), 83–247 s per
+// trial of 100 updates.
 //
 //   modpol run scripts/hockey_target_gpreps.rhai              full mode: 3 trials, 100 updates each
 //   modpol run scripts/hockey_target_gpreps.rhai -- --quick   reduced mode (used by the tests)
