@@ -89,7 +89,7 @@
 //
 // With the GP's one-point prediction in SIMD lanes and its strided dense
 // kernels (commits c611de9–2b38ecb: the same models, their numbers changed
-// by rounding only; an update at L = 20 1.3–1.8 s instead of 2.8–3.2 s)
+// by rounding only; an update at L = 20 1.2–1.8 s instead of 2.8–3.2 s)
 // seeds 7–12 end at 0.080, 0.281, 0.029, 0.057, 0.092, 0.024 m (mean
 // 0.094 m; paired against the line above +0.002 ± 0.054 m), 83–247 s per
 // trial of 100 updates.

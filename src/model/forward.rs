@@ -208,6 +208,9 @@ pub struct ForwardModel {
     /// likelihood (rather than coming from the data's scales) with the
     /// prior mean the stage asks for.
     fitted: Vec<bool>,
+    /// Per stage, [`Gp::excess_noise_variance`] of its GP (zeros without
+    /// one), kept with the fit: every draw of a predicted rollout adds it.
+    excess_noise: Vec<Vector>,
 }
 
 /// The predicted outcome of (s, θ): mean and standard deviation of the
@@ -261,10 +264,19 @@ impl ForwardModel {
             fitted.push(fits_hyper(&x) && settled);
             gps.push(Some(gp));
         }
+        let excess_noise = gps
+            .iter()
+            .zip(&data.specs)
+            .map(|(g, spec)| match g {
+                Some(g) => g.excess_noise_variance(),
+                None => Vector::zeros(spec.outputs.len()),
+            })
+            .collect();
         Ok(ForwardModel {
             specs: data.specs.clone(),
             gps,
             fitted,
+            excess_noise,
         })
     }
 
@@ -294,13 +306,13 @@ impl ForwardModel {
     /// distribution N(μ, σ²_f + σ²_e), every output independently (σ²_e:
     /// [`Gp::excess_noise_variance`], see the module documentation).
     pub fn sample_stage(&self, i: usize, input: &Vector, rng: &mut Rng) -> Result<Vector> {
-        let (mean, var) = self.predict_stage(i, input)?;
-        let noise = self.gps[i].as_ref().map(|g| g.excess_noise_variance());
-        let noise = noise.unwrap_or_else(|| Vector::zeros(mean.len()));
-        Ok(Vector::from_fn(mean.len(), |j, _| {
+        let (mut draw, var) = self.predict_stage(i, input)?;
+        let noise = &self.excess_noise[i];
+        for j in 0..draw.len() {
             let z: f64 = StandardNormal.sample(rng);
-            mean[j] + (var[j] + noise[j]).max(0.0).sqrt() * z
-        }))
+            draw[j] += (var[j] + noise[j]).max(0.0).sqrt() * z;
+        }
+        Ok(draw)
     }
 
     /// The latent predictive mean and variance of stage `i`'s output at `input`.

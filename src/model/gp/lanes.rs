@@ -121,26 +121,13 @@ impl Lanes {
     }
 }
 
-/// One group's mean and variance: the widest variant the CPU has (every
-/// variant does the same multiplies and adds in the same order, unfused,
-/// so all give the same bits; see `posterior::lower_times`).
+/// One group's mean and variance, with k* in this thread's scratch buffer.
 fn group_predict(g: &Group, basis: &Matrix, q: &[f64]) -> (Lane, Lane) {
     SCRATCH.with(|scratch| {
         let mut ks = scratch.borrow_mut();
         ks.clear();
         ks.resize(basis.nrows(), [0.0; WIDTH]);
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the CPU has AVX-512F, which is all this variant uses.
-                return unsafe { group_predict_avx512(g, basis, q, &mut ks) };
-            }
-            if std::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2, which is all this variant uses.
-                return unsafe { group_predict_avx2(g, basis, q, &mut ks) };
-            }
-        }
-        group_predict_portable(g, basis, q, &mut ks)
+        group_predict_in(g, basis, q, &mut ks)
     })
 }
 
@@ -148,28 +135,6 @@ thread_local! {
     /// k* of the current point (nb entries), kept per thread: this runs a
     /// million times per GPREPS update, and allocating it is not free.
     static SCRATCH: std::cell::RefCell<Vec<Lane>> = const { std::cell::RefCell::new(Vec::new()) };
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn group_predict_avx512(
-    g: &Group,
-    basis: &Matrix,
-    q: &[f64],
-    ks: &mut [Lane],
-) -> (Lane, Lane) {
-    group_predict_portable(g, basis, q, ks)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn group_predict_avx2(
-    g: &Group,
-    basis: &Matrix,
-    q: &[f64],
-    ks: &mut [Lane],
-) -> (Lane, Lane) {
-    group_predict_portable(g, basis, q, ks)
 }
 
 /// Σ_i (Σ_{t ≤ i} M_it k_t)², lane by lane, for M packed by rows.
@@ -193,9 +158,14 @@ fn sum_of_squares(m: &[Lane], ks: &[Lane]) -> Lane {
     sq
 }
 
-/// k* (into `ks`, zeroed, nb entries), the mean and the variance.
-#[inline(always)]
-fn group_predict_portable(g: &Group, basis: &Matrix, q: &[f64], ks: &mut [Lane]) -> (Lane, Lane) {
+/// k* (into `ks`, zeroed, nb entries), the mean and the variance. The
+/// build targets baseline x86-64 (two f64 per instruction); this is
+/// compiled for AVX-512 and AVX2 too and the widest version the CPU has
+/// runs (`multiversion`). Every version does the same multiplies and adds
+/// in the same order, unfused (Rust does not contract a·b + c), so all give
+/// the same bits.
+#[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx+avx2"))]
+fn group_predict_in(g: &Group, basis: &Matrix, q: &[f64], ks: &mut [Lane]) -> (Lane, Lane) {
     for ((t, &qt), it) in q.iter().enumerate().zip(&g.inv_ell) {
         for (s, &b) in ks.iter_mut().zip(basis.column(t).iter()) {
             for l in 0..WIDTH {

@@ -142,35 +142,13 @@ impl Posterior {
 /// by column, each from its diagonal down (an axpy per column).
 ///
 /// The build targets baseline x86-64 (SSE2, two f64 per instruction); this
-/// loop is a quarter of a GPREPS update, so it is compiled a second time for
-/// AVX-512 and for AVX2 and the widest one the CPU has is chosen at run
-/// time, as matrixmultiply does for its kernels. Every variant performs the
-/// same element-wise multiply-adds in the same order (Rust does not fuse
-/// them), so all give the same bits.
+/// loop is a quarter of a GPREPS update on a large basis, so it is compiled
+/// for AVX-512 and AVX2 too and the widest version the CPU has runs
+/// (`multiversion`, as matrixmultiply does for its kernels). Every version
+/// performs the same element-wise multiply-adds in the same order (Rust
+/// does not fuse them), so all give the same bits.
+#[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx+avx2"))]
 fn lower_times(l: &Matrix, x: &[f64]) -> Vec<f64> {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has AVX-512F, which is all this variant uses.
-            return unsafe { lower_times_avx512(l, x) };
-        }
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2, which is all this variant uses.
-            return unsafe { lower_times_avx2(l, x) };
-        }
-    }
-    lower_times_portable(l, x)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn lower_times_avx512(l: &Matrix, x: &[f64]) -> Vec<f64> {
-    lower_times_portable(l, x)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn lower_times_avx2(l: &Matrix, x: &[f64]) -> Vec<f64> {
     lower_times_portable(l, x)
 }
 
