@@ -555,7 +555,8 @@ impl Gp {
     /// The predictive mean and latent variance at one point `x` (d numbers),
     /// one entry per output, in data units: what [`Gp::predict`] gives for a
     /// one-row matrix, by the single-point path (no matrix products, no
-    /// threads; see `Posterior::predict_point`), for callers that ask one
+    /// threads; `lanes.rs` for a basis of at most 256 points, four outputs
+    /// at a time, else `Posterior::predict_point`), for callers that ask one
     /// point at a time, such as a model rollout.
     pub fn predict_point(&self, x: &[f64]) -> Result<(Vector, Vector)> {
         self.check_self()?;

@@ -52,6 +52,8 @@ impl Posterior {
     /// dense A k*) costs more than the arithmetic: here k* comes straight
     /// from the distances and A k*, C k* are lower-triangular products (A
     /// and C are L⁻¹, Lm⁻¹ and La⁻¹Lm⁻¹), half a dense product's work.
+    /// [`super::Gp::predict_point`] uses this one output at a time only for a
+    /// basis above `lanes::MAX_BASIS`; a smaller one goes through `lanes.rs`.
     pub fn predict_point(&self, basis: &Matrix, q: &[f64], theta: &Theta) -> (f64, f64) {
         let (nb, d) = basis.shape();
         let sf2 = theta.sf2();
