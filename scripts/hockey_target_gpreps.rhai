@@ -94,6 +94,18 @@
 // 0.094 m; paired against the line above +0.002 ± 0.054 m), 83–247 s per
 // trial of 100 updates.
 //
+// Bounding the policy's entropy loss per update (gpreps's `entropy_loss`,
+// MORE's remedy for a collapsing search distribution; commit after
+// 988cf35) does not remove the stall. Seeds 7–12, this script's settings:
+// γ = 0.3 nats (binding at every update; the entropy ends at −54 instead
+// of −68 to −73) 0.027, 0.289, 0.027, 0.084, 0.209, 0.029 m (mean
+// 0.111 m, paired +0.017 ± 0.056 m against the line above); γ = 0.15
+// (entropy −40) 0.024, 0.230, 0.269, 0.062, 0.140, 0.127 m (mean 0.142 m,
+// paired +0.048 ± 0.112 m). Seed 8 still stalls at 0.23–0.29 m with its
+// search distribution kept wide, and its virtual return stays at −0.4 to
+// −0.6 from update 20 on: the collapse is not what holds it. The default
+// stays unbounded.
+//
 //   modpol run scripts/hockey_target_gpreps.rhai              full mode: 3 trials, 100 updates each
 //   modpol run scripts/hockey_target_gpreps.rhai -- --quick   reduced mode (used by the tests)
 //   ... -- --out=DIR                                          where the pictures go (default results/)

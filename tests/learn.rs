@@ -101,6 +101,60 @@ fn non_contextual_reps_solves_a_20d_sphere() {
     assert!(last > -1e-3, "final return {last}, start {}", c.mean[0]);
 }
 
+/// The run's per-update entropies H(π) (stats key `entropy`) of trial 0.
+fn entropies(run: &modpol::experiment::runner::Run) -> Vec<f64> {
+    run.stats[0]
+        .iter()
+        .map(|s| s.iter().find(|(k, _)| k == "entropy").unwrap().1)
+        .collect()
+}
+
+#[test]
+fn the_entropy_loss_bound_keeps_reps_from_collapsing_on_a_20d_sphere() {
+    // The same run as above without shrinkage: plain weighted ML estimates a
+    // 20-D Σ from ~55 effective samples, underestimates its small
+    // eigenvalues, and spends the KL bound on contracting Σ, so the mean
+    // stops short. Bounding the entropy loss per update (MORE's remedy) to
+    // γ = 1 nat lets it arrive: 60 nats over 60 updates, σ from 0.5 to ~0.025.
+    let task = Benchmark::sphere(20, 4, 0.0).unwrap();
+    let p0 = start(&task, 0.5, Features::Constant);
+    let run_with = |entropy_loss| {
+        let ml = WeightedMl {
+            entropy_loss,
+            ..Default::default()
+        };
+        learn(
+            &task,
+            &p0,
+            &Reps::new(1.0, None, ml).unwrap(),
+            &opts(60, 150, 1, 2),
+        )
+        .unwrap()
+    };
+    let free = run_with(None);
+    let gamma = 1.0;
+    let bounded = run_with(Some(gamma));
+    let last = |r: &modpol::experiment::runner::Run| *r.curve.mean.last().unwrap();
+    // Measured: −0.836 unbounded (flat since update 30), −0.0014 bounded.
+    assert!(last(&free) < -0.5, "unbounded final return {}", last(&free));
+    assert!(
+        last(&bounded) > -5e-3,
+        "bounded final return {}",
+        last(&bounded)
+    );
+    // Every update lost at most γ nats (exactly γ where the bound bound), and
+    // the unbounded run lost more than γ in at least one.
+    let h = std::iter::once(p0.entropy()).chain(entropies(&bounded));
+    let losses: Vec<f64> = h.clone().zip(h.skip(1)).map(|(a, b)| a - b).collect();
+    assert!(losses.iter().all(|l| *l <= gamma + 1e-9), "{losses:?}");
+    assert!(
+        losses.iter().any(|l| (l - gamma).abs() < 1e-9),
+        "{losses:?}"
+    );
+    let h = std::iter::once(p0.entropy()).chain(entropies(&free));
+    assert!(h.clone().zip(h.skip(1)).any(|(a, b)| a - b > gamma));
+}
+
 #[test]
 fn crkr_rwr_and_cmaes_improve() {
     let task = Benchmark::contextual_quadratic(3, 10, 11, 0.0).unwrap();
@@ -334,6 +388,26 @@ fn script_task_learns_and_matches_the_builtin_shape() {
 }
 
 #[test]
+fn a_script_bounds_the_entropy_loss_of_reps() {
+    // Integers are accepted for the bound; each of the three updates of the
+    // 20-D sphere would lose ~6 nats unbounded (see the test above).
+    let v = eval(
+        r#"
+        let m = [];
+        for i in 0..20 { m.push(0.0); }
+        let p = linear_gaussian(#{ mean: m, std: 0.5 });
+        let run = learn(sphere(#{ dim: 20 }), p, reps(#{ epsilon: 1, entropy_loss: 1 }),
+                        #{ iterations: 3, episodes: 150, seed: 2 });
+        [p.entropy(), run.stats[0].entropy, run.stats[2].entropy]
+        "#,
+    )
+    .unwrap();
+    let h: Vec<f64> = v.into_typed_array::<f64>().unwrap();
+    assert!((h[0] - h[1] - 1.0).abs() < 1e-9, "{h:?}");
+    assert!((h[0] - h[2] - 3.0).abs() < 1e-9, "{h:?}");
+}
+
+#[test]
 fn script_task_is_deterministic_across_thread_counts() {
     let src = r#"
         let t = task(#{ context_dim: 1, param_dim: 1, context: || [randn()],
@@ -409,6 +483,14 @@ fn bad_rewards_and_inputs_give_clear_errors() {
     assert!(eval_err("reps(#{ epsilon: -1.5 })").contains("positive"));
     // Unknown option names the accepted ones.
     assert!(eval_err("reps(#{ eps: 1 })").contains("accepted options are: epsilon"));
+    // A negative entropy-loss bound, for every learner that fits by weighted ML.
+    for l in ["reps", "rwr", "seq_reps", "hireps", "gpreps", "gp_direct"] {
+        let e = eval_err(&format!("{l}(#{{ entropy_loss: -1 }})"));
+        assert!(
+            e.contains("entropy-loss bound") && e.contains("-1"),
+            "{l}: {e}"
+        );
+    }
     // All-equal returns: defined behaviour, the policy is unchanged.
     let v = eval(
         r#"

@@ -82,6 +82,17 @@ pub struct WeightedMl {
     pub min_eig: f64,
     /// Shrinkage β ∈ [0, 1]: Σ = (1 − β) Σ_ML + β Σ_old.
     pub shrink: f64,
+    /// Entropy-loss bound γ ≥ 0 (nats per update), or `None` for no bound:
+    /// if the fitted Σ has H(π_new) < H(π_old) − γ, Σ is scaled by
+    /// c = exp(2 (H(π_old) − γ − H(π_new)) / d), so that the entropy falls by
+    /// exactly γ and Σ keeps its shape. The KL bound of REPS limits how far
+    /// the sample distribution moves, not how fast Σ contracts: with many
+    /// cheap samples (GPREPS's virtual ones) it can spend the whole bound on
+    /// shrinking Σ, and the mean then stalls, since each update moves it by
+    /// about σ√(2ε). Bounding the entropy loss is MORE's remedy (Abdolmaleki
+    /// et al. 2015), applied here after the weighted ML fit.
+    #[serde(default)]
+    pub entropy_loss: Option<f64>,
 }
 
 impl Default for WeightedMl {
@@ -90,12 +101,14 @@ impl Default for WeightedMl {
             ridge: 1e-6,
             min_eig: 1e-10,
             shrink: 0.0,
+            entropy_loss: None,
         }
     }
 }
 
 impl WeightedMl {
-    /// Check the options once (ridge ≥ 0, min_eig > 0, shrink in [0, 1]).
+    /// Check the options once (ridge ≥ 0, min_eig > 0, shrink in [0, 1],
+    /// entropy_loss ≥ 0).
     pub fn validate(&self) -> Result<()> {
         if !(self.ridge.is_finite() && self.ridge >= 0.0) {
             return Err(Error::invalid(format!(
@@ -115,8 +128,22 @@ impl WeightedMl {
                 self.shrink
             )));
         }
+        if let Some(gamma) = self.entropy_loss {
+            if !(gamma.is_finite() && gamma >= 0.0) {
+                return Err(Error::invalid(format!(
+                    "the entropy-loss bound must be a non-negative number of nats per update, got {gamma}"
+                )));
+            }
+        }
         Ok(())
     }
+}
+
+/// ½ log det(2πe Σ), the differential entropy of N(·, Σ).
+fn gaussian_entropy(cov: &Matrix, what: &str) -> Result<f64> {
+    let n = cov.nrows() as f64;
+    let c = cholesky_jitter(cov, what)?;
+    Ok(0.5 * (n * (1.0 + (2.0 * std::f64::consts::PI).ln()) + log_det_chol(&c)))
 }
 
 impl LinearGaussian {
@@ -388,7 +415,15 @@ impl LinearGaussian {
             self.cov.clone()
         };
         let shrunk = &ml_cov * (1.0 - ml.shrink) + &self.cov * ml.shrink;
-        let cov = floor_eigenvalues(&shrunk, ml.min_eig);
+        let mut cov = floor_eigenvalues(&shrunk, ml.min_eig);
+        if let Some(gamma) = ml.entropy_loss {
+            // H = ½ log det(2πe Σ), so H(cΣ) = H(Σ) + (d/2) ln c.
+            let h_old = self.entropy();
+            let h_new = gaussian_entropy(&cov, "the fitted covariance")?;
+            if h_new < h_old - gamma {
+                cov *= (2.0 * (h_old - gamma - h_new) / n as f64).exp();
+            }
+        }
         if cov.iter().any(|v| !v.is_finite()) || a.iter().any(|v| !v.is_finite()) {
             return Err(Error::numerical(
                 "the weighted fit produced NaN or infinity",
@@ -579,6 +614,73 @@ mod tests {
         let e = nalgebra::SymmetricEigen::new(fit.cov().clone()).eigenvalues;
         assert!((e.min() - 1e-4).abs() < 1e-10);
         assert!(crate::math::linalg::is_positive_definite(fit.cov()));
+    }
+
+    #[test]
+    fn the_entropy_loss_bound_scales_sigma_to_lose_exactly_gamma() {
+        // 3-D, N(0, I); the 40 samples are weighted towards (½, ½, ½), so the
+        // unbounded fit contracts Σ by more than a nat.
+        let start = LinearGaussian::from_mean(
+            Vector::zeros(3),
+            Matrix::identity(3, 3),
+            0,
+            Features::Constant,
+        )
+        .unwrap();
+        let mut rng = crate::rng::from_seed(11);
+        let n = 40;
+        let params = Matrix::from_vec(
+            n,
+            3,
+            crate::math::linalg::randn_vector(3 * n, &mut rng)
+                .as_slice()
+                .to_vec(),
+        );
+        let weights = Vector::from_fn(n, |i, _| {
+            (-4.0 * params.row(i).add_scalar(-0.5).norm_squared()).exp()
+        });
+        let fit = |entropy_loss| {
+            start
+                .fit_weighted(
+                    &Matrix::zeros(n, 0),
+                    &params,
+                    &weights,
+                    &WeightedMl {
+                        entropy_loss,
+                        ..Default::default()
+                    },
+                )
+                .unwrap()
+        };
+        let free = fit(None);
+        let free_loss = start.entropy() - free.entropy();
+        assert!(free_loss > 1.0, "the unbounded fit loses {free_loss} nats");
+        let bounded = fit(Some(0.25));
+        // The entropy falls by exactly γ (to rounding of the log-determinant).
+        assert!(
+            (start.entropy() - bounded.entropy() - 0.25).abs() < 1e-12,
+            "loss {}",
+            start.entropy() - bounded.entropy()
+        );
+        // Same mean, same shape: Σ_bounded = c Σ_free with c > 1.
+        assert_eq!(bounded.offset(), free.offset());
+        let c = bounded.cov()[(0, 0)] / free.cov()[(0, 0)];
+        assert!(c > 1.0);
+        assert!((bounded.cov() - free.cov() * c).amax() < 1e-12 * c);
+        // A bound that does not bind leaves the fit as it is, bit for bit.
+        assert_eq!(fit(Some(free_loss + 0.1)), free);
+        for bad in [-0.1, f64::NAN, f64::INFINITY] {
+            let ml = WeightedMl {
+                entropy_loss: Some(bad),
+                ..Default::default()
+            };
+            let e = ml.validate().unwrap_err().to_string();
+            assert!(e.contains("entropy-loss bound"), "{e}");
+        }
+        // Options saved before the bound existed still load, unbounded.
+        let old: WeightedMl =
+            serde_json::from_str(r#"{"ridge":1e-6,"min_eig":1e-10,"shrink":0.0}"#).unwrap();
+        assert_eq!(old, WeightedMl::default());
     }
 
     #[test]

@@ -151,6 +151,7 @@ pub(super) fn ml_opts(o: &Opts) -> RResult<WeightedMl> {
         ridge: o.f64("ridge", d.ridge)?,
         min_eig: o.f64("min_eig", d.min_eig)?,
         shrink: o.f64("shrink", d.shrink)?,
+        entropy_loss: o.f64_opt("entropy_loss")?,
     })
 }
 
@@ -158,7 +159,14 @@ fn make_reps(m: &Map) -> RResult<LearnerValue> {
     let o = Opts::new(
         m,
         "reps",
-        &["epsilon", "features", "ridge", "min_eig", "shrink"],
+        &[
+            "epsilon",
+            "features",
+            "ridge",
+            "min_eig",
+            "shrink",
+            "entropy_loss",
+        ],
     )?;
     let eps = o.f64("epsilon", 1.0)?;
     let features = o
@@ -173,7 +181,11 @@ fn make_reps(m: &Map) -> RResult<LearnerValue> {
 }
 
 fn make_rwr(m: &Map) -> RResult<LearnerValue> {
-    let o = Opts::new(m, "rwr", &["temperature", "ridge", "min_eig", "shrink"])?;
+    let o = Opts::new(
+        m,
+        "rwr",
+        &["temperature", "ridge", "min_eig", "shrink", "entropy_loss"],
+    )?;
     Ok(LearnerValue(Box::new(Rwr::new(
         o.f64("temperature", 0.5)?,
         ml_opts(&o)?,
@@ -403,7 +415,7 @@ fn register_learners(r: &mut Registrar) {
     r.ty::<LearnerValue>("Learner");
     r.func(
         "reps",
-        "reps(#{ epsilon, features, ridge, min_eig, shrink }) -> Learner",
+        "reps(#{ epsilon, features, ridge, min_eig, shrink, entropy_loss }) -> Learner",
         "contextual episodic REPS with KL bound epsilon (default 1); features of V(s) default to the policy's",
         |m: Map| -> RResult<LearnerValue> { guard(|| make_reps(&m)) },
     );
@@ -427,7 +439,7 @@ fn register_learners(r: &mut Registrar) {
     );
     r.func(
         "rwr",
-        "rwr(#{ temperature, ridge, min_eig, shrink }) -> Learner",
+        "rwr(#{ temperature, ridge, min_eig, shrink, entropy_loss }) -> Learner",
         "reward-weighted regression: weights exp((R − max R)/(temperature·std R)), temperature 0.5",
         |m: Map| -> RResult<LearnerValue> { guard(|| make_rwr(&m)) },
     );

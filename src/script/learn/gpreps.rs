@@ -78,6 +78,7 @@ fn make_gpreps(m: &Map, kind: ModelKind) -> RResult<LearnerValue> {
         "ridge",
         "min_eig",
         "shrink",
+        "entropy_loss",
         "warm_start",
     ];
     if kind == ModelKind::Stages {
@@ -221,7 +222,7 @@ fn predict(tm: &TaskModelValue, s: &Dynamic, th: &Dynamic, m: &Map) -> RResult<M
 pub(super) fn register(r: &mut Registrar) {
     r.func(
         "gpreps",
-        "gpreps(#{ epsilon, features, initial_rollouts, rollouts_per_iteration, virtual_samples, model_rollouts, restarts, sparse, sparse_above, inducing, hyper_subset, mean, warm_start, common_noise, ridge, min_eig, shrink }) -> Learner",
+        "gpreps(#{ epsilon, features, initial_rollouts, rollouts_per_iteration, virtual_samples, model_rollouts, restarts, sparse, sparse_above, inducing, hyper_subset, mean, warm_start, common_noise, ridge, min_eig, shrink, entropy_loss }) -> Learner",
         "GPREPS (Kupcsik et al.): GP forward models of the task model's stages from all real rollouts (initial_rollouts 20 before the first update, then rollouts_per_iteration 1; giving learn an `episodes` is an error), virtual_samples 500 pairs (s, θ) from μ(s) and the policy, each scored by the mean reward of model_rollouts 15 rollouts sampled through the models (common_noise false; true: all pairs of an update meet the same 15 noise scenarios, common random numbers, so that their differences in return are the model's and not the sampling noise), REPS with KL bound epsilon (1) on them; GPs sparse (FITC) above sparse_above 1000 points; after the first update each GP is refitted from the previous update's hyper-parameters (warm_start true) rather than from scratch; mean \"stages\" (each stage's GP with the prior mean its task declares: linear for hockey's slide and contact, whose physics is linear in the incoming speed, constant otherwise) | \"constant\" | \"linear\" (every stage); the curve's x counts real rollouts",
         |m: Map| -> RResult<LearnerValue> { guard(|| make_gpreps(&m, ModelKind::Stages)) },
     );
@@ -233,7 +234,7 @@ pub(super) fn register(r: &mut Registrar) {
     );
     r.func(
         "gp_direct",
-        "gp_direct(#{ epsilon, features, initial_rollouts, rollouts_per_iteration, virtual_samples, restarts, sparse, sparse_above, inducing, hyper_subset, mean, ridge, min_eig, shrink }) -> Learner",
+        "gp_direct(#{ epsilon, features, initial_rollouts, rollouts_per_iteration, virtual_samples, restarts, sparse, sparse_above, inducing, hyper_subset, mean, ridge, min_eig, shrink, entropy_loss }) -> Learner",
         "the \"GP direct\" baseline: GPREPS's loop with one GP from [s, θ] straight to the return (its predictive mean scores the virtual samples); works on any task; mean \"constant\" (\"stages\", the default, is constant here) or \"linear\" in [s, θ]",
         |m: Map| -> RResult<LearnerValue> { guard(|| make_gpreps(&m, ModelKind::Direct)) },
     );

@@ -112,6 +112,7 @@ fn make_hireps(m: &Map) -> RResult<LearnerValue> {
             "ridge",
             "min_eig",
             "shrink",
+            "entropy_loss",
             "sampling",
             "gating_step",
         ],
@@ -138,6 +139,7 @@ fn make_hireps(m: &Map) -> RResult<LearnerValue> {
         ridge: o.f64("ridge", d.ridge)?,
         min_eig: o.f64("min_eig", 1e-8)?,
         shrink: o.f64("shrink", d.shrink)?,
+        entropy_loss: o.f64_opt("entropy_loss")?,
     };
     Ok(LearnerValue(Box::new(
         Hireps::new(
@@ -277,7 +279,7 @@ pub(super) fn register(r: &mut Registrar) {
     );
     r.func(
         "hireps",
-        "hireps(#{ epsilon, kappa, kappa_mode, features, em_iterations, prune_below, sampling, gating_step, ridge, min_eig, shrink }) -> Learner",
+        "hireps(#{ epsilon, kappa, kappa_mode, features, em_iterations, prune_below, sampling, gating_step, ridge, min_eig, shrink, entropy_loss }) -> Learner",
         "HiREPS (learning to select) for mixture policies: KL bound epsilon (1), entropy bound kappa (0.95) of the responsibilities, relative to their current mean entropy (kappa_mode \"relative\", default) or in nats (\"absolute\"); em_iterations 1, options deleted below prune_below 0.001, min_eig the options' variance floor (1e-8); sampling \"gating\" (default) or \"balanced\" (batches draw the options in turn and the update is importance-weighted back to the mixture); gating_step δ (off by default): no option's prior changes by more than a factor e^±δ per update",
         |m: Map| -> RResult<LearnerValue> { guard(|| make_hireps(&m)) },
     );

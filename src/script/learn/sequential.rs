@@ -60,7 +60,14 @@ fn make_seq_reps(m: &Map) -> RResult<LearnerValue> {
     let o = Opts::new(
         m,
         "seq_reps",
-        &["epsilon", "features", "ridge", "min_eig", "shrink"],
+        &[
+            "epsilon",
+            "features",
+            "ridge",
+            "min_eig",
+            "shrink",
+            "entropy_loss",
+        ],
     )?;
     let features = o
         .get("features")
@@ -209,7 +216,7 @@ pub(super) fn register(r: &mut Registrar) {
     );
     r.func(
         "seq_reps",
-        "seq_reps(#{ epsilon, features, ridge, min_eig, shrink }) -> Learner",
+        "seq_reps(#{ epsilon, features, ridge, min_eig, shrink, entropy_loss }) -> Learner",
         "sequential REPS (Daniel et al. 2013): one η_k and V_k(s) = v_kᵀφ(s) per decision step, KL bound epsilon per step (default 1), features of V default to the step policies'; learn(task, [p1, ..] or p, seq_reps(), ...) on a sequential task; stats: eta1.., kl1.., ess1..",
         |m: Map| -> RResult<LearnerValue> { guard(|| make_seq_reps(&m)) },
     );
