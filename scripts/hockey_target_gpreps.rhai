@@ -95,8 +95,8 @@
 // trial of 100 updates.
 //
 // Bounding the policy's entropy loss per update (gpreps's `entropy_loss`,
-// MORE's remedy for a collapsing search distribution; commit after
-// 988cf35) does not remove the stall. Seeds 7–12, this script's settings:
+// MORE's remedy for a collapsing search distribution; commit 74afec6)
+// does not remove the stall. Seeds 7–12, this script's settings:
 // γ = 0.3 nats (binding at every update; the entropy ends at −54 instead
 // of −68 to −73) 0.027, 0.289, 0.027, 0.084, 0.209, 0.029 m (mean
 // 0.111 m, paired +0.017 ± 0.056 m against the line above); γ = 0.15
