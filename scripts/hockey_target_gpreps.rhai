@@ -62,8 +62,8 @@
 // not misleading it. Seed 13 misses the target puck at 4 contexts at the
 // edge of the context range.
 //
-// The stall is the policy search's, not the model's (commit 577826a). A
-// model fitted to 120 strikes of seed 8's final policy (a common_noise run)
+// At commit 577826a the stall looked like the policy search's, not the
+// model's (the perfect-model run below says otherwise). A model fitted to 120 strikes of seed 8's final policy (a common_noise run)
 // predicts d_T at its 20 greedy strikes to 1.2 cm (mean |error|; bias
 // −0.4 cm), while the policy overshoots: d_T ≈ 1.45 d* − 0.1. Scaling the
 // policy's gain on d* by 0.7 (about d* = 0.3) improves the simulated return
@@ -105,6 +105,17 @@
 // search distribution kept wide, and its virtual return stays at −0.4 to
 // −0.6 from update 20 on: the collapse is not what holds it. The default
 // stays unbounded.
+//
+// GPREPS's update with a perfect model, that is, REPS (ε = 0.5) on 500
+// simulated rollouts per update from the same start, 100 updates, 3 trials
+// (seed 7; 20 min), ends at 0.015, 0.015 and 0.012 m on the same 20
+// contexts, with the entropy at −70 as in GPREPS's trials. So the update
+// and the entropy it ends at are not what costs GPREPS its centimetres; the
+// virtual returns are. At update 25 the perfect model's samples average
+// −0.13, seed 9's virtual ones −0.15, seed 8's −0.40. And from seed 8's
+// final GPREPS policy the same perfect-model REPS moves the error only from
+// 0.281 to 0.266 m in 10 updates: what decides a trial happens early, while
+// the model is built from 20–45 rollouts.
 //
 //   modpol run scripts/hockey_target_gpreps.rhai              full mode: 3 trials, 100 updates each
 //   modpol run scripts/hockey_target_gpreps.rhai -- --quick   reduced mode (used by the tests)
