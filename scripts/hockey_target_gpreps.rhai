@@ -63,8 +63,9 @@
 // edge of the context range.
 //
 // At commit 577826a the stall looked like the policy search's, not the
-// model's (the perfect-model run below says otherwise). A model fitted to 120 strikes of seed 8's final policy (a common_noise run)
-// predicts d_T at its 20 greedy strikes to 1.2 cm (mean |error|; bias
+// model's (the perfect-model run below says otherwise). A model fitted to
+// 120 strikes of seed 8's final policy (a common_noise run) predicts d_T
+// at its 20 greedy strikes to 1.2 cm (mean |error|; bias
 // −0.4 cm), while the policy overshoots: d_T ≈ 1.45 d* − 0.1. Scaling the
 // policy's gain on d* by 0.7 (about d* = 0.3) improves the simulated return
 // from −0.263 to −0.186 and the error from 0.198 to 0.092 m (seeds 10 and
