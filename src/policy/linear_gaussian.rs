@@ -139,11 +139,16 @@ impl WeightedMl {
     }
 }
 
-/// ½ log det(2πe Σ), the differential entropy of N(·, Σ).
+/// ½ (d (1 + ln 2π) + log det Σ) = ½ log det(2πe Σ), the differential
+/// entropy of a d-dimensional Gaussian, from log det Σ.
+fn entropy_from_log_det(dim: usize, log_det: f64) -> f64 {
+    0.5 * (dim as f64 * (1.0 + (2.0 * std::f64::consts::PI).ln()) + log_det)
+}
+
+/// The differential entropy of N(·, Σ).
 fn gaussian_entropy(cov: &Matrix, what: &str) -> Result<f64> {
-    let n = cov.nrows() as f64;
     let c = cholesky_jitter(cov, what)?;
-    Ok(0.5 * (n * (1.0 + (2.0 * std::f64::consts::PI).ln()) + log_det_chol(&c)))
+    Ok(entropy_from_log_det(cov.nrows(), log_det_chol(&c)))
 }
 
 impl LinearGaussian {
@@ -268,9 +273,8 @@ impl LinearGaussian {
 
     /// The differential entropy ½ log det(2πe Σ) (independent of s).
     pub fn entropy(&self) -> f64 {
-        let n = self.dim() as f64;
         let ld = 2.0 * self.chol.diagonal().iter().map(|x| x.ln()).sum::<f64>();
-        0.5 * (n * (1.0 + (2.0 * std::f64::consts::PI).ln()) + ld)
+        entropy_from_log_det(self.dim(), ld)
     }
 
     /// log π(θ|s).

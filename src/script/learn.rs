@@ -145,29 +145,32 @@ fn samples_from(contexts: &Dynamic, params: &Dynamic, returns: &Dynamic) -> RRes
 #[derive(Clone)]
 pub struct LearnerValue(pub Box<dyn Learner>);
 
+/// The option keys of the weighted-ML fit ([`WeightedMl`]), accepted by
+/// every learner that fits a linear-Gaussian policy by weighted ML.
+const ML_KEYS: [&str; 4] = ["ridge", "min_eig", "shrink", "entropy_loss"];
+
+/// A learner's own option keys followed by [`ML_KEYS`].
+pub(super) fn with_ml_keys<'a>(own: &[&'a str]) -> Vec<&'a str> {
+    own.iter().copied().chain(ML_KEYS).collect()
+}
+
+/// The weighted-ML options, with the default ones.
 pub(super) fn ml_opts(o: &Opts) -> RResult<WeightedMl> {
-    let d = WeightedMl::default();
+    ml_opts_from(o, WeightedMl::default())
+}
+
+/// The weighted-ML options; keys the script leaves out take `d`'s values.
+pub(super) fn ml_opts_from(o: &Opts, d: WeightedMl) -> RResult<WeightedMl> {
     Ok(WeightedMl {
         ridge: o.f64("ridge", d.ridge)?,
         min_eig: o.f64("min_eig", d.min_eig)?,
         shrink: o.f64("shrink", d.shrink)?,
-        entropy_loss: o.f64_opt("entropy_loss")?,
+        entropy_loss: o.f64_opt("entropy_loss")?.or(d.entropy_loss),
     })
 }
 
 fn make_reps(m: &Map) -> RResult<LearnerValue> {
-    let o = Opts::new(
-        m,
-        "reps",
-        &[
-            "epsilon",
-            "features",
-            "ridge",
-            "min_eig",
-            "shrink",
-            "entropy_loss",
-        ],
-    )?;
+    let o = Opts::new(m, "reps", &with_ml_keys(&["epsilon", "features"]))?;
     let eps = o.f64("epsilon", 1.0)?;
     let features = o
         .get("features")
@@ -181,11 +184,7 @@ fn make_reps(m: &Map) -> RResult<LearnerValue> {
 }
 
 fn make_rwr(m: &Map) -> RResult<LearnerValue> {
-    let o = Opts::new(
-        m,
-        "rwr",
-        &["temperature", "ridge", "min_eig", "shrink", "entropy_loss"],
-    )?;
+    let o = Opts::new(m, "rwr", &with_ml_keys(&["temperature"]))?;
     Ok(LearnerValue(Box::new(Rwr::new(
         o.f64("temperature", 0.5)?,
         ml_opts(&o)?,

@@ -4,7 +4,7 @@
 
 use super::super::core::{err, guard, matrix, vector, Opts, RResult, Registrar, ScriptEnv};
 use super::super::tasks::{task_arg, TaskValue};
-use super::{features_arg, ml_opts, LearnerValue};
+use super::{features_arg, ml_opts, with_ml_keys, LearnerValue};
 use crate::learn::gpreps::{Gpreps, GprepsOptions, ModelKind};
 use crate::math::Vector;
 use crate::model::forward::{ForwardModel, StageDataset};
@@ -69,18 +69,14 @@ fn make_gpreps(m: &Map, kind: ModelKind) -> RResult<LearnerValue> {
         ModelKind::Stages => "gpreps",
         ModelKind::Direct => "gp_direct",
     };
-    let mut keys = vec![
+    let mut keys = with_ml_keys(&[
         "epsilon",
         "features",
         "initial_rollouts",
         "rollouts_per_iteration",
         "virtual_samples",
-        "ridge",
-        "min_eig",
-        "shrink",
-        "entropy_loss",
         "warm_start",
-    ];
+    ]);
     if kind == ModelKind::Stages {
         keys.extend(["model_rollouts", "common_noise"]);
     }

@@ -3,7 +3,7 @@
 
 use super::super::core::{err, guard, num, type_name, vector, Opts, RResult, Registrar, ScriptEnv};
 use super::super::kinds::context_of;
-use super::{features_arg, LearnerValue};
+use super::{features_arg, ml_opts_from, with_ml_keys, LearnerValue};
 use crate::learn::hireps::{Hireps, Kappa, DEFAULT_EM_ITERATIONS, DEFAULT_KAPPA};
 use crate::math::features::Features;
 use crate::policy::linear_gaussian::{LinearGaussian, WeightedMl};
@@ -102,20 +102,16 @@ fn make_hireps(m: &Map) -> RResult<LearnerValue> {
     let o = Opts::new(
         m,
         "hireps",
-        &[
+        &with_ml_keys(&[
             "epsilon",
             "kappa",
             "kappa_mode",
             "features",
             "em_iterations",
             "prune_below",
-            "ridge",
-            "min_eig",
-            "shrink",
-            "entropy_loss",
             "sampling",
             "gating_step",
-        ],
+        ]),
     )?;
     let sampling = o.choice("sampling", &["balanced", "gating"], "gating")?;
     let mode = o.choice("kappa_mode", &["relative", "absolute"], "relative")?;
@@ -132,15 +128,15 @@ fn make_hireps(m: &Map) -> RResult<LearnerValue> {
         .get("features")
         .map(|d| features_arg(d, "hireps: option `features`"))
         .transpose()?;
-    let d = WeightedMl::default();
     // A variance floor per option (1e-8 rather than the fit's 1e-10): an
     // option that takes few samples would otherwise collapse onto them.
-    let ml = WeightedMl {
-        ridge: o.f64("ridge", d.ridge)?,
-        min_eig: o.f64("min_eig", 1e-8)?,
-        shrink: o.f64("shrink", d.shrink)?,
-        entropy_loss: o.f64_opt("entropy_loss")?,
-    };
+    let ml = ml_opts_from(
+        &o,
+        WeightedMl {
+            min_eig: 1e-8,
+            ..WeightedMl::default()
+        },
+    )?;
     Ok(LearnerValue(Box::new(
         Hireps::new(
             o.f64("epsilon", 1.0)?,

@@ -5,7 +5,7 @@
 
 use super::super::core::{err, guard, type_name, Opts, RResult, Registrar, ScriptEnv};
 use super::super::tasks::{outcome_to_map, task_arg, with_task};
-use super::{features_arg, ml_opts, policy_arg, LearnerValue};
+use super::{features_arg, ml_opts, policy_arg, with_ml_keys, LearnerValue};
 use crate::experiment::sequential::sequential_of;
 use crate::learn::sequential::SeqReps;
 use crate::policy::linear_gaussian::LinearGaussian;
@@ -57,18 +57,7 @@ fn per_step_of(arr: &Array, what: &str) -> RResult<PerStep> {
 }
 
 fn make_seq_reps(m: &Map) -> RResult<LearnerValue> {
-    let o = Opts::new(
-        m,
-        "seq_reps",
-        &[
-            "epsilon",
-            "features",
-            "ridge",
-            "min_eig",
-            "shrink",
-            "entropy_loss",
-        ],
-    )?;
+    let o = Opts::new(m, "seq_reps", &with_ml_keys(&["epsilon", "features"]))?;
     let features = o
         .get("features")
         .map(|d| features_arg(d, "seq_reps: option `features`"))
