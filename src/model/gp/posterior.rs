@@ -151,11 +151,6 @@ impl Posterior {
 /// does not fuse them), so all give the same bits.
 #[multiversion::multiversion(targets("x86_64+avx512f", "x86_64+avx+avx2"))]
 fn lower_times(l: &Matrix, x: &[f64]) -> Vec<f64> {
-    lower_times_portable(l, x)
-}
-
-#[inline(always)]
-fn lower_times_portable(l: &Matrix, x: &[f64]) -> Vec<f64> {
     let n = x.len();
     let mut out = vec![0.0; n];
     let data = l.as_slice();
